@@ -1,0 +1,1 @@
+//! Baking normal maps into position-normal mixtures.

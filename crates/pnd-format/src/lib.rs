@@ -1,0 +1,35 @@
+//! The `.pnd` position-normal mixture file.
+//!
+//! A `.pnd` file holds the 4D Gaussian mixture over (texture position `u`, projected normal `s`)
+//! that `pnd-build` bakes from a normal map (Yan et al. 2016), in several mip levels, each with a
+//! 4D BVH. Principal types:
+//! - [`Element`]: one 52-byte Gaussian, [`Node`]: one 40-byte BVH node, [`Metadata`]: the rest.
+//! - [`Mixture`]: a validated, memory-mapped file; [`Mixture::open`] checks every byte it will
+//!   hand out, so hostile input gives a [`FormatError`], never a panic.
+//! - [`write_mixture`]: atomic writer (temp file, fsync, rename).
+//!
+//! The byte-exact layout is specified in `docs/format.md`.
+//!
+//! ```no_run
+//! let m = pnd_format::Mixture::open("scratches.pnd")?;
+//! for level in m.level_views() {
+//!     println!("level {}: {} elements", level.info.level, level.elements.len());
+//! }
+//! # Ok::<(), pnd_format::FormatError>(())
+//! ```
+
+mod element;
+mod error;
+pub mod header;
+mod metadata;
+mod node;
+mod reader;
+mod validate;
+mod writer;
+
+pub use element::Element;
+pub use error::{FormatError, Result};
+pub use metadata::{BuilderInfo, GreenAxis, IndexRange, LevelInfo, Metadata, SourceInfo, WrapMode};
+pub use node::Node;
+pub use reader::{Level, MAX_RAW_LEN, MAX_SECTIONS, MAX_ZSTD_RATIO, Mixture, OpenOptions};
+pub use writer::{WriteOptions, write_mixture};

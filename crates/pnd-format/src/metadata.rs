@@ -1,0 +1,87 @@
+//! Variable metadata, serialised with postcard into the file's metadata section.
+
+use serde::{Deserialize, Serialize};
+
+/// Everything about a mixture that is not an array: where it came from, how it was baked,
+/// and where each level's elements and nodes sit in the array sections.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Metadata {
+    pub source: SourceInfo,
+    /// Sampling step `h` of level 0, in texels.
+    pub step: f32,
+    /// Intrinsic roughness `σr` (projected-normal units).
+    pub sigma_r: f32,
+    /// Spatial standard deviation `σh` of level 0, in texels.
+    pub sigma_h: f32,
+    pub green: GreenAxis,
+    pub wrap: WrapMode,
+    pub builder: BuilderInfo,
+    /// One entry per stored level, strictly increasing in `level`.
+    pub levels: Vec<LevelInfo>,
+}
+
+/// The normal map the mixture was baked from.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SourceInfo {
+    /// File name (no directories) of the source image.
+    pub name: String,
+    /// xxh3-64 of the source file's bytes.
+    pub hash: u64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Which way the green channel of the source normal map points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum GreenAxis {
+    /// OpenGL convention: green = +y.
+    Up,
+    /// DirectX convention: green = −y (flipped on load).
+    Down,
+}
+
+/// How the normal field continues past the texture's edges.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum WrapMode {
+    Repeat,
+    Clamp,
+}
+
+/// The tool and parameters that wrote the file.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BuilderInfo {
+    pub name: String,
+    pub version: String,
+    /// Parameters as given, `(name, value)` in a fixed order.
+    pub params: Vec<(String, String)>,
+}
+
+/// A contiguous range of array indices.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct IndexRange {
+    pub first: u64,
+    pub count: u64,
+}
+
+impl IndexRange {
+    pub fn end(&self) -> Option<u64> {
+        self.first.checked_add(self.count)
+    }
+}
+
+/// One mip level of the mixture.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LevelInfo {
+    /// Absolute level index k (spacing `step · 2^k` texels); a file may hold a subset of levels.
+    pub level: u32,
+    /// Element spacing in texels.
+    pub spacing: f32,
+    /// Element grid dimensions (columns, rows).
+    pub grid: [u32; 2],
+    /// The level's elements within the element section.
+    pub elements: IndexRange,
+    /// The level's BVH nodes within the node section.
+    pub nodes: IndexRange,
+    /// Depth of the level's BVH (a single leaf has depth 1).
+    pub depth: u32,
+}

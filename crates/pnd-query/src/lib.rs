@@ -1,0 +1,1 @@
+//! P-NDF queries over a mapped mixture.
