@@ -1,1 +1,2 @@
 //! Baking normal maps into position-normal mixtures.
+pub mod cli_query;
