@@ -18,12 +18,14 @@
 //! # Ok::<(), pnd_format::FormatError>(())
 //! ```
 
+mod compression;
 mod element;
 mod error;
 pub mod header;
 mod metadata;
 mod node;
 mod reader;
+mod table;
 mod validate;
 mod writer;
 
@@ -31,5 +33,6 @@ pub use element::Element;
 pub use error::{FormatError, Result};
 pub use metadata::{BuilderInfo, GreenAxis, IndexRange, LevelInfo, Metadata, SourceInfo, WrapMode};
 pub use node::Node;
-pub use reader::{Level, MAX_RAW_LEN, MAX_SECTIONS, MAX_ZSTD_RATIO, Mixture, OpenOptions};
+pub use reader::{Level, Mixture, OpenOptions};
+pub use table::{MAX_RAW_LEN, MAX_SECTIONS, MAX_ZSTD_RATIO};
 pub use writer::{WriteOptions, write_mixture};

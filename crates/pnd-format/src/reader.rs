@@ -4,22 +4,17 @@
 //! rename ([`crate::write_mixture`]), which leaves existing mappings on the old inode intact.
 
 use std::fs::File;
-use std::io::Read;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use memmap2::Mmap;
+use memmap2::{Mmap, MmapOptions};
 
+use crate::compression::decompress;
 use crate::error::{FormatError, Result};
-use crate::header::{Compression, Header, MAGIC, SECTION_ALIGN, SectionEntry, SectionKind, VERSION_MAJOR, VERSION_MINOR};
-use crate::writer::table_checksum;
+use crate::header::Header;
+use crate::table::{invalid, stored};
+use crate::validate::{Checksum, validate, verify_checksum};
 use crate::{Element, LevelInfo, Metadata, Node};
-
-/// Largest number of sections a reader accepts.
-pub const MAX_SECTIONS: u32 = 16;
-/// Largest decompressed array section accepted (256 GiB), and the largest ratio raw/stored.
-pub const MAX_RAW_LEN: u64 = 1 << 38;
-pub const MAX_ZSTD_RATIO: u64 = 4096;
 
 /// Options for [`Mixture::open_with`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -35,9 +30,26 @@ impl Default for OpenOptions {
     }
 }
 
+/// The whole file's bytes, held where the arrays can be used in place.
+#[derive(Debug)]
+enum Backing {
+    Map(Mmap),
+    /// An owned copy in `u64` words (so 4-byte-aligned casts succeed) and its length in bytes.
+    Buffer(Vec<u64>, usize),
+}
+
+impl Backing {
+    fn bytes(&self) -> &[u8] {
+        match self {
+            Backing::Map(m) => m,
+            Backing::Buffer(words, len) => &bytemuck::cast_slice(words)[..*len],
+        }
+    }
+}
+
 #[derive(Debug)]
 enum Storage {
-    Mapped { map: Mmap, elements: Range<usize>, nodes: Range<usize> },
+    InPlace { backing: Backing, elements: Range<usize>, nodes: Range<usize> },
     Owned { elements: Vec<Element>, nodes: Vec<Node> },
 }
 
@@ -68,7 +80,7 @@ impl Mixture {
         Self::open_with(path, &OpenOptions::default())
     }
 
-    /// Opens and validates `path`.
+    /// Opens and validates `path`. Uncompressed arrays stay in the read-only memory map.
     pub fn open_with(path: impl AsRef<Path>, options: &OpenOptions) -> Result<Self> {
         let path = path.as_ref();
         let io_err = |op: &'static str| move |source: std::io::Error| FormatError::Io { path: path.to_path_buf(), op, source };
@@ -85,176 +97,66 @@ impl Mixture {
         // docs: writers replace files by rename). Every byte read from it is validated first, so a
         // concurrent writer violating that rule can cause wrong values but no out-of-bounds access
         // from this crate; a truncation by another process could still raise SIGBUS, as for any mmap.
-        let map = unsafe { Mmap::map(&file) }.map_err(io_err("mmap"))?;
-        Self::from_map(path, map, options)
+        // `populate` pre-faults the pages, which validation reads in full anyway.
+        let map = unsafe { MmapOptions::new().populate().map(&file) }.map_err(io_err("mmap"))?;
+        Self::from_backing(path, Backing::Map(map), options)
     }
 
-    fn from_map(path: &Path, map: Mmap, options: &OpenOptions) -> Result<Self> {
-        let bytes: &[u8] = &map;
+    /// Validates a whole file already in memory, exactly as [`Mixture::open_with`] would; `name`
+    /// stands for the file's path in errors. The bytes are copied once into an aligned buffer that
+    /// uncompressed arrays are then used from in place.
+    pub fn from_bytes(name: impl Into<PathBuf>, bytes: &[u8], options: &OpenOptions) -> Result<Self> {
+        let mut words = vec![0u64; bytes.len().div_ceil(8)];
+        bytemuck::cast_slice_mut::<u64, u8>(&mut words)[..bytes.len()].copy_from_slice(bytes);
+        Self::from_backing(&name.into(), Backing::Buffer(words, bytes.len()), options)
+    }
+
+    fn from_backing(path: &Path, backing: Backing, options: &OpenOptions) -> Result<Self> {
+        let bytes = backing.bytes();
         let len = bytes.len() as u64;
-        let header: Header = bytemuck::pod_read_unaligned(&bytes[..64]);
-        if header.magic != MAGIC {
-            return Err(FormatError::BadMagic { path: path.to_path_buf() });
-        }
-        if header.version_major != VERSION_MAJOR {
-            return Err(FormatError::UnsupportedVersion {
-                path: path.to_path_buf(),
-                found_major: header.version_major,
-                found_minor: header.version_minor,
-                supported_major: VERSION_MAJOR,
-                supported_minor: VERSION_MINOR,
-            });
-        }
-        if header.flags != 0 {
-            return Err(invalid(path, "header", "flags", format!("unknown flag bits {:#x}", header.flags)));
-        }
-        if header.section_count == 0 || header.section_count > MAX_SECTIONS {
-            return Err(invalid(
-                path,
-                "header",
-                "section_count",
-                format!("{} sections (expected 1 to {MAX_SECTIONS})", header.section_count),
-            ));
-        }
-        let table_end = 64 + 48 * header.section_count as u64;
-        if header.table_end as u64 != table_end {
-            return Err(invalid(
-                path,
-                "header",
-                "table_end",
-                format!("{} (expected {table_end} for {} sections)", header.table_end, header.section_count),
-            ));
-        }
-        if table_end > len {
-            return Err(invalid(
-                path,
-                "header",
-                "section_count",
-                format!("the section table ends at byte {table_end}, past the end of the {len}-byte file"),
-            ));
-        }
-        if header.file_len != len {
-            return Err(invalid(
-                path,
-                "header",
-                "file_len",
-                format!("header says {} bytes, the file has {len} (truncated or extended)", header.file_len),
-            ));
-        }
-        let entries: Vec<SectionEntry> =
-            bytes[64..table_end as usize].chunks_exact(48).map(bytemuck::pod_read_unaligned).collect();
-        let found = table_checksum(&header, &entries);
-        if found != header.table_checksum {
-            return Err(FormatError::Checksum {
-                path: path.to_path_buf(),
-                section: "header and section table".into(),
-                expected: header.table_checksum,
-                found,
-            });
-        }
-
-        let mut slots: [Option<(usize, SectionEntry)>; 3] = [None; 3];
-        let mut spans: Vec<(u64, u64)> = Vec::new();
-        for (i, e) in entries.iter().enumerate() {
-            let sec = format!("section table entry {i}");
-            let kind = SectionKind::from_u32(e.kind)
-                .ok_or_else(|| invalid(path, &sec, "kind", format!("unknown section kind {}", e.kind)))?;
-            let sec = format!("{} section", kind.name());
-            let comp = Compression::from_u32(e.compression)
-                .ok_or_else(|| invalid(path, &sec, "compression", format!("unknown compression {}", e.compression)))?;
-            if e.offset % SECTION_ALIGN != 0 {
-                return Err(invalid(path, &sec, "offset", format!("{} is not a multiple of {SECTION_ALIGN}", e.offset)));
+        let table = crate::table::parse(path, bytes)?;
+        let meta_bytes = &bytes[stored(&table.metadata)];
+        verify_checksum(path, &Checksum { section: "metadata section", bytes: meta_bytes, expected: table.metadata.checksum })?;
+        let metadata = match postcard::take_from_bytes::<Metadata>(meta_bytes) {
+            Ok((m, [])) => m,
+            Ok((_, rest)) => {
+                return Err(invalid(path, "metadata section", "postcard", format!("{} bytes after the metadata", rest.len())));
             }
-            let end = e.offset.checked_add(e.stored_len).filter(|&end| e.offset >= table_end && end <= len).ok_or_else(|| {
-                invalid(
-                    path,
-                    &sec,
-                    "offset",
-                    format!("bytes {}..+{} lie outside the file's data area {table_end}..{len}", e.offset, e.stored_len),
-                )
-            })?;
-            if spans.iter().any(|&(a, b)| e.offset < b && a < end) {
-                return Err(invalid(path, &sec, "offset", "overlaps another section".into()));
-            }
-            spans.push((e.offset, end));
-            match comp {
-                Compression::None if e.raw_len != e.stored_len => {
-                    return Err(invalid(
-                        path,
-                        &sec,
-                        "raw_len",
-                        format!("{} differs from stored_len {} in an uncompressed section", e.raw_len, e.stored_len),
-                    ));
-                }
-                Compression::Zstd if kind == SectionKind::Metadata => {
-                    return Err(invalid(path, &sec, "compression", "the metadata section is never compressed".into()));
-                }
-                Compression::Zstd
-                    if e.raw_len > MAX_RAW_LEN || e.raw_len > e.stored_len.saturating_mul(MAX_ZSTD_RATIO).max(1 << 20) =>
-                {
-                    return Err(invalid(
-                        path,
-                        &sec,
-                        "raw_len",
-                        format!("{} bytes is implausible for {} compressed bytes", e.raw_len, e.stored_len),
-                    ));
-                }
-                _ => {}
-            }
-            let (size, what) = match kind {
-                SectionKind::Metadata => (1, "bytes"),
-                SectionKind::Elements => (core::mem::size_of::<Element>() as u64, "52-byte elements"),
-                SectionKind::Nodes => (core::mem::size_of::<Node>() as u64, "40-byte nodes"),
-            };
-            if e.raw_len % size != 0 {
-                return Err(invalid(path, &sec, "raw_len", format!("{} is not a whole number of {what}", e.raw_len)));
-            }
-            let slot = &mut slots[kind as usize - 1];
-            if slot.is_some() {
-                return Err(invalid(path, &sec, "kind", "appears twice in the section table".into()));
-            }
-            *slot = Some((i, *e));
-        }
-        let take = |k: SectionKind| {
-            slots[k as usize - 1]
-                .map(|(_, e)| e)
-                .ok_or_else(|| invalid(path, &format!("{} section", k.name()), "kind", "missing from the section table".into()))
+            Err(e) => return Err(invalid(path, "metadata section", "postcard", format!("cannot decode: {e}"))),
         };
-        let meta_e = take(SectionKind::Metadata)?;
-        let elem_e = take(SectionKind::Elements)?;
-        let node_e = take(SectionKind::Nodes)?;
-
-        let stored = |e: &SectionEntry| e.offset as usize..(e.offset + e.stored_len) as usize;
-        let meta_bytes = &bytes[stored(&meta_e)];
-        check_sum(path, "metadata section", meta_bytes, meta_e.checksum)?;
-        let metadata: Metadata = postcard::from_bytes(meta_bytes)
-            .map_err(|e| invalid(path, "metadata section", "postcard", format!("cannot decode: {e}")))?;
-
         let verify = options.verify_checksums;
-        let compressed = elem_e.compression == Compression::Zstd as u32 || node_e.compression == Compression::Zstd as u32;
-        if verify {
-            check_sum(path, "elements section", &bytes[stored(&elem_e)], elem_e.checksum)?;
-            check_sum(path, "nodes section", &bytes[stored(&node_e)], node_e.checksum)?;
-        }
-        let storage = if compressed {
-            let elements: Vec<Element> = decompress(path, "elements section", &bytes[stored(&elem_e)], &elem_e)?;
-            let nodes: Vec<Node> = decompress(path, "nodes section", &bytes[stored(&node_e)], &node_e)?;
+        let sums = [
+            Checksum { section: "elements section", bytes: &bytes[stored(&table.elements)], expected: table.elements.checksum },
+            Checksum { section: "nodes section", bytes: &bytes[stored(&table.nodes)], expected: table.nodes.checksum },
+        ];
+        let storage = if table.compressed() {
+            // Stored bytes are verified before they are decompressed.
+            if verify {
+                sums.iter().try_for_each(|c| verify_checksum(path, c))?;
+            }
+            let elements = decompress(path, "elements section", sums[0].bytes, &table.elements)?;
+            let nodes = decompress(path, "nodes section", sums[1].bytes, &table.nodes)?;
+            validate(path, &metadata, &elements, &nodes, &[])?;
             Storage::Owned { elements, nodes }
         } else {
-            let elements = stored(&elem_e);
-            let nodes = stored(&node_e);
-            Storage::Mapped { map, elements, nodes }
+            let (elements, nodes) = (stored(&table.elements), stored(&table.nodes));
+            validate(
+                path,
+                &metadata,
+                cast_checked(path, "elements section", &bytes[elements.clone()])?,
+                cast_checked(path, "nodes section", &bytes[nodes.clone()])?,
+                if verify { &sums } else { &[] },
+            )?;
+            Storage::InPlace { backing, elements, nodes }
         };
-        let mixture = Mixture {
+        Ok(Mixture {
             path: path.to_path_buf(),
             metadata,
             storage,
             file_len: len,
-            version: (header.version_major, header.version_minor),
+            version: (table.header.version_major, table.header.version_minor),
             checksums_verified: verify,
-        };
-        crate::validate::validate(&mixture)?;
-        Ok(mixture)
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -269,16 +171,15 @@ impl Mixture {
     /// All elements of all levels, in level order and within a level in leaf order.
     pub fn elements(&self) -> &[Element] {
         match &self.storage {
-            // Alignment and length were checked when the file was opened (offsets are multiples of
-            // 64 in a page-aligned map, lengths whole numbers of elements), so this cast cannot fail.
-            Storage::Mapped { map, elements, .. } => bytemuck::cast_slice(&map[elements.clone()]),
+            // The same cast succeeded in `from_backing`, and the bytes have not moved since.
+            Storage::InPlace { backing, elements, .. } => bytemuck::cast_slice(&backing.bytes()[elements.clone()]),
             Storage::Owned { elements, .. } => elements,
         }
     }
     /// All BVH nodes of all levels, in level order.
     pub fn nodes(&self) -> &[Node] {
         match &self.storage {
-            Storage::Mapped { map, nodes, .. } => bytemuck::cast_slice(&map[nodes.clone()]),
+            Storage::InPlace { backing, nodes, .. } => bytemuck::cast_slice(&backing.bytes()[nodes.clone()]),
             Storage::Owned { nodes, .. } => nodes,
         }
     }
@@ -303,7 +204,7 @@ impl Mixture {
     }
     /// True when the arrays are used in place from the memory map.
     pub fn is_mapped(&self) -> bool {
-        matches!(self.storage, Storage::Mapped { .. })
+        matches!(self.storage, Storage::InPlace { backing: Backing::Map(_), .. })
     }
     pub fn file_len(&self) -> u64 {
         self.file_len
@@ -318,33 +219,9 @@ impl Mixture {
     }
 }
 
-pub(crate) fn invalid(path: &Path, section: &str, field: &str, reason: String) -> FormatError {
-    FormatError::Invalid { path: path.to_path_buf(), section: section.to_string(), field: field.to_string(), reason }
-}
-
-fn check_sum(path: &Path, section: &str, bytes: &[u8], expected: u64) -> Result<()> {
-    let found = xxhash_rust::xxh3::xxh3_64(bytes);
-    if found != expected {
-        return Err(FormatError::Checksum { path: path.to_path_buf(), section: section.into(), expected, found });
-    }
-    Ok(())
-}
-
-fn decompress<T: bytemuck::Pod>(path: &Path, section: &str, stored: &[u8], e: &SectionEntry) -> Result<Vec<T>> {
-    let n = (e.raw_len / core::mem::size_of::<T>() as u64) as usize;
-    let mut out = vec![T::zeroed(); n];
-    if e.compression == Compression::None as u32 {
-        bytemuck::cast_slice_mut::<T, u8>(&mut out).copy_from_slice(stored);
-        return Ok(out);
-    }
-    let bad = |why: String| invalid(path, section, "zstd", why);
-    let mut dec = zstd::stream::read::Decoder::with_buffer(stored).map_err(|e| bad(e.to_string()))?;
-    dec.read_exact(bytemuck::cast_slice_mut(&mut out))
-        .map_err(|err| bad(format!("decompressed data shorter than raw_len {}: {err}", e.raw_len)))?;
-    let mut extra = [0u8; 1];
-    match dec.read(&mut extra) {
-        Ok(0) => Ok(out),
-        Ok(_) => Err(bad(format!("decompresses to more than raw_len {}", e.raw_len))),
-        Err(err) => Err(bad(err.to_string())),
-    }
+/// Casts in-place bytes to records; alignment holds because sections start at multiples of 64 in
+/// a page- or 8-byte-aligned buffer, and lengths are whole records, so failure is a reader bug
+/// reported as an error rather than a panic.
+fn cast_checked<'a, T: bytemuck::Pod>(path: &Path, section: &str, bytes: &'a [u8]) -> Result<&'a [T]> {
+    bytemuck::try_cast_slice(bytes).map_err(|e| invalid(path, section, "offset", format!("cannot be used in place: {e}")))
 }

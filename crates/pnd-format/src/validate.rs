@@ -1,14 +1,53 @@
 //! Structural validation run by [`crate::Mixture::open`] before any slice is handed out.
+//!
+//! Checked: metadata values, the level table (levels strictly increasing, element and node ranges
+//! tiling the arrays in level order, grid size matching the element count), each level's BVH
+//! (children after their parent and in range, every node reached exactly once, leaves covering the
+//! level's elements exactly once in depth-first order, depth as declared, boxes finite and ordered,
+//! child boxes inside their parent's box), and every element (finite, `Pu` and `τ` positive
+//! definite, `c > 0`, mean `(u, s)` inside its leaf's box). Array checksums run on one thread
+//! while the tree and elements are checked on another.
 
-use crate::error::Result;
-use crate::reader::invalid;
-use crate::{Element, Mixture, Node};
+use std::path::Path;
 
-pub(crate) fn validate(m: &Mixture) -> Result<()> {
-    let path = m.path();
-    let meta = m.metadata();
-    let elements = m.elements();
-    let nodes = m.nodes();
+use crate::error::{FormatError, Result};
+use crate::table::invalid;
+use crate::{Element, LevelInfo, Metadata, Node};
+
+/// A checksum still to verify: the section's name, its stored bytes and the stored xxh3-64.
+#[derive(Debug)]
+pub(crate) struct Checksum<'a> {
+    pub section: &'static str,
+    pub bytes: &'a [u8],
+    pub expected: u64,
+}
+
+pub(crate) fn verify_checksum(path: &Path, c: &Checksum) -> Result<()> {
+    let found = xxhash_rust::xxh3::xxh3_64(c.bytes);
+    if found != c.expected {
+        return Err(FormatError::Checksum { path: path.to_path_buf(), section: c.section.into(), expected: c.expected, found });
+    }
+    Ok(())
+}
+
+/// Validates everything and verifies `checksums`, in parallel; the first error found wins.
+pub(crate) fn validate(path: &Path, meta: &Metadata, elements: &[Element], nodes: &[Node], checksums: &[Checksum]) -> Result<()> {
+    validate_metadata(path, meta, elements.len() as u64, nodes.len() as u64)?;
+    let (sums, trees) = rayon::join(
+        || checksums.iter().try_for_each(|c| verify_checksum(path, c)),
+        || {
+            meta.levels.iter().enumerate().try_for_each(|(i, l)| {
+                // The ranges were checked against the array lengths in `validate_metadata`.
+                let e = &elements[l.elements.first as usize..(l.elements.first + l.elements.count) as usize];
+                let n = &nodes[l.nodes.first as usize..(l.nodes.first + l.nodes.count) as usize];
+                validate_tree(path, i, l, n, e)
+            })
+        },
+    );
+    sums.and(trees)
+}
+
+fn validate_metadata(path: &Path, meta: &Metadata, n_elements: u64, n_nodes: u64) -> Result<()> {
     let sec = "metadata section";
     if meta.source.width == 0 || meta.source.height == 0 {
         return Err(invalid(path, sec, "source.width/height", format!("{}x{} is empty", meta.source.width, meta.source.height)));
@@ -18,29 +57,32 @@ pub(crate) fn validate(m: &Mixture) -> Result<()> {
             return Err(invalid(path, sec, name, format!("{v} is not a positive finite number")));
         }
     }
-    let mut prev: Option<u32> = None;
+    let (mut next_elem, mut next_node) = (0u64, 0u64);
     for (i, l) in meta.levels.iter().enumerate() {
         let field = |f: &str| format!("levels[{i}].{f}");
-        if prev.is_some_and(|p| l.level <= p) {
+        if i > 0 && l.level <= meta.levels[i - 1].level {
             return Err(invalid(
                 path,
                 sec,
                 &field("level"),
-                format!("level {} does not follow level {} in increasing order", l.level, prev.unwrap_or(0)),
+                format!("level {} does not follow level {} in increasing order", l.level, meta.levels[i - 1].level),
             ));
         }
-        prev = Some(l.level);
         if !(l.spacing.is_finite() && l.spacing > 0.0) {
             return Err(invalid(path, sec, &field("spacing"), format!("{} is not a positive finite number", l.spacing)));
         }
-        let e_end = l.elements.end().filter(|&e| e <= elements.len() as u64);
-        if e_end.is_none() {
-            return Err(invalid(
-                path,
-                sec,
-                &field("elements"),
-                format!("{}..+{} exceeds the {} elements stored", l.elements.first, l.elements.count, elements.len()),
-            ));
+        for (name, r, next, total, what) in
+            [("elements", l.elements, &mut next_elem, n_elements, "elements"), ("nodes", l.nodes, &mut next_node, n_nodes, "nodes")]
+        {
+            if r.first != *next || r.end().is_none_or(|e| e > total) {
+                return Err(invalid(
+                    path,
+                    sec,
+                    &field(name),
+                    format!("{}..+{} is not the next run of the {total} {what} stored (expected start {next})", r.first, r.count),
+                ));
+            }
+            *next += r.count;
         }
         if (l.grid[0] as u64) * (l.grid[1] as u64) != l.elements.count {
             return Err(invalid(
@@ -50,28 +92,66 @@ pub(crate) fn validate(m: &Mixture) -> Result<()> {
                 format!("{}x{} grid does not match {} elements", l.grid[0], l.grid[1], l.elements.count),
             ));
         }
-        let n_end = l.nodes.end().filter(|&e| e <= nodes.len() as u64);
-        if n_end.is_none() {
+        if (l.elements.count == 0) != (l.nodes.count == 0) {
             return Err(invalid(
                 path,
                 sec,
                 &field("nodes"),
-                format!("{}..+{} exceeds the {} nodes stored", l.nodes.first, l.nodes.count, nodes.len()),
+                format!("{} nodes for {} elements (a BVH exactly when there are elements)", l.nodes.count, l.elements.count),
             ));
         }
-        if l.elements.count > 0 && l.nodes.count == 0 {
-            return Err(invalid(path, sec, &field("nodes"), "a level with elements has no BVH".into()));
-        }
-        let lev = m.level(l.level).expect("level present in the table");
-        validate_nodes(m, i, lev.nodes, lev.elements.len())?;
     }
-    validate_elements(m, elements)
+    for (total, used, name) in [(n_elements, next_elem, "elements"), (n_nodes, next_node, "nodes")] {
+        if total != used {
+            return Err(invalid(path, sec, "levels", format!("the levels use {used} of the {total} {name} stored")));
+        }
+    }
+    Ok(())
 }
 
-fn validate_nodes(m: &Mixture, level_idx: usize, nodes: &[Node], n_elements: usize) -> Result<()> {
+fn box_ok(n: &Node) -> bool {
+    let b = [n.u_min, n.u_max, n.s_min, n.s_max];
+    b.iter().flatten().all(|x| x.is_finite())
+        && n.u_min[0] <= n.u_max[0]
+        && n.u_min[1] <= n.u_max[1]
+        && n.s_min[0] <= n.s_max[0]
+        && n.s_min[1] <= n.s_max[1]
+}
+
+fn contains(outer: &Node, inner: &Node) -> bool {
+    (0..2).all(|k| {
+        outer.u_min[k] <= inner.u_min[k]
+            && inner.u_max[k] <= outer.u_max[k]
+            && outer.s_min[k] <= inner.s_min[k]
+            && inner.s_max[k] <= outer.s_max[k]
+    })
+}
+
+/// Branch-free per-element check (no short-circuit `&&`), so the leaf loop vectorises: the fields
+/// are finite (exponent not all ones), `Pu` is positive definite (positive diagonal and
+/// determinant), `τ > 0`, `c > 0`, and the mean lies inside the leaf box.
+#[inline(always)]
+fn element_ok(e: &Element, b: &Node) -> bool {
+    let f: &[f32; 13] = bytemuck::cast_ref(e);
+    let mut ok = true;
+    for x in f {
+        ok &= x.to_bits() & 0x7f80_0000 != 0x7f80_0000;
+    }
+    let p = e.u_prec;
+    let det = (p[0] as f64) * (p[2] as f64) - (p[1] as f64) * (p[1] as f64);
+    ok &= (p[0] > 0.0) & (p[2] > 0.0) & (det > 0.0) & (e.s_prec > 0.0) & (e.c > 0.0);
+    for k in 0..2 {
+        ok &= (b.u_min[k] <= e.u[k]) & (e.u[k] <= b.u_max[k]) & (b.s_min[k] <= e.s[k]) & (e.s[k] <= b.s_max[k]);
+    }
+    ok
+}
+
+fn validate_tree(path: &Path, level_idx: usize, info: &LevelInfo, nodes: &[Node], elements: &[Element]) -> Result<()> {
     let sec = "nodes section";
-    // Leaves must cover the level's elements exactly once: walking the tree depth-first, leaf
-    // ranges must be consecutive from 0. Children always have larger indices, so the walk ends.
+    let n_elements = elements.len() as u64;
+    // Walking depth-first from the root (node 0), leaf ranges must be consecutive from 0. Children
+    // always have larger indices than their parent, so the walk terminates; counting visits
+    // detects shared nodes before the walk can blow up.
     let mut next_elem: u64 = 0;
     let mut stack: Vec<(usize, u32)> = Vec::with_capacity(64);
     if !nodes.is_empty() {
@@ -81,22 +161,20 @@ fn validate_nodes(m: &Mixture, level_idx: usize, nodes: &[Node], n_elements: usi
     let mut max_depth = 0u32;
     while let Some((i, depth)) = stack.pop() {
         visited += 1;
+        if visited > nodes.len() {
+            return Err(invalid(path, sec, &format!("level {level_idx} node {i} first"), "nodes are shared between parents".into()));
+        }
         max_depth = max_depth.max(depth);
         let n = &nodes[i];
         let field = |f: &str| format!("level {level_idx} node {i} {f}");
-        let b = [n.u_min, n.u_max, n.s_min, n.s_max];
-        if !b.iter().flatten().all(|x| x.is_finite())
-            || n.u_min[0] > n.u_max[0]
-            || n.u_min[1] > n.u_max[1]
-            || n.s_min[0] > n.s_max[0]
-            || n.s_min[1] > n.s_max[1]
-        {
-            return Err(invalid(m.path(), sec, &field("box"), "bounds are not finite or min exceeds max".into()));
+        if !box_ok(n) {
+            return Err(invalid(path, sec, &field("box"), "bounds are not finite or min exceeds max".into()));
         }
         if n.is_leaf() {
-            if n.first as u64 != next_elem || n.first as u64 + n.count as u64 > n_elements as u64 {
+            let end = n.first as u64 + n.count as u64;
+            if n.first as u64 != next_elem || end > n_elements {
                 return Err(invalid(
-                    m.path(),
+                    path,
                     sec,
                     &field("first"),
                     format!(
@@ -105,51 +183,59 @@ fn validate_nodes(m: &Mixture, level_idx: usize, nodes: &[Node], n_elements: usi
                     ),
                 ));
             }
-            next_elem += n.count as u64;
+            let leaf = &elements[n.first as usize..end as usize];
+            if !leaf.iter().fold(true, |ok, e| ok & element_ok(e, n)) {
+                let j = leaf.iter().position(|e| !element_ok(e, n)).unwrap_or(0);
+                let e = &leaf[j];
+                let why = if e.is_well_formed() {
+                    "mean (u, s) lies outside its leaf's box"
+                } else {
+                    "not finite, or precision not positive definite, or c <= 0"
+                };
+                return Err(invalid(
+                    path,
+                    "elements section",
+                    &format!("level {level_idx} element {} (leaf node {i})", n.first as u64 + j as u64),
+                    why.into(),
+                ));
+            }
+            next_elem = end;
         } else {
             let c = n.first as usize;
             if c <= i || c + 1 >= nodes.len() {
                 return Err(invalid(
-                    m.path(),
+                    path,
                     sec,
                     &field("first"),
                     format!("children {c} and {} must lie after the node and inside the level's {} nodes", c + 1, nodes.len()),
                 ));
             }
+            for child in [c, c + 1] {
+                if box_ok(&nodes[child]) && !contains(n, &nodes[child]) {
+                    return Err(invalid(path, sec, &field("box"), format!("does not contain the box of child {child}")));
+                }
+            }
             stack.push((c + 1, depth + 1));
             stack.push((c, depth + 1));
         }
-        if visited > nodes.len() {
-            return Err(invalid(m.path(), sec, &field("first"), "nodes are shared between parents".into()));
-        }
     }
-    if next_elem != n_elements as u64 {
+    if visited != nodes.len() {
         return Err(invalid(
-            m.path(),
+            path,
             sec,
-            &format!("level {level_idx} leaves"),
-            format!("cover {next_elem} of {n_elements} elements"),
+            &format!("level {level_idx} nodes"),
+            format!("only {visited} of the level's {} nodes are reachable from the root", nodes.len()),
         ));
     }
-    let depth_field = m.metadata().levels[level_idx].depth;
-    if !nodes.is_empty() && depth_field != max_depth {
+    if next_elem != n_elements {
+        return Err(invalid(path, sec, &format!("level {level_idx} leaves"), format!("cover {next_elem} of {n_elements} elements")));
+    }
+    if !nodes.is_empty() && info.depth != max_depth {
         return Err(invalid(
-            m.path(),
+            path,
             "metadata section",
             &format!("levels[{level_idx}].depth"),
-            format!("{depth_field} but the tree is {max_depth} deep"),
-        ));
-    }
-    Ok(())
-}
-
-fn validate_elements(m: &Mixture, elements: &[Element]) -> Result<()> {
-    if let Some(i) = elements.iter().position(|e| !e.is_well_formed()) {
-        return Err(invalid(
-            m.path(),
-            "elements section",
-            &format!("element {i}"),
-            "not finite, or precision not positive definite, or c <= 0".into(),
+            format!("{} but the tree is {max_depth} deep", info.depth),
         ));
     }
     Ok(())
