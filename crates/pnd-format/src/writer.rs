@@ -39,7 +39,9 @@ impl<W: Write> Write for Tally<W> {
 
 /// Writes `metadata`, `elements` and `nodes` to `path` atomically and returns the file length.
 ///
-/// The same inputs always produce the same bytes.
+/// The same inputs always produce the same bytes. Data the reader would reject (the validation of
+/// [`crate::Mixture::open`] minus checksums) is refused before any file is created. On any error
+/// the temporary file is removed and an existing file at `path` is left untouched.
 pub fn write_mixture(
     path: &Path,
     metadata: &Metadata,
@@ -60,6 +62,7 @@ pub fn write_mixture(
             reason: format!("directory {} does not exist", dir.display()),
         });
     }
+    crate::validate::validate(path, metadata, elements, nodes, &[])?;
     let io_err = |op: &'static str| move |source: io::Error| FormatError::Io { path: path.to_path_buf(), op, source };
     let tmp = tempfile::Builder::new()
         .prefix(&format!("{}.tmp-", name.to_string_lossy()))
