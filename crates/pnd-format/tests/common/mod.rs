@@ -131,3 +131,28 @@ pub fn entries(bytes: &[u8]) -> Vec<pnd_format::header::SectionEntry> {
 pub fn section(bytes: &[u8], kind: pnd_format::header::SectionKind) -> pnd_format::header::SectionEntry {
     entries(bytes).into_iter().find(|e| e.kind == kind as u32).expect("writer output has every section")
 }
+
+/// The one-element file annotated byte by byte in `docs/format.md`.
+pub fn tiny() -> (Metadata, Vec<Element>, Vec<Node>) {
+    let e = Element::from_weight([0.5, 0.5], [0.25, -0.125], [4.0, 0.0, 4.0], [0.5, 0.0, 0.0, -0.25], 100.0, 1.0);
+    let n = Node { u_min: [0.0, 0.0], u_max: [1.0, 1.0], s_min: [-0.5, -0.5], s_max: [0.5, 0.5], first: 0, count: 1 };
+    let level = LevelInfo {
+        level: 0,
+        spacing: 1.0,
+        grid: [1, 1],
+        elements: IndexRange { first: 0, count: 1 },
+        nodes: IndexRange { first: 0, count: 1 },
+        depth: 1,
+    };
+    let meta = Metadata {
+        source: SourceInfo { name: "tiny.png".into(), hash: 0x0123_4567_89ab_cdef, width: 1, height: 1 },
+        step: 1.0,
+        sigma_r: 0.1,
+        sigma_h: 0.5,
+        green: GreenAxis::Up,
+        wrap: WrapMode::Repeat,
+        builder: BuilderInfo { name: "pnd".into(), version: "0.1.0".into(), params: vec![("h".into(), "1".into())] },
+        levels: vec![level],
+    };
+    (meta, vec![e], vec![n])
+}
