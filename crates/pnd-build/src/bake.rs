@@ -1,0 +1,432 @@
+//! The bake pipeline: level 0, coarser levels, one BVH per level, metadata; and `bake_file`.
+
+use std::path::Path;
+use std::time::Instant;
+
+use pnd_format::{BuilderInfo, Element, GreenAxis, IndexRange, LevelInfo, Metadata, Node, SourceInfo, WrapMode, WriteOptions};
+
+use crate::bvh::{self, BvhParams};
+use crate::element::{self, FWHM_PER_SIGMA, Grid};
+use crate::error::BakeError;
+use crate::levels;
+use crate::normal_map::{LoadOptions, LoadReport, NormalMap};
+
+/// Which mip levels to build and store.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LevelSelection {
+    /// Levels 0, 1, … stopping before the first level that would have fewer than
+    /// [`AUTO_MIN_ELEMENTS`] elements (level 0 is always built).
+    Auto,
+    /// Exactly levels `0..n`; an error when the map cannot be halved that often.
+    Count(u32),
+    /// Store levels `min..=max` (finer levels are computed but not stored); `max` is clamped
+    /// to the coarsest level the map allows, `min` beyond it is an error. This is what the
+    /// renderer passes for the footprints of a scene.
+    Range { min: u32, max: u32 },
+}
+
+/// `--levels auto` stops where one more level would have fewer elements than this.
+pub const AUTO_MIN_ELEMENTS: usize = 64;
+
+/// Bake parameters; [`Default`] gives the CLI defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakeParams {
+    /// Sampling step `h` of level 0, in texels (default 1; 0.5 doubles the density per axis).
+    pub step: f32,
+    /// Intrinsic roughness σr in projected-normal units (default 0.005).
+    pub sigma_r: f32,
+    pub levels: LevelSelection,
+    /// Maximum elements per BVH leaf (default 8, see `docs/pnd-build.md` for the measurement).
+    pub leaf_size: usize,
+    /// Edge behaviour of the normal field (default repeat).
+    pub wrap: WrapMode,
+    /// Green channel convention of the source (default up = OpenGL).
+    pub green: GreenAxis,
+    /// Worker threads; `None` uses rayon's global pool. The output does not depend on it.
+    pub threads: Option<usize>,
+    /// Replace NaN/zero normals by +z instead of failing (default true).
+    pub repair: bool,
+}
+
+impl Default for BakeParams {
+    fn default() -> Self {
+        BakeParams {
+            step: 1.0,
+            sigma_r: 0.005,
+            levels: LevelSelection::Auto,
+            leaf_size: 8,
+            wrap: WrapMode::Repeat,
+            green: GreenAxis::Up,
+            threads: None,
+            repair: true,
+        }
+    }
+}
+
+/// Receives progress of the bake stages (the CLI draws bars; the library default is silent).
+pub trait Progress: Sync {
+    /// A stage named `name` starts with `total` units of work.
+    fn start(&self, name: &str, total: u64);
+    /// `n` more units of the current stage are done.
+    fn advance(&self, n: u64);
+    /// The current stage is complete.
+    fn finish(&self);
+}
+
+/// A [`Progress`] that reports nothing.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn start(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+    fn finish(&self) {}
+}
+
+/// Time and counts of a bake.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BakeStats {
+    /// Seconds spent building level-0 elements.
+    pub element_seconds: f64,
+    /// Seconds spent moment matching coarser levels.
+    pub level_seconds: f64,
+    /// Seconds spent building BVHs and reordering elements.
+    pub bvh_seconds: f64,
+    /// Elements stored per level, in stored order.
+    pub elements_per_level: Vec<u64>,
+    /// Elements computed in total (including unstored finer levels).
+    pub elements_built: u64,
+}
+
+/// A baked mixture, ready for [`pnd_format::write_mixture`].
+#[derive(Clone, Debug)]
+pub struct Baked {
+    pub metadata: Metadata,
+    pub elements: Vec<Element>,
+    pub nodes: Vec<Node>,
+    pub stats: BakeStats,
+}
+
+/// What [`bake_file`] did.
+#[derive(Clone, Debug)]
+pub struct BakeSummary {
+    pub load: LoadReport,
+    pub stats: BakeStats,
+    pub levels: Vec<LevelInfo>,
+    pub nodes: u64,
+    pub bytes: u64,
+    pub seconds: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl BakeSummary {
+    /// The one-paragraph summary the CLI prints.
+    pub fn paragraph(&self, input: &Path, output: &Path) -> String {
+        let per_level: Vec<String> = self.levels.iter().map(|l| format!("L{} {}", l.level, l.elements.count)).collect();
+        let total: u64 = self.levels.iter().map(|l| l.elements.count).sum();
+        format!(
+            "Baked {} ({}x{}, {}) into {}: {} levels ({}), {} elements, {} nodes, {} bytes in {:.2} s \
+             ({:.0} elements/s; elements {:.2} s, levels {:.2} s, BVH {:.2} s); {} texels repaired.",
+            input.display(),
+            self.width,
+            self.height,
+            self.load.encoding,
+            output.display(),
+            self.levels.len(),
+            per_level.join(", "),
+            total,
+            self.nodes,
+            self.bytes,
+            self.seconds,
+            self.stats.elements_built as f64 / self.seconds.max(1e-9),
+            self.stats.element_seconds,
+            self.stats.level_seconds,
+            self.stats.bvh_seconds,
+            self.load.repaired,
+        )
+    }
+}
+
+/// Checks parameters that do not depend on the map.
+fn check_params(p: &BakeParams) -> Result<(), BakeError> {
+    if !(p.step.is_finite() && p.step > 0.0) {
+        return Err(BakeError::param("step", format!("{} must be a positive number of texels", p.step)));
+    }
+    if p.step > 1024.0 {
+        return Err(BakeError::param("step", format!("{} texels exceeds the limit of 1024", p.step)));
+    }
+    if !(p.sigma_r.is_finite() && p.sigma_r > 0.0 && p.sigma_r <= 1.0) {
+        return Err(BakeError::param("sigma_r", format!("{} must be in (0, 1]", p.sigma_r)));
+    }
+    if p.leaf_size == 0 || p.leaf_size > 1 << 16 {
+        return Err(BakeError::param("leaf_size", format!("{} must be in 1..=65536", p.leaf_size)));
+    }
+    if p.threads == Some(0) {
+        return Err(BakeError::param("threads", "must be at least 1".to_string()));
+    }
+    if let LevelSelection::Range { min, max } = p.levels
+        && min > max
+    {
+        return Err(BakeError::param("levels", format!("range {min}..={max} is empty")));
+    }
+    Ok(())
+}
+
+/// Grid sizes of levels 0, 1, … as far as the map can be halved (both sides ≥ 2).
+fn level_grids(g0: (u32, u32)) -> Vec<(u32, u32)> {
+    let mut v = vec![g0];
+    while let Some(&(c, r)) = v.last() {
+        if c < 2 || r < 2 {
+            break;
+        }
+        v.push(levels::coarser_grid(c, r));
+    }
+    v
+}
+
+/// The `(first stored, last stored)` levels for `sel`.
+fn select_levels(sel: LevelSelection, grids: &[(u32, u32)]) -> Result<(u32, u32), BakeError> {
+    let coarsest = grids.len() as u32 - 1;
+    match sel {
+        LevelSelection::Auto => {
+            let mut last = 0;
+            while last < coarsest
+                && (grids[last as usize + 1].0 as usize * grids[last as usize + 1].1 as usize) >= AUTO_MIN_ELEMENTS
+            {
+                last += 1;
+            }
+            Ok((0, last))
+        }
+        LevelSelection::Count(n) => {
+            if n == 0 || n > coarsest + 1 {
+                return Err(BakeError::param(
+                    "levels",
+                    format!("{n} levels requested; this map allows 1 to {} at this step", coarsest + 1),
+                ));
+            }
+            Ok((0, n - 1))
+        }
+        LevelSelection::Range { min, max } => {
+            if min > coarsest {
+                return Err(BakeError::param(
+                    "levels",
+                    format!("minimum level {min} exceeds the coarsest possible level {coarsest}"),
+                ));
+            }
+            Ok((min, max.min(coarsest)))
+        }
+    }
+}
+
+/// Bakes `map` into a multi-level mixture with one BVH per level.
+///
+/// `source_name` and `source_hash` (xxh3-64 of the source file) go into the metadata. The
+/// result is identical for any `params.threads`.
+pub fn bake(
+    map: &NormalMap,
+    source_name: &str,
+    source_hash: u64,
+    params: &BakeParams,
+    progress: &dyn Progress,
+) -> Result<Baked, BakeError> {
+    check_params(params)?;
+    match params.threads {
+        Some(t) => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .map_err(|e| BakeError::param("threads", format!("cannot start {t} threads: {e}")))?;
+            pool.install(|| bake_inner(map, source_name, source_hash, params, progress))
+        }
+        None => bake_inner(map, source_name, source_hash, params, progress),
+    }
+}
+
+fn bake_inner(
+    map: &NormalMap,
+    source_name: &str,
+    source_hash: u64,
+    params: &BakeParams,
+    progress: &dyn Progress,
+) -> Result<Baked, BakeError> {
+    let map_wrapped;
+    let map = if map.wrap == params.wrap {
+        map
+    } else {
+        map_wrapped = map.clone().with_wrap(params.wrap);
+        &map_wrapped
+    };
+    let grid = Grid::for_step(map.width, map.height, params.step);
+    if grid.cols < 2 || grid.rows < 2 {
+        return Err(BakeError::param(
+            "step",
+            format!(
+                "{} texels leaves a {}x{} grid on a {}x{} map; at least 2x2 is needed",
+                params.step, grid.cols, grid.rows, map.width, map.height
+            ),
+        ));
+    }
+    let grids = level_grids((grid.cols, grid.rows));
+    let (first, last) = select_levels(params.levels, &grids)?;
+    let stored: usize = (first..=last).map(|k| grids[k as usize].0 as usize * grids[k as usize].1 as usize).sum();
+    let mut stats = BakeStats::default();
+
+    // Stored levels go straight into `elements` (capacity reserved, so no reallocation);
+    // each level stays in grid order until the next level has been merged from it, then it is
+    // reordered in place into BVH leaf order. Unstored finer levels live in `scratch`.
+    let mut elements: Vec<Element> = Vec::with_capacity(stored);
+    let mut nodes: Vec<Node> = Vec::new();
+    let mut infos: Vec<LevelInfo> = Vec::new();
+
+    let t = Instant::now();
+    progress.start("level-0 elements", grid.len() as u64);
+    let mut current: Vec<Element> = vec![Element::default(); grid.len()];
+    element::build_level0(map, &grid, params.sigma_r, &mut current);
+    progress.advance(grid.len() as u64);
+    progress.finish();
+    stats.element_seconds = t.elapsed().as_secs_f64();
+    stats.elements_built = grid.len() as u64;
+
+    // `current` holds level k in grid order; when k is stored it is moved into `elements`.
+    let mut k = 0u32;
+    let mut level_start;
+    loop {
+        let (cols, rows) = grids[k as usize];
+        let is_stored = k >= first;
+        level_start = elements.len();
+        if is_stored {
+            elements.append(&mut current);
+        }
+        let fine: &[Element] = if is_stored { &elements[level_start..] } else { &current };
+        let next = if k < last {
+            let t = Instant::now();
+            progress.start(&format!("level {}", k + 1), 1);
+            let v = levels::build_coarser(fine, cols, rows);
+            progress.advance(1);
+            progress.finish();
+            stats.level_seconds += t.elapsed().as_secs_f64();
+            stats.elements_built += v.len() as u64;
+            Some(v)
+        } else {
+            None
+        };
+        if is_stored {
+            let t = Instant::now();
+            progress.start(&format!("BVH level {k}"), 1);
+            let spacing = [grid.spacing[0] * (1u64 << k) as f32, grid.spacing[1] * (1u64 << k) as f32];
+            let scale = [
+                6.0 * spacing[0] / FWHM_PER_SIGMA,
+                6.0 * spacing[1] / FWHM_PER_SIGMA,
+                8.0 * params.sigma_r,
+                8.0 * params.sigma_r,
+            ];
+            let level = &mut elements[level_start..];
+            let tree = bvh::build(level, BvhParams { leaf_size: params.leaf_size, scale });
+            bvh::apply_order(level, tree.order);
+            let node_first = nodes.len() as u64;
+            nodes.extend_from_slice(&tree.nodes);
+            infos.push(LevelInfo {
+                level: k,
+                spacing: params.step * (1u64 << k) as f32,
+                grid: [cols, rows],
+                elements: IndexRange { first: level_start as u64, count: (cols as u64) * (rows as u64) },
+                nodes: IndexRange { first: node_first, count: tree.nodes.len() as u64 },
+                depth: tree.depth,
+            });
+            stats.elements_per_level.push(cols as u64 * rows as u64);
+            progress.advance(1);
+            progress.finish();
+            stats.bvh_seconds += t.elapsed().as_secs_f64();
+        }
+        match next {
+            Some(v) => current = v,
+            None => break,
+        }
+        k += 1;
+    }
+
+    let metadata = Metadata {
+        source: SourceInfo { name: source_name.to_string(), hash: source_hash, width: map.width, height: map.height },
+        step: params.step,
+        sigma_r: params.sigma_r,
+        sigma_h: params.step / FWHM_PER_SIGMA,
+        green: params.green,
+        wrap: params.wrap,
+        builder: BuilderInfo {
+            name: "pnd-build".to_string(),
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            params: builder_params(params, first, last),
+        },
+        levels: infos,
+    };
+    Ok(Baked { metadata, elements, nodes, stats })
+}
+
+/// The parameters recorded in the file, in a fixed order; thread count is left out so the file
+/// does not depend on it.
+fn builder_params(p: &BakeParams, first: u32, last: u32) -> Vec<(String, String)> {
+    let levels = match p.levels {
+        LevelSelection::Auto => "auto".to_string(),
+        LevelSelection::Count(n) => n.to_string(),
+        LevelSelection::Range { min, max } => format!("{min}..={max}"),
+    };
+    vec![
+        ("step".into(), p.step.to_string()),
+        ("sigma_r".into(), p.sigma_r.to_string()),
+        ("levels".into(), levels),
+        ("stored_levels".into(), format!("{first}..={last}")),
+        ("leaf_size".into(), p.leaf_size.to_string()),
+        ("wrap".into(), format!("{:?}", p.wrap).to_lowercase()),
+        ("green".into(), format!("{:?}", p.green).to_lowercase()),
+        ("repair".into(), p.repair.to_string()),
+    ]
+}
+
+/// Loads `input`, bakes it and writes `output` atomically (nothing is left behind on error).
+pub fn bake_file(
+    input: &Path,
+    output: &Path,
+    params: &BakeParams,
+    write: &WriteOptions,
+    progress: &dyn Progress,
+) -> Result<BakeSummary, BakeError> {
+    let t = Instant::now();
+    check_params(params)?;
+    check_output_dir(output)?;
+    let (map, load) = NormalMap::load(input, &LoadOptions { green: params.green, repair: params.repair })?;
+    let name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let baked = bake(&map, &name, load.hash, params, progress).map_err(|e| match e {
+        BakeError::Param { name, reason } => BakeError::input(input, format!("invalid {name}: {reason}")),
+        other => other,
+    })?;
+    drop(map);
+    progress.start("write", 1);
+    let bytes = pnd_format::write_mixture(output, &baked.metadata, &baked.elements, &baked.nodes, write)?;
+    progress.finish();
+    Ok(BakeSummary {
+        load,
+        stats: baked.stats,
+        nodes: baked.nodes.len() as u64,
+        levels: baked.metadata.levels,
+        bytes,
+        seconds: t.elapsed().as_secs_f64(),
+        width: baked.metadata.source.width,
+        height: baked.metadata.source.height,
+    })
+}
+
+/// Fails early (before any work) when the output's directory is missing.
+pub(crate) fn check_output_dir(output: &Path) -> Result<(), BakeError> {
+    let dir = match output.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(BakeError::output(output, format!("directory {} does not exist", dir.display())));
+    }
+    if output.file_name().is_none() {
+        return Err(BakeError::output(output, "the path has no file name"));
+    }
+    Ok(())
+}
