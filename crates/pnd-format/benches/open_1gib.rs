@@ -18,11 +18,7 @@ const BYTES_PER_ELEMENT: u64 = 52 + 10;
 
 fn status_kib(field: &str) -> u64 {
     let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    s.lines()
-        .find(|l| l.starts_with(field))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0)
+    s.lines().find(|l| l.starts_with(field)).and_then(|l| l.split_whitespace().nth(1)).and_then(|v| v.parse().ok()).unwrap_or(0)
 }
 
 fn write_file(path: &Path, mib: u64) {
@@ -51,7 +47,8 @@ fn main() {
     if !args.iter().any(|a| a == "--bench") {
         return;
     }
-    let mib: u64 = args.iter().position(|a| a == "--mib").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(1024);
+    let mib: u64 =
+        args.iter().position(|a| a == "--mib").and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(1024);
     let base = std::env::var_os("PND_BENCH_DIR").map(Into::into).unwrap_or_else(std::env::temp_dir);
     let dir = tempfile::tempdir_in(base).expect("temporary directory");
     let path = dir.path().join("bench.pnd");

@@ -5,8 +5,13 @@
 //! 4D BVH. Principal types:
 //! - [`Element`]: one 52-byte Gaussian, [`Node`]: one 40-byte BVH node, [`Metadata`]: the rest.
 //! - [`Mixture`]: a validated, memory-mapped file; [`Mixture::open`] checks every byte it will
-//!   hand out, so hostile input gives a [`FormatError`], never a panic.
-//! - [`write_mixture`]: atomic writer (temp file, fsync, rename).
+//!   hand out (header, section table, layout, checksums, metadata, level table, BVHs, elements),
+//!   so hostile input gives a [`FormatError`] naming file, section and field, never a panic.
+//!   Uncompressed arrays are used in place from the mapping; [`OpenOptions::verify_checksums`]
+//!   skips the array checksums for trusted files; [`Mixture::from_bytes`] runs the same
+//!   validation on bytes already in memory.
+//! - [`write_mixture`]: atomic writer (temp file, fsync, rename) that refuses invalid data and
+//!   writes byte-identical files for identical input.
 //!
 //! The byte-exact layout is specified in `docs/format.md`.
 //!

@@ -115,6 +115,7 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Sections> {
         });
     }
 
+    let newer_minor = header.version_minor > VERSION_MINOR;
     let mut slots: [Option<SectionEntry>; 3] = [None; 3];
     let mut spans: Vec<(u64, u64, String)> = Vec::with_capacity(entries.len());
     for (i, e) in entries.iter().enumerate() {
@@ -122,7 +123,7 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Sections> {
         let kind = SectionKind::from_u32(e.kind);
         // A newer minor version may add section kinds; an older reader skips them (after the
         // bounds checks below). Within the versions it knows, an unknown kind is corruption.
-        if kind.is_none() && header.version_minor <= VERSION_MINOR {
+        if kind.is_none() && !newer_minor {
             return Err(invalid(path, &sec, "kind", format!("unknown section kind {}", e.kind)));
         }
         let sec = kind.map_or(sec, |k| format!("{} section", k.name()));

@@ -71,9 +71,10 @@ fn validate_metadata(path: &Path, meta: &Metadata, n_elements: u64, n_nodes: u64
         if !(l.spacing.is_finite() && l.spacing > 0.0) {
             return Err(invalid(path, sec, &field("spacing"), format!("{} is not a positive finite number", l.spacing)));
         }
-        for (name, r, next, total, what) in
-            [("elements", l.elements, &mut next_elem, n_elements, "elements"), ("nodes", l.nodes, &mut next_node, n_nodes, "nodes")]
-        {
+        for (name, r, next, total, what) in [
+            ("elements", l.elements, &mut next_elem, n_elements, "elements"),
+            ("nodes", l.nodes, &mut next_node, n_nodes, "nodes"),
+        ] {
             if r.first != *next || r.end().is_none_or(|e| e > total) {
                 return Err(invalid(
                     path,
@@ -162,7 +163,12 @@ fn validate_tree(path: &Path, level_idx: usize, info: &LevelInfo, nodes: &[Node]
     while let Some((i, depth)) = stack.pop() {
         visited += 1;
         if visited > nodes.len() {
-            return Err(invalid(path, sec, &format!("level {level_idx} node {i} first"), "nodes are shared between parents".into()));
+            return Err(invalid(
+                path,
+                sec,
+                &format!("level {level_idx} node {i} first"),
+                "nodes are shared between parents".into(),
+            ));
         }
         max_depth = max_depth.max(depth);
         let n = &nodes[i];
@@ -228,7 +234,12 @@ fn validate_tree(path: &Path, level_idx: usize, info: &LevelInfo, nodes: &[Node]
         ));
     }
     if next_elem != n_elements {
-        return Err(invalid(path, sec, &format!("level {level_idx} leaves"), format!("cover {next_elem} of {n_elements} elements")));
+        return Err(invalid(
+            path,
+            sec,
+            &format!("level {level_idx} leaves"),
+            format!("cover {next_elem} of {n_elements} elements"),
+        ));
     }
     if !nodes.is_empty() && info.depth != max_depth {
         return Err(invalid(

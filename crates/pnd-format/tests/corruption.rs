@@ -53,7 +53,8 @@ fn open_all_ways(bytes: &[u8]) -> bool {
     for verify_checksums in [true, false] {
         if let Ok(m) = Mixture::from_bytes("mutant.pnd", bytes, &OpenOptions { verify_checksums }) {
             any_ok = true;
-            let total: f64 = m.level_views().map(|l| l.elements.iter().map(|e| e.weight()).sum::<f64>() + l.nodes.len() as f64).sum();
+            let total: f64 =
+                m.level_views().map(|l| l.elements.iter().map(|e| e.weight()).sum::<f64>() + l.nodes.len() as f64).sum();
             assert!(total.is_finite());
         }
     }
@@ -75,7 +76,8 @@ enum Mutation {
 }
 
 fn mutation() -> impl Strategy<Value = Mutation> {
-    let absurd = prop_oneof![Just(0u64), Just(1), Just(63), Just(64), Just(u32::MAX as u64), Just(u64::MAX), Just(1 << 40), any::<u64>()];
+    let absurd =
+        prop_oneof![Just(0u64), Just(1), Just(63), Just(64), Just(u32::MAX as u64), Just(u64::MAX), Just(1 << 40), any::<u64>()];
     prop_oneof![
         any::<usize>().prop_map(Mutation::Truncate),
         (any::<usize>(), -2i8..3).prop_map(|(s, d)| Mutation::TruncateAtBoundary(s, d)),
@@ -268,8 +270,10 @@ fn with_arrays(edit: impl FnOnce(&mut [Element], &mut [Node])) -> Result<Mixture
     let mut bytes = valid_file(None);
     let e = common::section(&bytes, SectionKind::Elements);
     let n = common::section(&bytes, SectionKind::Nodes);
-    let mut el: Vec<Element> = bytes[e.offset as usize..(e.offset + e.stored_len) as usize].chunks_exact(52).map(bytemuck::pod_read_unaligned).collect();
-    let mut nodes: Vec<Node> = bytes[n.offset as usize..(n.offset + n.stored_len) as usize].chunks_exact(40).map(bytemuck::pod_read_unaligned).collect();
+    let mut el: Vec<Element> =
+        bytes[e.offset as usize..(e.offset + e.stored_len) as usize].chunks_exact(52).map(bytemuck::pod_read_unaligned).collect();
+    let mut nodes: Vec<Node> =
+        bytes[n.offset as usize..(n.offset + n.stored_len) as usize].chunks_exact(40).map(bytemuck::pod_read_unaligned).collect();
     edit(&mut el, &mut nodes);
     put(&mut bytes, e.offset as usize, bytemuck::cast_slice(&el));
     put(&mut bytes, n.offset as usize, bytemuck::cast_slice(&nodes));

@@ -5,7 +5,12 @@ mod common;
 use pnd_format::*;
 use proptest::prelude::*;
 
-fn write(dir: &std::path::Path, name: &str, m: &(Metadata, Vec<Element>, Vec<Node>), zstd_level: Option<i32>) -> std::path::PathBuf {
+fn write(
+    dir: &std::path::Path,
+    name: &str,
+    m: &(Metadata, Vec<Element>, Vec<Node>),
+    zstd_level: Option<i32>,
+) -> std::path::PathBuf {
     let p = dir.join(name);
     write_mixture(&p, &m.0, &m.1, &m.2, &WriteOptions { zstd_level }).unwrap();
     p

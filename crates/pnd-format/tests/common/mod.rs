@@ -44,7 +44,8 @@ pub fn random_element(rng: &mut Rng) -> Element {
 
 /// The box of the element means `elements` (which therefore contains every child's box).
 fn bounds(elements: &[Element]) -> Node {
-    let mut n = Node { u_min: [f32::MAX; 2], u_max: [f32::MIN; 2], s_min: [f32::MAX; 2], s_max: [f32::MIN; 2], first: 0, count: 0 };
+    let mut n =
+        Node { u_min: [f32::MAX; 2], u_max: [f32::MIN; 2], s_min: [f32::MAX; 2], s_max: [f32::MIN; 2], first: 0, count: 0 };
     for e in elements {
         for k in 0..2 {
             n.u_min[k] = n.u_min[k].min(e.u[k]);
