@@ -308,3 +308,33 @@ fn structural_corruptions_name_the_section_and_field() {
     let t = err_text(with_arrays(|_, nodes| nodes[1].u_min[0] -= 1.0));
     assert!(t.contains("node 0 box") && t.contains("child 1"), "{t}");
 }
+
+/// Guards the mutation test's reach: with checksums recomputed, a good share of mutants must get
+/// past the header and table into the metadata, BVH and element checks (or open successfully).
+#[test]
+fn checksum_fixed_mutations_reach_the_structural_checks() {
+    use proptest::strategy::ValueTree;
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let strategy = prop::collection::vec(mutation(), 1..3);
+    let base = valid_file(None);
+    let (mut deep, mut ok, total) = (0, 0, 2000);
+    for _ in 0..total {
+        let mut bytes = base.clone();
+        for m in strategy.new_tree(&mut runner).unwrap().current() {
+            apply(&mut bytes, &m);
+        }
+        fix_checksums(&mut bytes);
+        match Mixture::from_bytes("m.pnd", &bytes, &OpenOptions::default()) {
+            Ok(_) => ok += 1,
+            Err(FormatError::Invalid { section, field, .. })
+                if ["metadata section", "elements section", "nodes section"].contains(&section.as_str())
+                    && !["offset", "raw_len", "kind", "compression", "padding"].contains(&field.as_str()) =>
+            {
+                deep += 1
+            }
+            Err(_) => {}
+        }
+    }
+    println!("{deep} of {total} mutants reached the structural checks, {ok} opened");
+    assert!(deep + ok > total / 10, "{deep} deep, {ok} ok of {total}");
+}

@@ -99,3 +99,27 @@ fn skipping_checksums_accepts_a_changed_but_valid_element_and_reports_it() {
     assert_ne!(trusted.elements()[0].c, m.1[0].c);
     assert!(Mixture::open(&p).unwrap().checksums_verified());
 }
+
+/// The element and node slices of an uncompressed file point into the file's own mapping (read
+/// from /proc/self/maps), so opening copies no array to the heap.
+#[cfg(target_os = "linux")]
+#[test]
+fn uncompressed_arrays_are_used_in_place_from_the_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = common::random_mixture(8, &[3000, 700], 6);
+    let p = write(dir.path(), "mapped.pnd", &m, None).canonicalize().unwrap();
+    let opened = Mixture::open(&p).unwrap();
+    let maps = std::fs::read_to_string("/proc/self/maps").unwrap();
+    let ranges: Vec<(usize, usize)> = maps
+        .lines()
+        .filter(|l| l.ends_with(p.to_str().unwrap()))
+        .map(|l| {
+            let (a, b) = l.split_whitespace().next().unwrap().split_once('-').unwrap();
+            (usize::from_str_radix(a, 16).unwrap(), usize::from_str_radix(b, 16).unwrap())
+        })
+        .collect();
+    let inside = |ptr: usize, len: usize| ranges.iter().any(|&(a, b)| a <= ptr && ptr + len <= b);
+    assert!(opened.is_mapped());
+    assert!(inside(opened.elements().as_ptr() as usize, opened.elements().len() * 52), "{ranges:?}");
+    assert!(inside(opened.nodes().as_ptr() as usize, opened.nodes().len() * 40), "{ranges:?}");
+}
