@@ -13,7 +13,7 @@ use crate::compression::decompress;
 use crate::error::{FormatError, Result};
 use crate::header::Header;
 use crate::table::{invalid, stored};
-use crate::validate::{Checksum, validate, verify_checksum};
+use crate::validate::{Checksum, join_if_large, validate, verify_checksum};
 use crate::{Element, LevelInfo, Metadata, Node};
 
 /// Options for [`Mixture::open_with`].
@@ -132,10 +132,19 @@ impl Mixture {
         let storage = if table.compressed() {
             // Stored bytes are verified before they are decompressed.
             if verify {
-                sums.iter().try_for_each(|c| verify_checksum(path, c))?;
+                let (a, b) = join_if_large(
+                    table.elements.stored_len as usize,
+                    || verify_checksum(path, &sums[0]),
+                    || verify_checksum(path, &sums[1]),
+                );
+                a.and(b)?;
             }
-            let elements = decompress(path, "elements section", sums[0].bytes, &table.elements)?;
-            let nodes = decompress(path, "nodes section", sums[1].bytes, &table.nodes)?;
+            let (elements, nodes) = join_if_large(
+                table.elements.raw_len as usize,
+                || decompress(path, "elements section", sums[0].bytes, &table.elements),
+                || decompress(path, "nodes section", sums[1].bytes, &table.nodes),
+            );
+            let (elements, nodes) = (elements?, nodes?);
             validate(path, &metadata, &elements, &nodes, &[])?;
             Storage::Owned { elements, nodes }
         } else {

@@ -30,10 +30,24 @@ pub(crate) fn verify_checksum(path: &Path, c: &Checksum) -> Result<()> {
     Ok(())
 }
 
+/// Below this many bytes of arrays, work runs on the calling thread: waking the thread pool would
+/// cost more than it saves.
+const PARALLEL_MIN_BYTES: usize = 1 << 20;
+
+/// Runs `a` and `b` in parallel on the rayon pool when `bytes` is large, else one after the other.
+pub(crate) fn join_if_large<A: Send, B: Send>(
+    bytes: usize,
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    if bytes >= PARALLEL_MIN_BYTES { rayon::join(a, b) } else { (a(), b()) }
+}
+
 /// Validates everything and verifies `checksums`, in parallel; the first error found wins.
 pub(crate) fn validate(path: &Path, meta: &Metadata, elements: &[Element], nodes: &[Node], checksums: &[Checksum]) -> Result<()> {
     validate_metadata(path, meta, elements.len() as u64, nodes.len() as u64)?;
-    let (sums, trees) = rayon::join(
+    let (sums, trees) = join_if_large(
+        core::mem::size_of_val(elements) + core::mem::size_of_val(nodes),
         || checksums.iter().try_for_each(|c| verify_checksum(path, c)),
         || {
             meta.levels.iter().enumerate().try_for_each(|(i, l)| {
