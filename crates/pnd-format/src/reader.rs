@@ -65,6 +65,12 @@ pub struct Mixture {
     checksums_verified: bool,
 }
 
+// Renderers share one mixture across threads.
+const _: fn() = || {
+    fn shareable<T: Send + Sync>() {}
+    shareable::<Mixture>();
+};
+
 /// One level's view: its table entry, elements and nodes (node indices and leaf element indices
 /// are relative to these slices).
 #[derive(Clone, Copy, Debug)]
