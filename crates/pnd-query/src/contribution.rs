@@ -1,0 +1,144 @@
+//! One element's contribution to the footprint P-NDF, in closed form.
+//!
+//! The element (see [`pnd_format::Element`]) is `G(u, s) = w · N(u; u_i, Σh) · N(s; s_i + J δu, σr² I)`
+//! with `Σh = Pu⁻¹`, `σr² = 1/τ` and `w` its total weight. Against the footprint `N(u; u_p, P)`
+//! the product of the two u-Gaussians is `N(u_p; u_i, M) · N(u; m, Σ_u)` with
+//! `M = P + Σh`, `m = u_i + Σh M⁻¹ (u_p − u_i)`, `Σ_u = Σh − Σh M⁻¹ Σh` (standard Gaussian product
+//! identity), and integrating the linear-Gaussian conditional over `u` gives
+//!
+//! ```text
+//! ∫ Gp(u) G(u, s) du = W · N(s; μ_s, Σ_s),  W = w · N(u_p; u_i, M),
+//! μ_s = s_i + J Σh M⁻¹ (u_p − u_i),        Σ_s = σr² I + J Σ_u Jᵀ.
+//! ```
+//!
+//! This equals the issue's `c · exp(−½ΔsᵀSΔs − ½dᵀ(P + A⁻¹)⁻¹d)/√det(I + AP)` (docs/algorithms.md §4
+//! shows the algebra) but needs no inverse of `P`, so it stays exact as the footprint shrinks to a
+//! point (`M → Σh`, `Σ_u → 0`). Only `Pu`, `M` and `Σ_s` are inverted, each bounded below by an
+//! element or roughness covariance, so f32 suffices.
+
+use pnd_format::Element;
+
+/// Mahalanobis radius (in `M`) beyond which an element's footprint weight is dropped:
+/// the u-pruning of evaluation *and* sampling. A 2D Gaussian keeps `1 − e^{−R²/2}` = 99.78% of its
+/// mass within R = 3.5.
+pub const R_U: f32 = 3.5;
+/// Mahalanobis radius (in `Σ_s`) at which each element's conditional in `s` is truncated. The
+/// truncated Gaussian is renormalised by `KAPPA`, so pruning in `s` is exact, not approximate.
+pub const R_S: f32 = 4.0;
+/// Mass of a 2D standard Gaussian within radius `R_S`: `1 − e^{−R_S²/2}` (chi-square, 2 dof).
+pub const KAPPA: f32 = 0.999_664_55;
+/// Relative slack on the s-truncation test in evaluation, so that rounding in the sampler (which
+/// draws radii ≤ R_S exactly) can never place a sample where evaluation reads zero.
+pub(crate) const S_TEST: f32 = R_S * R_S * (1.0 + 1e-5);
+const TWO_PI: f32 = core::f32::consts::TAU;
+const FOUR_PI2: f32 = 4.0 * core::f32::consts::PI * core::f32::consts::PI;
+
+/// An element's posterior given the footprint: weight `W` and conditional `N(μ_s, Σ_s)`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Posterior {
+    pub weight: f32,
+    pub mean: [f32; 2],
+    /// Σ_s as (xx, xy, yy).
+    pub cov: [f32; 3],
+}
+
+/// The query's footprint as seen by one element loop: centre (already shifted for wrap) and
+/// covariance, or the whole-period limit (`P → ∞`), where `W = w` and `Σ_u = Σh`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FootprintParams {
+    pub center: [f32; 2],
+    pub cov: [f32; 3],
+    pub whole_period: bool,
+}
+
+/// The posterior of element `e` under footprint `f`, or `None` when the element lies beyond the
+/// u-pruning radius `R_U` (Mahalanobis distance in `M`).
+#[inline(always)]
+pub(crate) fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
+    let p = e.u_prec;
+    let det_pu = p[0] * p[2] - p[1] * p[1];
+    let inv = 1.0 / det_pu;
+    // Σh = Pu⁻¹ by the adjugate.
+    let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
+    let w = FOUR_PI2 * e.c * inv.sqrt() / e.s_prec;
+    let (weight, kex, key, uxx, uxy, uyy) = if f.whole_period {
+        (w, 0.0, 0.0, hxx, hxy, hyy)
+    } else {
+        let (mxx, mxy, myy) = (f.cov[0] + hxx, f.cov[1] + hxy, f.cov[2] + hyy);
+        let det_m = mxx * myy - mxy * mxy;
+        let im = 1.0 / det_m;
+        let ex = f.center[0] - e.u[0];
+        let ey = f.center[1] - e.u[1];
+        // g = M⁻¹ e, q = eᵀ M⁻¹ e.
+        let gx = (myy * ex - mxy * ey) * im;
+        let gy = (mxx * ey - mxy * ex) * im;
+        let q = ex * gx + ey * gy;
+        if !(q <= R_U * R_U) {
+            return None;
+        }
+        let weight = w * (-0.5 * q).exp() * im.sqrt() / TWO_PI;
+        // K = Σh M⁻¹; mean shift K e = Σh g; Σ_u = Σh − K Σh.
+        let (nxx, nxy, nyy) = (myy * im, -mxy * im, mxx * im);
+        let (kxx, kxy, kyx, kyy) =
+            (hxx * nxx + hxy * nxy, hxx * nxy + hxy * nyy, hxy * nxx + hyy * nxy, hxy * nxy + hyy * nyy);
+        let uxx = hxx - (kxx * hxx + kxy * hxy);
+        let uyy = hyy - (kyx * hxy + kyy * hyy);
+        let uxy = hxy - 0.5 * ((kxx * hxy + kxy * hyy) + (kyx * hxx + kyy * hxy));
+        (weight, hxx * gx + hxy * gy, hxy * gx + hyy * gy, uxx, uxy, uyy)
+    };
+    let j = e.jacobian;
+    let sr2 = 1.0 / e.s_prec;
+    // μ_s = s_i + J K e; Σ_s = σr² I + J Σ_u Jᵀ (rows a = (j0, j1), b = (j2, j3)).
+    let mean = [e.s[0] + j[0] * kex + j[1] * key, e.s[1] + j[2] * kex + j[3] * key];
+    let (ax, ay) = (uxx * j[0] + uxy * j[1], uxy * j[0] + uyy * j[1]);
+    let (bx, by) = (uxx * j[2] + uxy * j[3], uxy * j[2] + uyy * j[3]);
+    let cov = [sr2 + j[0] * ax + j[1] * ay, j[2] * ax + j[3] * ay, sr2 + j[2] * bx + j[3] * by];
+    Some(Posterior { weight, mean, cov })
+}
+
+impl Posterior {
+    /// `W · N_trunc(s; μ_s, Σ_s)`: the element's share of D_P at `s`, with the conditional
+    /// truncated at Mahalanobis radius `R_S` and renormalised by `KAPPA`.
+    #[inline(always)]
+    pub fn density(&self, s: [f32; 2]) -> f32 {
+        let [cxx, cxy, cyy] = self.cov;
+        let det = cxx * cyy - cxy * cxy;
+        let dx = s[0] - self.mean[0];
+        let dy = s[1] - self.mean[1];
+        let q = (cyy * dx * dx - 2.0 * cxy * dx * dy + cxx * dy * dy) / det;
+        if !(q <= S_TEST) || !(det > 0.0) {
+            return 0.0;
+        }
+        self.weight * (-0.5 * q).exp() / (TWO_PI * KAPPA * det.sqrt())
+    }
+
+    /// Draws from the truncated conditional with two uniforms: radius from the truncated
+    /// chi-square(2) CDF `ρ² = −2 ln(1 − u1·KAPPA)`, angle `2π u2`, mapped through the Cholesky
+    /// factor of Σ_s.
+    pub fn sample(&self, u1: f32, u2: f32) -> [f32; 2] {
+        let rho = (-2.0 * (1.0 - u1.clamp(0.0, 1.0) * KAPPA).ln()).max(0.0).sqrt().min(R_S);
+        let (sn, cs) = (TWO_PI * u2).sin_cos();
+        let (zx, zy) = (rho * cs, rho * sn);
+        let [cxx, cxy, cyy] = self.cov;
+        let l00 = cxx.max(0.0).sqrt();
+        let l10 = if l00 > 0.0 { cxy / l00 } else { 0.0 };
+        let l11 = (cyy - l10 * l10).max(0.0).sqrt();
+        [self.mean[0] + l00 * zx, self.mean[1] + l10 * zx + l11 * zy]
+    }
+}
+
+/// Per-axis half-extents of everything the element can contribute, used to refit node boxes:
+/// in u, `R_U √Σh_kk`; in s, `R_U g_k + R_S √(σr² + g_k²)` with `g_k² = J_kᵀ Σh J_k`. Any element
+/// passing the u-test has `|μ_s − s_i|_k ≤ R_U g_k` (Cauchy–Schwarz in the `M⁻¹` inner product,
+/// with `Σh M⁻¹ Σh ⪯ Σh`) and `Σ_s,kk ≤ σr² + g_k²` (since `Σ_u ⪯ Σh`), so its truncated
+/// conditional lies inside the s-box.
+pub(crate) fn element_extent(e: &Element) -> ([f32; 2], [f32; 2]) {
+    let p = e.u_prec;
+    let inv = 1.0 / (p[0] * p[2] - p[1] * p[1]);
+    let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
+    let j = e.jacobian;
+    let g2 = |a: f32, b: f32| (a * a * hxx + 2.0 * a * b * hxy + b * b * hyy).max(0.0);
+    let sr2 = 1.0 / e.s_prec;
+    let ext_s = |g2: f32| R_U * g2.sqrt() + R_S * (sr2 + g2).sqrt();
+    ([R_U * hxx.sqrt(), R_U * hyy.sqrt()], [ext_s(g2(j[0], j[1])), ext_s(g2(j[2], j[3]))])
+}

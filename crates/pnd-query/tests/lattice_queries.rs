@@ -1,0 +1,118 @@
+//! Normalization, pruning, and sampling consistency on a hand-built lattice of curved elements
+//! (64² texture, elements every ½ texel, σr = 0.02 or 0.05).
+
+mod common;
+
+use common::{Lattice, Uniforms, chi2_pvalue, integrate};
+use glam::Vec2;
+use pnd_format::WrapMode;
+use pnd_query::{Footprint, QueryOptions};
+
+const W: u32 = 64;
+
+#[test]
+fn pndf_integrates_to_one_from_quarter_texel_to_256_texels_including_edges() {
+    // Large footprints cover the whole texture at level 0 (every element in reach), so they run
+    // on a 16² lattice; the baked multi-level maps are covered in `baked_queries.rs`.
+    let fine = Lattice::new(W, 0.5, 0.02);
+    let coarse = Lattice::new(16, 1.0, 0.02);
+    for (lat, sigmas) in [(&fine, &[0.25f32, 1.0, 4.0][..]), (&coarse, &[0.25, 16.0, 64.0, 256.0][..])] {
+        let v = lat.view(WrapMode::Repeat);
+        for &sigma in sigmas {
+            for c in [[0.5f32, 0.5], [0.0, 0.0], [0.999, 0.3], [-3.2, 7.01]] {
+                let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, lat.width, lat.width);
+                let q = v.query(&fp, &QueryOptions::default()).expect("query");
+                let integral = integrate([0.0, 0.0], 0.45, 100, |s| q.eval(Vec2::from(s)));
+                assert!((integral - 1.0).abs() < 0.02, "σ = {sigma} texels on {}² at {c:?}: ∫D = {integral}", lat.width);
+            }
+        }
+    }
+}
+
+#[test]
+fn bvh_pruning_drops_no_element_contribution() {
+    let lat = Lattice::new(W, 0.5, 0.02);
+    let v = lat.view(WrapMode::Repeat);
+    let mut rng = Uniforms::new(7);
+    for _ in 0..40 {
+        let c = Vec2::new(rng.next() * 1.2 - 0.1, rng.next() * 1.2 - 0.1);
+        let fp = Footprint::anisotropic_texels(c, 0.5 + 6.0 * rng.next(), 0.5 + 3.0 * rng.next(), 3.0 * rng.next(), W, W);
+        let q = v.query(&fp, &QueryOptions::default()).expect("query");
+        for _ in 0..10 {
+            let s = match q.sample(rng.next(), rng.next(), rng.next()) {
+                Some((s, _)) => s,
+                None => continue,
+            };
+            let (fast, full) = (q.eval(s), q.eval_exhaustive(s));
+            assert!((fast - full).abs() <= 1e-5 * full, "BVH {fast} vs exhaustive {full}");
+        }
+    }
+}
+
+#[test]
+fn sample_reports_pdf_equal_to_pdf_of_its_sample() {
+    let lat = Lattice::new(W, 0.5, 0.02);
+    let v = lat.view(WrapMode::Repeat);
+    let mut rng = Uniforms::new(11);
+    let mut n = 0;
+    for sigma in [0.3f32, 2.0, 9.0] {
+        let fp = Footprint::isotropic_texels(Vec2::new(0.02, 0.97), sigma, W, W);
+        let q = v.query(&fp, &QueryOptions::default()).expect("query");
+        for _ in 0..200 {
+            if let Some((s, pdf)) = q.sample(rng.next(), rng.next(), rng.next()) {
+                let again = q.pdf(s);
+                assert!((pdf - again).abs() <= 1e-4 * again, "{pdf} vs {again}");
+                assert!(pdf > 0.0);
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 550);
+}
+
+#[test]
+fn sample_matches_pdf_by_chi_square() {
+    // Chi-square goodness of fit (Mitsuba 3's ChiSquareTest): 40×40 cells over the lobe region,
+    // expected counts from integrating pdf = eval/Z per cell (4×4 midpoints), Šidák-corrected α = 0.01.
+    let lat = Lattice::new(W, 0.5, 0.05);
+    let v = lat.view(WrapMode::Repeat);
+    let cases = [(0.3f32, [0.31f32, 0.62f32]), (1.5, [0.99, 0.01]), (3.0, [0.5, 0.25])];
+    let alpha = 1.0 - (1.0f64 - 0.01).powf(1.0 / cases.len() as f64);
+    let (cells, r, samples) = (40usize, 0.45f32, 100_000usize);
+    let mut rng = Uniforms::new(2024);
+    for (sigma, c) in cases {
+        let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
+        let q = v.query(&fp, &QueryOptions::default()).expect("query");
+        let mut observed = vec![0.0f64; cells * cells + 1];
+        for _ in 0..samples {
+            let cell = match q.sample(rng.next(), rng.next(), rng.next()) {
+                Some((s, _)) => {
+                    let i = ((s.x + r) / (2.0 * r) * cells as f32).floor();
+                    let j = ((s.y + r) / (2.0 * r) * cells as f32).floor();
+                    if (0.0..cells as f32).contains(&i) && (0.0..cells as f32).contains(&j) {
+                        j as usize * cells + i as usize
+                    } else {
+                        cells * cells
+                    }
+                }
+                None => cells * cells,
+            };
+            observed[cell] += 1.0;
+        }
+        let h = 2.0 * r / cells as f32;
+        let z = q.total_weight();
+        let mut expected = vec![0.0f64; cells * cells + 1];
+        let mut inside = 0.0;
+        for j in 0..cells {
+            for i in 0..cells {
+                let cc = [-r + (i as f32 + 0.5) * h, -r + (j as f32 + 0.5) * h];
+                let p = integrate(cc, 0.5 * h, 4, |s| q.eval(Vec2::from(s)) / z);
+                expected[j * cells + i] = p * samples as f64;
+                inside += p;
+            }
+        }
+        expected[cells * cells] = (1.0 - inside).max(0.0) * samples as f64;
+        let p = chi2_pvalue(&observed, &expected);
+        assert!(p > alpha, "σ = {sigma} at {c:?}: chi-square p-value {p} < {alpha}");
+    }
+}
