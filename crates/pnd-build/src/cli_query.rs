@@ -1,12 +1,53 @@
 //! `pnd-build ndf` and `pnd-build bench`: P-NDF queries from the command line.
 
-use std::path::PathBuf;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::Vec2;
+use pnd_format::Mixture;
+use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions, QueryStats};
+use rand_core::{RngCore, SeedableRng};
 
 /// Arguments of `pnd-build ndf`.
 #[derive(Debug, clap::Args)]
 pub struct NdfArgs {
     /// The .pnd file to query.
     pub file: PathBuf,
+    /// Footprint centre in UV, as `U,V`.
+    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
+    pub at: (f32, f32),
+    /// Isotropic footprint standard deviation in level-0 texels (σ_u = S/width, σ_v = S/height).
+    #[arg(long, default_value_t = 1.0)]
+    pub sigma: f32,
+    /// Anisotropic footprint `SX,SY,ANGLE`: standard deviations in texels along axes rotated by
+    /// ANGLE degrees from the texture's x axis (overrides --sigma).
+    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
+    pub aniso: Option<(f32, f32, f32)>,
+    /// `auto` or an absolute level index.
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    pub level: LevelChoice,
+    /// Output image size N (N×N pixels).
+    #[arg(long, default_value_t = 128)]
+    pub size: u32,
+    /// Half-width R of the s-plane square [−R, R]² shown.
+    #[arg(long, default_value_t = 1.0)]
+    pub range: f32,
+    /// Print the query statistics.
+    #[arg(long)]
+    pub stats: bool,
+    /// Output single-channel 32-bit float EXR.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+}
+
+/// Where `bench` draws its query normals from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SMode {
+    /// Drawn by `sample` at the query's footprint.
+    Sampled,
+    /// Uniform in the unit disk.
+    Uniform,
 }
 
 /// Arguments of `pnd-build bench`.
@@ -14,14 +55,209 @@ pub struct NdfArgs {
 pub struct BenchArgs {
     /// The .pnd file to query.
     pub file: PathBuf,
+    /// Isotropic footprint standard deviation in level-0 texels.
+    #[arg(long)]
+    pub sigma: f32,
+    /// Number of queries.
+    #[arg(long, default_value_t = 100_000)]
+    pub queries: u32,
+    /// `auto` or an absolute level index.
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    pub level: LevelChoice,
+    /// How query normals are drawn.
+    #[arg(long = "s", value_enum, default_value_t = SMode::Sampled)]
+    pub s_mode: SMode,
+    /// Seed of the query generator.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print one JSON object (the only output format).
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_floats<const N: usize>(text: &str) -> Result<[f32; N], String> {
+    let parts: Vec<&str> = text.split(',').collect();
+    if parts.len() != N {
+        return Err(format!("expected {N} comma-separated numbers, got {text:?}"));
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.trim().parse::<f32>().map_err(|e| format!("{p:?}: {e}"))?;
+        if !o.is_finite() {
+            return Err(format!("{p:?} is not finite"));
+        }
+    }
+    Ok(out)
+}
+
+fn parse_pair(text: &str) -> Result<(f32, f32), String> {
+    parse_floats::<2>(text).map(|[a, b]| (a, b))
+}
+
+fn parse_triple(text: &str) -> Result<(f32, f32, f32), String> {
+    parse_floats::<3>(text).map(|[a, b, c]| (a, b, c))
+}
+
+/// Parses `auto` or a level index.
+pub fn parse_level(text: &str) -> Result<LevelChoice, String> {
+    if text.eq_ignore_ascii_case("auto") {
+        return Ok(LevelChoice::Auto);
+    }
+    text.parse::<u32>().map(LevelChoice::Forced).map_err(|_| format!("level must be `auto` or a level index, got {text:?}"))
+}
+
+fn open_view(path: &Path) -> Result<(Mixture, u32, u32), String> {
+    let m = Mixture::open(path).map_err(|e| e.to_string())?;
+    let (w, h) = (m.metadata().source.width, m.metadata().source.height);
+    Ok((m, w, h))
+}
+
+/// The s-plane point at pixel `(col, row)` of an N×N image of [−R, R]²: s.x grows to the right,
+/// s.y upwards.
+pub fn pixel_to_s(col: u32, row: u32, n: u32, r: f32) -> Vec2 {
+    let n = n as f32;
+    Vec2::new(-r + 2.0 * r * (col as f32 + 0.5) / n, r - 2.0 * r * (row as f32 + 0.5) / n)
 }
 
 /// Runs `pnd-build ndf`.
-pub fn run_ndf(_args: &NdfArgs) -> Result<(), String> {
-    Err("pnd-build ndf: not implemented yet".into())
+pub fn run_ndf(args: &NdfArgs) -> Result<(), String> {
+    if args.size == 0 || args.size > 8192 {
+        return Err(format!("--size {} must be between 1 and 8192", args.size));
+    }
+    if !(args.range.is_finite() && args.range > 0.0) {
+        return Err(format!("--range {} must be a positive number", args.range));
+    }
+    let (m, w, h) = open_view(&args.file)?;
+    let view = MixtureView::from_mixture(&m).map_err(|e| e.to_string())?;
+    let center = Vec2::new(args.at.0, args.at.1);
+    let fp = match args.aniso {
+        Some((sx, sy, deg)) => {
+            if !(sx >= 0.0 && sy >= 0.0) {
+                return Err(format!("--aniso standard deviations {sx}, {sy} must be non-negative"));
+            }
+            Footprint::anisotropic_texels(center, sx, sy, deg.to_radians(), w, h)
+        }
+        None => {
+            if !(args.sigma.is_finite() && args.sigma >= 0.0) {
+                return Err(format!("--sigma {} must be a non-negative number", args.sigma));
+            }
+            Footprint::isotropic_texels(center, args.sigma, w, h)
+        }
+    };
+    let q = view.query(&fp, &QueryOptions { level: args.level, ..Default::default() }).map_err(|e| e.to_string())?;
+    let n = args.size;
+    let mut stats = QueryStats::default();
+    let mut data = vec![0.0f32; (n * n) as usize];
+    for row in 0..n {
+        for col in 0..n {
+            data[(row * n + col) as usize] = q.eval_with_stats(pixel_to_s(col, row, n, args.range), &mut stats);
+        }
+    }
+    write_exr(&args.output, n, &data)?;
+    if args.stats {
+        let px = (n * n) as f64;
+        println!(
+            "level {}  total weight {:.6}  elements/query {:.2}  nodes/query {:.2}",
+            q.level(),
+            q.total_weight(),
+            stats.elements_evaluated as f64 / px,
+            stats.nodes_visited as f64 / px
+        );
+    }
+    Ok(())
+}
+
+/// Writes an N×N single-channel ("Y") f32 EXR atomically: a temporary file in the target
+/// directory, renamed over `path` once complete.
+pub fn write_exr(path: &Path, n: u32, data: &[f32]) -> Result<(), String> {
+    use exr::prelude::{Image, SpecificChannels, WritableImage};
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let nn = n as usize;
+    let channels =
+        SpecificChannels::build().with_channel("Y").with_pixel_fn(|p: exr::math::Vec2<usize>| (data[p.1 * nn + p.0],));
+    Image::from_channels((nn, nn), channels)
+        .write()
+        .to_buffered(BufWriter::new(tmp.as_file_mut()))
+        .map_err(|e| format!("{}: cannot write EXR: {e}", path.display()))?;
+    tmp.as_file().sync_all().map_err(|e| format!("{}: {e}", path.display()))?;
+    tmp.persist(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(())
+}
+
+/// The measured figures of one `bench` run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchReport {
+    pub level: u32,
+    pub queries: u32,
+    pub ns_per_query: f64,
+    pub elements_per_query: f64,
+    pub nodes_per_query: f64,
+}
+
+/// Runs `bench` on a view: `queries` footprints centred uniformly over [0,1]², each evaluated at
+/// one s (drawn as `s_mode` says; the draws are not timed). Timing covers `query` + `eval`.
+pub fn bench_view(
+    view: &MixtureView<'_>,
+    sigma: f32,
+    queries: u32,
+    level: LevelChoice,
+    s_mode: SMode,
+    seed: u64,
+) -> Result<BenchReport, String> {
+    if !(sigma.is_finite() && sigma >= 0.0) {
+        return Err(format!("--sigma {sigma} must be a non-negative number"));
+    }
+    if queries == 0 {
+        return Err("--queries must be positive".into());
+    }
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let mut uni = || (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
+    let opts = QueryOptions { level, ..Default::default() };
+    let mut work = Vec::with_capacity(queries as usize);
+    let mut used_level = 0;
+    while work.len() < queries as usize {
+        let fp = Footprint::isotropic_texels(Vec2::new(uni(), uni()), sigma, view.width, view.height);
+        let q = view.query(&fp, &opts).map_err(|e| e.to_string())?;
+        used_level = q.level();
+        let s = match s_mode {
+            SMode::Uniform => {
+                let (r, phi) = (uni().sqrt(), std::f32::consts::TAU * uni());
+                Some(Vec2::new(r * phi.cos(), r * phi.sin()))
+            }
+            SMode::Sampled => q.sample(uni(), uni(), uni()).map(|(s, _)| s),
+        };
+        if let Some(s) = s {
+            work.push((fp, s));
+        }
+    }
+    let mut stats = QueryStats::default();
+    let mut sink = 0.0f32;
+    let start = Instant::now();
+    for (fp, s) in &work {
+        let q = view.query(fp, &opts).map_err(|e| e.to_string())?;
+        sink += q.eval_with_stats(*s, &mut stats);
+    }
+    let ns = start.elapsed().as_nanos() as f64;
+    std::hint::black_box(sink);
+    let nq = queries as f64;
+    Ok(BenchReport {
+        level: used_level,
+        queries,
+        ns_per_query: ns / nq,
+        elements_per_query: stats.elements_evaluated as f64 / nq,
+        nodes_per_query: stats.nodes_visited as f64 / nq,
+    })
 }
 
 /// Runs `pnd-build bench`.
-pub fn run_bench(_args: &BenchArgs) -> Result<(), String> {
-    Err("pnd-build bench: not implemented yet".into())
+pub fn run_bench(args: &BenchArgs) -> Result<(), String> {
+    let (m, _, _) = open_view(&args.file)?;
+    let view = MixtureView::from_mixture(&m).map_err(|e| e.to_string())?;
+    let report = bench_view(&view, args.sigma, args.queries, args.level, args.s_mode, args.seed)?;
+    println!("{}", serde_json::to_string(&report).map_err(|e| e.to_string())?);
+    Ok(())
 }
