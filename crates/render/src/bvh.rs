@@ -1,1 +1,267 @@
-//! bvh
+//! Triangle geometry and its acceleration structure: an 8-wide compressed-wide BVH from `obvhs`
+//! with our own watertight ray–triangle test, closest-hit and shadow (any-hit) queries, and the
+//! construction of a [`SurfaceInteraction`] from a hit.
+
+use std::time::Duration;
+
+use glam::{Vec2, Vec3, Vec3A};
+use obvhs::{BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, ray::RayHit, triangle::Triangle as BvhTri};
+
+use crate::geometry::{Frame, Ray, SurfaceInteraction};
+use crate::scene::Mesh;
+
+/// A closest hit: distance, triangle (in [`Accel`] order) and barycentrics of vertices 1 and 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    pub t: f32,
+    pub prim: u32,
+    pub b1: f32,
+    pub b2: f32,
+}
+
+/// Per-ray constants of the watertight test (Woop, Benthin, Wald 2013, "Watertight
+/// Ray/Triangle Intersection", JCGT 2(1), Fig. 1): the axis permutation making `kz` the
+/// dominant direction axis, and the shear taking the direction to +z.
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightRay {
+    origin: Vec3,
+    k: [usize; 3],
+    shear: Vec3,
+}
+
+impl WatertightRay {
+    pub fn new(origin: Vec3, d: Vec3) -> Self {
+        let a = d.abs();
+        let kz = if a.x > a.y { if a.x > a.z { 0 } else { 2 } } else if a.y > a.z { 1 } else { 2 };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let shear = Vec3::new(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
+        WatertightRay { origin, k: [kx, ky, kz], shear }
+    }
+
+    /// The hit distance in `(tmin, tmax)` and the barycentrics `(b0, b1, b2)`, or `None`.
+    /// Edge functions that round to exactly zero are recomputed in f64 (paper, Sec. 3), which
+    /// makes shared edges watertight.
+    #[inline]
+    pub fn intersect(&self, v0: Vec3, v1: Vec3, v2: Vec3, tmin: f32, tmax: f32) -> Option<(f32, [f32; 3])> {
+        let [kx, ky, kz] = self.k;
+        let (sx, sy, sz) = (self.shear.x, self.shear.y, self.shear.z);
+        let a = v0 - self.origin;
+        let b = v1 - self.origin;
+        let c = v2 - self.origin;
+        let ax = a[kx] - sx * a[kz];
+        let ay = a[ky] - sy * a[kz];
+        let bx = b[kx] - sx * b[kz];
+        let by = b[ky] - sy * b[kz];
+        let cx = c[kx] - sx * c[kz];
+        let cy = c[ky] - sy * c[kz];
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            let e = |px: f32, py: f32, qx: f32, qy: f32| (px as f64 * qy as f64 - py as f64 * qx as f64) as f32;
+            u = e(cx, cy, bx, by);
+            v = e(ax, ay, cx, cy);
+            w = e(bx, by, ax, ay);
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let t_scaled = u * sz * a[kz] + v * sz * b[kz] + w * sz * c[kz];
+        let t = t_scaled / det;
+        if !(t > tmin && t < tmax) {
+            return None;
+        }
+        let inv = 1.0 / det;
+        Some((t, [u * inv, v * inv, w * inv]))
+    }
+}
+
+/// Scene triangles in BVH order with the acceleration structure over them.
+#[derive(Debug)]
+pub struct Accel {
+    bvh: Option<CwBvh>,
+    /// Vertex positions per triangle, in BVH leaf order (`bvh.primitive_indices` applied).
+    tris: Vec<[Vec3; 3]>,
+    /// (mesh, triangle) for each entry of `tris`.
+    refs: Vec<(u32, u32)>,
+    bounds: (Vec3, Vec3),
+}
+
+impl Accel {
+    /// Builds the BVH over all triangles of `meshes` (`BvhBuildParams::medium_build`). Triangles
+    /// with non-finite vertices are left out.
+    pub fn build(meshes: &[Mesh]) -> Self {
+        Self::build_with(meshes, BvhBuildParams::medium_build())
+    }
+
+    pub fn build_with(meshes: &[Mesh], params: BvhBuildParams) -> Self {
+        let mut input = Vec::new();
+        let mut refs_in = Vec::new();
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for (mi, mesh) in meshes.iter().enumerate() {
+            for (ti, tri) in mesh.triangles.iter().enumerate() {
+                let Some(p) = tri.v.iter().map(|&i| mesh.positions.get(i as usize).copied()).collect::<Option<Vec<_>>>()
+                else {
+                    continue;
+                };
+                if !p.iter().all(|v| v.is_finite()) {
+                    continue;
+                }
+                for v in &p {
+                    lo = lo.min(*v);
+                    hi = hi.max(*v);
+                }
+                input.push([p[0], p[1], p[2]]);
+                refs_in.push((mi as u32, ti as u32));
+            }
+        }
+        if input.is_empty() {
+            return Accel { bvh: None, tris: Vec::new(), refs: Vec::new(), bounds: (Vec3::ZERO, Vec3::ZERO) };
+        }
+        let bvh_tris: Vec<BvhTri> =
+            input.iter().map(|p| BvhTri { v0: Vec3A::from(p[0]), v1: Vec3A::from(p[1]), v2: Vec3A::from(p[2]) }).collect();
+        let mut build_time = Duration::ZERO;
+        let bvh = build_cwbvh_from_tris(&bvh_tris, params, &mut build_time);
+        let tris = bvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
+        let refs = bvh.primitive_indices.iter().map(|&i| refs_in[i as usize]).collect();
+        Accel { bvh: Some(bvh), tris, refs, bounds: (lo, hi) }
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Axis-aligned bounds of all triangles (zero for an empty scene).
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.bounds
+    }
+
+    /// The closest hit with `t < tmax`.
+    pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        let bvh = self.bvh.as_ref()?;
+        let wt = WatertightRay::new(ray.origin, ray.direction);
+        let mut best: Option<Hit> = None;
+        let obvhs_ray = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
+        let mut hit = RayHit::none();
+        bvh.ray_traverse(obvhs_ray, &mut hit, |r, id| {
+            let [v0, v1, v2] = self.tris[id];
+            match wt.intersect(v0, v1, v2, 0.0, r.tmax) {
+                Some((t, b)) => {
+                    best = Some(Hit { t, prim: id as u32, b1: b[1], b2: b[2] });
+                    t
+                }
+                None => f32::INFINITY,
+            }
+        });
+        best
+    }
+
+    /// Whether anything lies on the ray in `(0, tmax)` (early-out traversal).
+    pub fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
+        let Some(bvh) = self.bvh.as_ref() else { return false };
+        let wt = WatertightRay::new(ray.origin, ray.direction);
+        let obvhs_ray = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
+        !bvh.ray_traverse_miss(obvhs_ray, |r, id| {
+            let [v0, v1, v2] = self.tris[id];
+            wt.intersect(v0, v1, v2, 0.0, r.tmax).map_or(f32::INFINITY, |(t, _)| t)
+        })
+    }
+
+    /// The surface interaction at `hit` (pbrt-v4 `Triangle::InteractionFromIntersection`):
+    /// ∂p/∂u, ∂p/∂v from the UV parameterisation (pbrt's default (0,0), (1,0), (1,1) when the
+    /// triangle has no UVs or a degenerate one), shading normal interpolated from the corner
+    /// normals, geometric normal turned to its side, and the ray-differential footprint.
+    pub fn interaction(&self, meshes: &[Mesh], ray: &Ray, hit: &Hit) -> SurfaceInteraction {
+        let (mi, ti) = self.refs[hit.prim as usize];
+        let mesh = &meshes[mi as usize];
+        let tri = &mesh.triangles[ti as usize];
+        let [p0, p1, p2] = self.tris[hit.prim as usize];
+        let b = [1.0 - hit.b1 - hit.b2, hit.b1, hit.b2];
+        let uvs = tri
+            .uv
+            .and_then(|iu| Some([*mesh.uvs.get(iu[0] as usize)?, *mesh.uvs.get(iu[1] as usize)?, *mesh.uvs.get(iu[2] as usize)?]))
+            .unwrap_or([Vec2::ZERO, Vec2::X, Vec2::ONE]);
+        let p = p0 * b[0] + p1 * b[1] + p2 * b[2];
+        let uv = uvs[0] * b[0] + uvs[1] * b[1] + uvs[2] * b[2];
+        let ng_raw = (p0 - p2).cross(p1 - p2);
+        let mut ng = ng_raw.normalize_or(Vec3::Z);
+        let (duv02, duv12) = (uvs[0] - uvs[2], uvs[1] - uvs[2]);
+        let (dp02, dp12) = (p0 - p2, p1 - p2);
+        let det = duv02.x * duv12.y - duv02.y * duv12.x;
+        let (mut dpdu, mut dpdv) = (Vec3::ZERO, Vec3::ZERO);
+        let mut degenerate = det.abs() < 1e-12;
+        if !degenerate {
+            let inv = 1.0 / det;
+            dpdu = (duv12.y * dp02 - duv02.y * dp12) * inv;
+            dpdv = (duv02.x * dp12 - duv12.x * dp02) * inv;
+            degenerate = !(dpdu.cross(dpdv).length_squared() > 0.0) || !dpdu.is_finite() || !dpdv.is_finite();
+        }
+        if degenerate {
+            let f = Frame::from_normal(ng);
+            dpdu = f.t;
+            dpdv = f.b;
+        }
+        let (ns, dndu, dndv) = match mesh.normals.get(ti as usize) {
+            Some(n) if n.iter().all(|v| v.is_finite()) => {
+                let ns = (n[0] * b[0] + n[1] * b[1] + n[2] * b[2]).normalize_or(ng);
+                let (dn1, dn2) = (n[0] - n[2], n[1] - n[2]);
+                if det.abs() < 1e-12 {
+                    (ns, Vec3::ZERO, Vec3::ZERO)
+                } else {
+                    let inv = 1.0 / det;
+                    let dndu = (duv12.y * dn1 - duv02.y * dn2) * inv;
+                    let dndv = (duv02.x * dn2 - duv12.x * dn1) * inv;
+                    if dndu.is_finite() && dndv.is_finite() { (ns, dndu, dndv) } else { (ns, Vec3::ZERO, Vec3::ZERO) }
+                }
+            }
+            _ => (ng, Vec3::ZERO, Vec3::ZERO),
+        };
+        if ng.dot(ns) < 0.0 {
+            ng = -ng;
+        }
+        let mut si = SurfaceInteraction {
+            p,
+            n_geometric: ng,
+            shading: Frame::from_normal_tangent(ns, dpdu),
+            uv,
+            dpdu,
+            dpdv,
+            dndu,
+            dndv,
+            wo: -ray.direction,
+            dpdx: Vec3::ZERO,
+            dpdy: Vec3::ZERO,
+            duvdx: Vec2::ZERO,
+            duvdy: Vec2::ZERO,
+            has_differentials: false,
+            material: tri.material,
+            mesh: mi,
+            triangle: ti,
+        };
+        si.compute_differentials(ray);
+        si
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn watertight_test_hits_inside_and_misses_outside() {
+        let wt = WatertightRay::new(Vec3::new(0.25, 0.25, 1.0), -Vec3::Z);
+        let (t, b) = wt.intersect(Vec3::ZERO, Vec3::X, Vec3::Y, 0.0, 10.0).unwrap();
+        assert!((t - 1.0).abs() < 1e-6);
+        assert!((b[1] - 0.25).abs() < 1e-6 && (b[2] - 0.25).abs() < 1e-6);
+        let wt = WatertightRay::new(Vec3::new(0.75, 0.75, 1.0), -Vec3::Z);
+        assert!(wt.intersect(Vec3::ZERO, Vec3::X, Vec3::Y, 0.0, 10.0).is_none());
+    }
+}

@@ -1,1 +1,119 @@
-//! film
+//! The image being rendered and its output: linear RGB pixels, sRGB-encoded PNG with an exposure,
+//! linear float EXR, both written atomically (temporary file in the target folder, then rename).
+
+use std::io::BufWriter;
+use std::path::Path;
+
+use glam::Vec3;
+use image::{ImageFormat, Rgb32FImage, RgbImage};
+
+/// A linear RGB image, row-major from the top-left pixel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Vec3>,
+}
+
+/// Errors writing an image.
+#[derive(Debug, thiserror::Error)]
+pub enum FilmError {
+    #[error("cannot write {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("cannot encode {path}: {source}")]
+    Encode { path: String, source: image::ImageError },
+}
+
+/// The sRGB transfer function (IEC 61966-2-1).
+pub fn linear_to_srgb(x: f32) -> f32 {
+    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+}
+
+impl Film {
+    pub fn new(width: u32, height: u32) -> Self {
+        Film { width, height, pixels: vec![Vec3::ZERO; width as usize * height as usize] }
+    }
+
+    pub fn get(&self, x: u32, y: u32) -> Vec3 {
+        self.pixels[(y * self.width + x) as usize]
+    }
+
+    /// Mean of all pixel values (per channel).
+    pub fn mean(&self) -> Vec3 {
+        self.pixels.iter().copied().sum::<Vec3>() / self.pixels.len().max(1) as f32
+    }
+
+    /// 8-bit sRGB: each channel multiplied by 2^exposure, clamped to [0, 1], sRGB-encoded.
+    pub fn to_srgb8(&self, exposure: f32) -> RgbImage {
+        let scale = 2f32.powf(exposure);
+        let mut img = RgbImage::new(self.width, self.height);
+        for (i, p) in img.pixels_mut().enumerate() {
+            let c = self.pixels[i] * scale;
+            let enc = |v: f32| (linear_to_srgb(if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 }) * 255.0 + 0.5) as u8;
+            p.0 = [enc(c.x), enc(c.y), enc(c.z)];
+        }
+        img
+    }
+
+    pub fn to_rgb32f(&self) -> Rgb32FImage {
+        let mut img = Rgb32FImage::new(self.width, self.height);
+        for (i, p) in img.pixels_mut().enumerate() {
+            p.0 = self.pixels[i].to_array();
+        }
+        img
+    }
+
+    /// Writes the sRGB PNG atomically.
+    pub fn write_png(&self, path: &Path, exposure: f32) -> Result<(), FilmError> {
+        let img = self.to_srgb8(exposure);
+        write_atomic(path, |w| img.write_to(w, ImageFormat::Png))
+    }
+
+    /// Writes the linear float EXR atomically.
+    pub fn write_exr(&self, path: &Path) -> Result<(), FilmError> {
+        let img = self.to_rgb32f();
+        write_atomic(path, |w| img.write_to(w, ImageFormat::OpenExr))
+    }
+}
+
+fn write_atomic(
+    path: &Path,
+    encode: impl FnOnce(&mut BufWriter<&mut std::fs::File>) -> Result<(), image::ImageError>,
+) -> Result<(), FilmError> {
+    let name = path.display().to_string();
+    let io = |source| FilmError::Io { path: name.clone(), source };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(io)?;
+    {
+        let mut w = BufWriter::new(tmp.as_file_mut());
+        encode(&mut w).map_err(|source| FilmError::Encode { path: name.clone(), source })?;
+        std::io::Write::flush(&mut w).map_err(io)?;
+    }
+    tmp.as_file().sync_all().map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_and_exr_round_trip_through_the_image_crate() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut film = Film::new(3, 2);
+        film.pixels[1] = Vec3::new(0.5, 2.0, 0.0);
+        let png = dir.path().join("a.png");
+        let exr = dir.path().join("a.exr");
+        film.write_png(&png, 0.0).unwrap();
+        film.write_exr(&exr).unwrap();
+        let back = image::open(&png).unwrap().to_rgb8();
+        assert_eq!(back.get_pixel(1, 0).0, [188, 255, 0]);
+        let back = image::open(&exr).unwrap().to_rgb32f();
+        assert_eq!(back.get_pixel(1, 0).0, [0.5, 2.0, 0.0]);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "no temporary files left");
+    }
+}

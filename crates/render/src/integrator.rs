@@ -1,1 +1,377 @@
-//! integrator
+//! Unidirectional path tracing with next-event estimation and BSDF sampling combined by
+//! multiple importance sampling (Veach 1997, ch. 9; structure of pbrt-v4's `PathIntegrator`).
+//!
+//! Determinism: each camera sample draws from its own stream ([`SampleStream`], keyed by seed,
+//! frame, pixel and sample index) and each pixel sums its samples in order, so the image is
+//! bit-identical for any thread count or tile schedule.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use glam::{Affine3A, Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::bsdf::{Bsdf, LobeKind, ShadingContext};
+use crate::bvh::Accel;
+use crate::camera::PinholeCamera;
+use crate::film::Film;
+use crate::geometry::{Ray, offset_origin, power_heuristic};
+use crate::light::{LightSet, SphereLight};
+use crate::sampler::{PixelPattern, SampleStream, pixel_offset};
+use crate::scene::{Material, Mesh, Scene};
+
+/// How direct light is estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Strategy {
+    /// Light sampling and BSDF sampling weighted by the power heuristic (β = 2).
+    #[default]
+    Mis,
+    /// Light sampling only (`--no-mis`): emitters hit by BSDF-sampled rays are ignored after
+    /// the camera vertex.
+    LightOnly,
+    /// BSDF sampling only: no next-event estimation (for convergence tests).
+    BsdfOnly,
+}
+
+/// Everything that controls a render.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub pattern: PixelPattern,
+    /// Maximum number of scattering events on a path (1 = direct lighting).
+    pub max_depth: u32,
+    /// Only direct lighting (same as `max_depth = 1`).
+    pub direct_only: bool,
+    pub strategy: Strategy,
+    /// Radius of the spherical lights replacing omni lights; `None` = 1% of the diagonal of the
+    /// scene's bounding box.
+    pub light_radius: Option<f32>,
+    pub ior: f32,
+    /// Clamp each sample's radiance to this maximum channel value (biased; off by default).
+    pub clamp: Option<f32>,
+    pub seed: u64,
+    /// Side of the square image tiles scheduled on the thread pool.
+    pub tile_size: u32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 640,
+            height: 480,
+            spp: 16,
+            pattern: PixelPattern::Jitter,
+            max_depth: 8,
+            direct_only: false,
+            strategy: Strategy::Mis,
+            light_radius: None,
+            ior: 1.5,
+            clamp: None,
+            seed: 0,
+            tile_size: 16,
+        }
+    }
+}
+
+/// Counters of a finished render.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RenderStats {
+    pub samples: u64,
+    /// Closest-hit and shadow rays traced.
+    pub rays: u64,
+    /// Samples whose radiance was not finite (dropped; a correct renderer reports 0).
+    pub nonfinite_samples: u64,
+}
+
+/// The scene at one frame, ready to trace: posed meshes, BVH, lights and camera.
+#[derive(Debug)]
+pub struct FrameScene {
+    pub meshes: Vec<Mesh>,
+    pub materials: Vec<Material>,
+    pub accel: Accel,
+    pub lights: LightSet,
+    pub camera: PinholeCamera,
+    pub frame: u32,
+    /// Notes about defaults that were applied (no camera, no lights).
+    pub warnings: Vec<String>,
+}
+
+fn transform_mesh(mesh: &Mesh, xf: Affine3A) -> Mesh {
+    let mut m = mesh.clone();
+    m.motion = None;
+    for p in &mut m.positions {
+        *p = xf.transform_point3(*p);
+    }
+    let normal_m = xf.matrix3.inverse().transpose();
+    if normal_m.is_finite() {
+        for n in m.normals.iter_mut().flatten() {
+            *n = (normal_m * glam::Vec3::from(*n)).normalize_or(*n);
+        }
+    }
+    m
+}
+
+impl FrameScene {
+    /// Poses `scene` at `frame` (applying each node's [`crate::scene::Motion`]) and builds the
+    /// BVH, the lights and the camera for the settings' resolution.
+    pub fn new(scene: &Scene, frame: u32, settings: &RenderSettings) -> Self {
+        let f = frame as f32;
+        let meshes: Vec<Mesh> = scene
+            .meshes
+            .iter()
+            .map(|m| match &m.motion {
+                Some(mo) => transform_mesh(m, mo.transform_at(f)),
+                None => m.clone(),
+            })
+            .collect();
+        let accel = Accel::build(&meshes);
+        let (lo, hi) = accel.bounds();
+        let diag = (hi - lo).length();
+        let mut warnings = Vec::new();
+        let radius = settings.light_radius.filter(|r| r.is_finite() && *r > 0.0).unwrap_or(0.01 * diag.max(1e-3));
+        let spheres: Vec<SphereLight> = scene
+            .lights
+            .iter()
+            .map(|l| {
+                let pos = l.motion.as_ref().map_or(l.position, |m| m.transform_at(f).transform_point3(l.position));
+                SphereLight::from_intensity(pos, radius, l.color * l.intensity)
+            })
+            .filter(|s| s.center.is_finite() && s.radiance.is_finite())
+            .collect();
+        let lights = LightSet::new(spheres, scene.background, 0.5 * diag.max(1e-3));
+        if !lights.has_emitters() {
+            warnings.push("scene has no lights and a black background: the image will be black".into());
+        }
+        let camera = match &scene.camera {
+            Some(c) => {
+                let mut c = c.clone();
+                if let Some(m) = &c.motion {
+                    c.position = m.transform_at(f).transform_point3(c.position);
+                }
+                PinholeCamera::from_scene(&c, settings.width, settings.height)
+            }
+            None => {
+                warnings.push("scene has no camera: using the default front camera (45°, looking along +y)".into());
+                PinholeCamera::default_for_bounds(lo, hi, settings.width, settings.height)
+            }
+        };
+        FrameScene { meshes, materials: scene.materials.clone(), accel, lights, camera, frame, warnings }
+    }
+}
+
+/// Per-thread ray counter flushed per tile.
+struct Counters {
+    rays: u64,
+    nonfinite: u64,
+}
+
+/// The path tracer over a posed scene.
+#[derive(Debug)]
+pub struct Integrator<'a> {
+    pub scene: &'a FrameScene,
+    pub settings: &'a RenderSettings,
+    ctx: ShadingContext,
+    default_material: Material,
+}
+
+impl<'a> Integrator<'a> {
+    pub fn new(scene: &'a FrameScene, settings: &'a RenderSettings) -> Self {
+        Integrator { scene, settings, ctx: ShadingContext { ior: settings.ior }, default_material: Material::default() }
+    }
+
+    fn max_depth(&self) -> u32 {
+        if self.settings.direct_only { 1 } else { self.settings.max_depth }
+    }
+
+    /// Whether the segment from `o` along `w` of length `dist` is blocked by geometry or by a
+    /// light sphere other than `target`.
+    fn occluded(&self, o: Vec3, w: Vec3, dist: f32, target: Option<usize>, c: &mut Counters) -> bool {
+        c.rays += 1;
+        let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
+        if let Some((j, _)) = self.scene.lights.intersect(o, w, tmax)
+            && Some(j) != target
+        {
+            return true;
+        }
+        self.scene.accel.occluded(&Ray::new(o, w), tmax)
+    }
+
+    /// Radiance arriving along the camera ray `ray` (one path sample).
+    fn li(&self, mut ray: Ray, stream: &mut SampleStream, c: &mut Counters) -> Vec3 {
+        let strategy = self.settings.strategy;
+        let lights = &self.scene.lights;
+        let env_index = lights.spheres.len();
+        let mut l = Vec3::ZERO;
+        let mut beta = Vec3::ONE;
+        let mut depth = 0u32;
+        let mut prev_pdf = 0.0f32;
+        let mut prev_p = ray.origin;
+        loop {
+            c.rays += 1;
+            let hit = self.scene.accel.intersect(&ray, f32::INFINITY);
+            let t_geo = hit.map_or(f32::INFINITY, |h| h.t);
+            // Emission found by the camera ray or a BSDF-sampled ray.
+            let emitted = match lights.intersect(ray.origin, ray.direction, t_geo) {
+                Some((i, _)) => Some((i, lights.spheres[i].radiance)),
+                None if hit.is_none() => Some((env_index, lights.background)),
+                None => None,
+            };
+            if let Some((i, le)) = emitted {
+                if le != Vec3::ZERO {
+                    let weight = if depth == 0 {
+                        1.0
+                    } else {
+                        match strategy {
+                            Strategy::BsdfOnly => 1.0,
+                            Strategy::LightOnly => 0.0,
+                            Strategy::Mis => {
+                                let pl = if i == env_index {
+                                    1.0 / (4.0 * std::f32::consts::PI)
+                                } else {
+                                    lights.spheres[i].pdf(prev_p, ray.direction)
+                                };
+                                power_heuristic(prev_pdf, lights.selection_pdf(i) * pl)
+                            }
+                        }
+                    };
+                    l += beta * le * weight;
+                }
+                break;
+            }
+            let Some(hit) = hit else { break };
+            let si = self.scene.accel.interaction(&self.scene.meshes, &ray, &hit);
+            let material = self.scene.materials.get(si.material as usize).unwrap_or(&self.default_material);
+            let bsdf = Bsdf::at(material, &si, &self.ctx);
+            if depth == self.max_depth() || bsdf.is_black() {
+                break;
+            }
+            depth += 1;
+            let wo = si.wo;
+
+            // Next-event estimation: one emitter chosen by power, its visible cap sampled.
+            let u_light = stream.next_1d();
+            let u_ls = stream.next_2d();
+            if strategy != Strategy::BsdfOnly
+                && let Some(i) = lights.choose(u_light)
+            {
+                let sel = lights.selection_pdf(i);
+                let ls = if i == env_index { Some(lights.sample_environment(u_ls)) } else { lights.spheres[i].sample(si.p, u_ls) };
+                if let Some(ls) = ls {
+                    let f = bsdf.f(wo, ls.wi) * ls.wi.dot(bsdf.frame.n).abs();
+                    if f != Vec3::ZERO && ls.pdf > 0.0 {
+                        let o = offset_origin(si.p, si.n_geometric, ls.wi);
+                        let target = (i != env_index).then_some(i);
+                        if !self.occluded(o, ls.wi, ls.dist, target, c) {
+                            let pl = sel * ls.pdf;
+                            let w = if strategy == Strategy::Mis { power_heuristic(pl, bsdf.pdf(wo, ls.wi)) } else { 1.0 };
+                            l += beta * f * ls.radiance * (w / pl);
+                        }
+                    }
+                }
+            }
+
+            // BSDF sampling continues the path.
+            let uc = stream.next_1d();
+            let u = stream.next_3d();
+            let Some(bs) = bsdf.sample_f(wo, uc, u) else { break };
+            beta *= bs.f * (bs.wi.dot(bsdf.frame.n).abs() / bs.pdf);
+            prev_pdf = bs.pdf;
+            prev_p = si.p;
+            let spread = match bs.lobe {
+                LobeKind::Diffuse => 1.0,
+                LobeKind::Glossy | LobeKind::Transmission => (2.0 * bs.roughness).min(1.0),
+            };
+            let mut next = si.spawn(bs.wi);
+            next.differentials = si.bounce_differentials(&ray, bs.wi, bs.eta, spread);
+            ray = next;
+
+            // Russian roulette after three bounces (pbrt-v4): survive with max(β) capped at 1.
+            let u_rr = stream.next_1d();
+            if depth >= 3 {
+                let q = (1.0 - beta.max_element()).max(0.05);
+                if u_rr < q {
+                    break;
+                }
+                beta /= 1.0 - q;
+            }
+            if !beta.is_finite() || beta == Vec3::ZERO {
+                break;
+            }
+        }
+        l
+    }
+
+    /// The mean radiance of pixel (x, y) over `spp` samples.
+    fn render_pixel(&self, x: u32, y: u32, c: &mut Counters) -> Vec3 {
+        let s = self.settings;
+        let mut sum = Vec3::ZERO;
+        for i in 0..s.spp {
+            let off = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
+            let mut stream = SampleStream::new(s.seed, self.scene.frame, (x, y), i);
+            let ray = self.scene.camera.generate_ray(Vec2::new(x as f32, y as f32) + off);
+            let mut li = self.li(ray, &mut stream, c);
+            if !li.is_finite() {
+                c.nonfinite += 1;
+                li = Vec3::ZERO;
+            }
+            if let Some(m) = s.clamp {
+                let mx = li.max_element();
+                if mx > m {
+                    li *= m / mx;
+                }
+            }
+            sum += li;
+        }
+        sum / s.spp.max(1) as f32
+    }
+
+    /// Renders the image, calling `progress(pixels)` after each tile.
+    pub fn render(&self, progress: &(dyn Fn(u64) + Sync)) -> (Film, RenderStats) {
+        let s = self.settings;
+        let (w, h) = (self.scene.camera.width, self.scene.camera.height);
+        let ts = s.tile_size.max(1);
+        let tiles: Vec<(u32, u32)> = (0..h.div_ceil(ts)).flat_map(|ty| (0..w.div_ceil(ts)).map(move |tx| (tx, ty))).collect();
+        let rays = AtomicU64::new(0);
+        let nonfinite = AtomicU64::new(0);
+        let done: Vec<(u32, u32, Vec<Vec3>)> = tiles
+            .par_iter()
+            .map(|&(tx, ty)| {
+                let mut c = Counters { rays: 0, nonfinite: 0 };
+                let (x0, y0) = (tx * ts, ty * ts);
+                let (x1, y1) = ((x0 + ts).min(w), (y0 + ts).min(h));
+                let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+                for y in y0..y1 {
+                    for x in x0..x1 {
+                        px.push(self.render_pixel(x, y, &mut c));
+                    }
+                }
+                rays.fetch_add(c.rays, Ordering::Relaxed);
+                nonfinite.fetch_add(c.nonfinite, Ordering::Relaxed);
+                progress(px.len() as u64);
+                (tx, ty, px)
+            })
+            .collect();
+        let mut film = Film::new(w, h);
+        for (tx, ty, px) in done {
+            let (x0, y0) = (tx * ts, ty * ts);
+            let tw = (x0 + ts).min(w) - x0;
+            for (k, v) in px.into_iter().enumerate() {
+                let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
+                film.pixels[(y * w + x) as usize] = v;
+            }
+        }
+        let stats = RenderStats {
+            samples: w as u64 * h as u64 * s.spp as u64,
+            rays: rays.into_inner(),
+            nonfinite_samples: nonfinite.into_inner(),
+        };
+        (film, stats)
+    }
+}
+
+/// Poses `scene` at `frame` and renders it (no progress reporting).
+pub fn render_frame(scene: &Scene, frame: u32, settings: &RenderSettings) -> (Film, RenderStats) {
+    let fs = FrameScene::new(scene, frame, settings);
+    Integrator::new(&fs, settings).render(&|_| {})
+}

@@ -1,4 +1,11 @@
+//! The `render` binary: parse arguments, run, report errors.
+
+use clap::Parser;
+
 fn main() {
-    eprintln!("render: not implemented yet");
-    std::process::exit(2);
+    let cli = render::cli::Cli::parse();
+    if let Err(e) = render::cli::run(cli) {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
 }

@@ -1,1 +1,197 @@
-//! bsdf
+//! The BSDF at a surface point: the material's lobes in a shading frame, built per hit by
+//! [`Bsdf::at`] from (material, interaction, context) — the one place where a material becomes
+//! a scattering function, so footprint-dependent materials plug in here.
+//!
+//! Interface after pbrt-v4's `BSDF`: world-space [`Bsdf::f`], [`Bsdf::sample_f`] (explicit
+//! uniforms in, `Option` out, never NaN) and [`Bsdf::pdf`], the exact density of `sample_f`.
+
+mod lobes;
+
+pub use lobes::{
+    CoupledDiffuse, LobeSample, MicrofacetReflection, RoughDielectric, fr_dielectric, reflect, refract,
+    sample_cosine_hemisphere, schlick,
+};
+
+use glam::Vec3;
+
+use crate::geometry::{Frame, SurfaceInteraction};
+use crate::ndf::{Beckmann, Ndf};
+use crate::scene::Material;
+
+/// Renderer-wide settings a material needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadingContext {
+    /// Index of refraction of transparent materials (`--ior`).
+    pub ior: f32,
+}
+
+impl Default for ShadingContext {
+    fn default() -> Self {
+        ShadingContext { ior: 1.5 }
+    }
+}
+
+/// Which lobe produced a sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LobeKind {
+    Diffuse,
+    Glossy,
+    Transmission,
+}
+
+/// A sampled scattering event.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BsdfSample {
+    pub wi: Vec3,
+    /// The full BSDF value f(ωo, ωi) (all lobes).
+    pub f: Vec3,
+    /// The full mixture density of ωi.
+    pub pdf: f32,
+    /// Relative index of refraction along ωi when the sample refracted.
+    pub eta: Option<f32>,
+    pub lobe: LobeKind,
+    /// The roughness of the sampled lobe (1 for diffuse), for widening ray differentials.
+    pub roughness: f32,
+}
+
+/// 3ds Max glossiness to Beckmann roughness: a Blinn–Phong exponent n = 2^(10·shine) (Max's
+/// glossiness slider spans exponents 1 to 1024), matched to Beckmann by α = √(2/(n + 2))
+/// (Walter et al. 2007, Sec. 5.2).
+pub fn shine_to_alpha(shine: f32) -> f32 {
+    let n = 2f32.powf(10.0 * shine.clamp(0.0, 1.0));
+    (2.0 / (n + 2.0)).sqrt()
+}
+
+fn luminance(c: Vec3) -> f32 {
+    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
+}
+
+/// A material's lobes in a shading frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bsdf {
+    /// Shading frame; its normal is the mean normal of the lobes (an input: bump maps or a
+    /// footprint P-NDF replace it).
+    pub frame: Frame,
+    pub diffuse: Option<CoupledDiffuse>,
+    pub specular: Option<MicrofacetReflection>,
+    pub dielectric: Option<RoughDielectric>,
+    /// Weight of the dielectric (transparent) part; the opaque lobes get 1 − this.
+    pub transparency: f32,
+}
+
+impl Bsdf {
+    /// The BSDF of `material` at `si`:
+    /// - Rd = diffuse colour, F0 = specular colour × shine strength, both clamped to [0, 1];
+    /// - opaque part: Torrance–Sparrow (Beckmann α = [`shine_to_alpha`], Schlick F from F0,
+    ///   Smith G) plus, when F0 > 0, Ashikhmin–Shirley's coupled diffuse with Rs = F0, else
+    ///   plain Lambert; this mix conserves energy (docs/rendering.md);
+    /// - transparency t blends in a rough dielectric (index `ctx.ior`, same α) with weight t.
+    pub fn at(material: &Material, si: &SurfaceInteraction, ctx: &ShadingContext) -> Bsdf {
+        Self::from_parameters(material, si.shading, ctx)
+    }
+
+    /// [`Bsdf::at`] for a given shading frame.
+    pub fn from_parameters(material: &Material, frame: Frame, ctx: &ShadingContext) -> Bsdf {
+        let sanitize = |c: Vec3| if c.is_finite() { c.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ZERO };
+        let rd = sanitize(material.diffuse);
+        let f0 = sanitize(material.specular * material.shine_strength);
+        let t = if material.transparency.is_finite() { material.transparency.clamp(0.0, 1.0) } else { 0.0 };
+        let ndf = Ndf::Beckmann(Beckmann::new(shine_to_alpha(material.shine)));
+        let has_spec = f0.max_element() > 0.0;
+        let diffuse = (rd.max_element() > 0.0).then_some(CoupledDiffuse { rd, rs: f0, coupled: has_spec });
+        let specular = has_spec.then(|| MicrofacetReflection { ndf: ndf.clone(), f0 });
+        let ior = if ctx.ior.is_finite() && ctx.ior > 0.0 { ctx.ior } else { 1.5 };
+        let dielectric = (t > 0.0).then_some(RoughDielectric { ndf, eta: ior });
+        Bsdf { frame, diffuse, specular, dielectric, transparency: t }
+    }
+
+    /// Whether any lobe can scatter light.
+    pub fn is_black(&self) -> bool {
+        self.diffuse.is_none() && self.specular.is_none() && self.dielectric.is_none()
+    }
+
+    /// Opaque lobes are two-sided: they see ωo and ωi mirrored to the front when ωo is behind.
+    fn opaque_local(lo: Vec3, li: Vec3) -> (Vec3, Vec3) {
+        if lo.z < 0.0 { (lo * Vec3::new(1.0, 1.0, -1.0), li * Vec3::new(1.0, 1.0, -1.0)) } else { (lo, li) }
+    }
+
+    /// Lobe selection probabilities (diffuse, glossy, transmission) for `lo`: proportional to
+    /// each lobe's estimated albedo at that angle.
+    fn lobe_probabilities(&self, lo: Vec3) -> [f32; 3] {
+        let cos = lo.z.abs();
+        let w_opaque = 1.0 - self.transparency;
+        let pd = self.diffuse.as_ref().map_or(0.0, |d| w_opaque * luminance(d.albedo(cos)).max(1e-3));
+        let ps = self.specular.as_ref().map_or(0.0, |s| w_opaque * luminance(schlick(s.f0, cos)).max(1e-3));
+        let pt = if self.dielectric.is_some() { self.transparency } else { 0.0 };
+        let sum = pd + ps + pt;
+        if sum > 0.0 { [pd / sum, ps / sum, pt / sum] } else { [0.0; 3] }
+    }
+
+    /// f(ωo, ωi) for world-space unit directions.
+    pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
+        let (oo, oi) = Self::opaque_local(lo, li);
+        let mut f = Vec3::ZERO;
+        if let Some(d) = &self.diffuse {
+            f += d.f(oo, oi);
+        }
+        if let Some(s) = &self.specular {
+            f += s.f(oo, oi);
+        }
+        f *= 1.0 - self.transparency;
+        if let Some(t) = &self.dielectric {
+            f += self.transparency * t.f(lo, li);
+        }
+        if f.is_finite() { f } else { Vec3::ZERO }
+    }
+
+    /// The density of [`Bsdf::sample_f`] choosing ωi.
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
+        let (oo, oi) = Self::opaque_local(lo, li);
+        let p = self.lobe_probabilities(lo);
+        let mut pdf = 0.0;
+        if let Some(d) = &self.diffuse {
+            pdf += p[0] * d.pdf(oo, oi);
+        }
+        if let Some(s) = &self.specular {
+            pdf += p[1] * s.pdf(oo, oi);
+        }
+        if let Some(t) = &self.dielectric {
+            pdf += p[2] * t.pdf(lo, li);
+        }
+        if pdf.is_finite() { pdf } else { 0.0 }
+    }
+
+    /// Samples ωi: `uc` picks the lobe (and, rescaled, the dielectric's reflect/refract
+    /// choice), `u` drives the lobe (`u[2]` is for mixture NDFs).
+    pub fn sample_f(&self, wo: Vec3, uc: f32, u: [f32; 3]) -> Option<BsdfSample> {
+        let lo = self.frame.to_local(wo);
+        if lo.z == 0.0 || !lo.is_finite() {
+            return None;
+        }
+        let p = self.lobe_probabilities(lo);
+        let flip = if lo.z < 0.0 { Vec3::new(1.0, 1.0, -1.0) } else { Vec3::ONE };
+        let (kind, sample) = if uc < p[0] {
+            (LobeKind::Diffuse, self.diffuse.as_ref()?.sample_f(lo * flip, glam::Vec2::new(u[0], u[1]))?)
+        } else if uc < p[0] + p[1] {
+            (LobeKind::Glossy, self.specular.as_ref()?.sample_f(lo * flip, u)?)
+        } else {
+            let uc2 = ((uc - p[0] - p[1]) / p[2].max(1e-12)).clamp(0.0, 1.0 - f32::EPSILON);
+            (LobeKind::Transmission, self.dielectric.as_ref()?.sample_f(lo, uc2, u)?)
+        };
+        let li = if kind == LobeKind::Transmission { sample.wi } else { sample.wi * flip };
+        let wi = self.frame.to_world(li).normalize();
+        let f = self.f(wo, wi);
+        let pdf = self.pdf(wo, wi);
+        if !(pdf > 0.0) || !pdf.is_finite() || f == Vec3::ZERO || !f.is_finite() || !wi.is_finite() {
+            return None;
+        }
+        let roughness = match kind {
+            LobeKind::Diffuse => 1.0,
+            LobeKind::Glossy => self.specular.as_ref().map_or(1.0, |s| s.ndf.roughness()),
+            LobeKind::Transmission => self.dielectric.as_ref().map_or(1.0, |s| s.ndf.roughness()),
+        };
+        Some(BsdfSample { wi, f, pdf, eta: sample.eta, lobe: kind, roughness })
+    }
+}

@@ -1,1 +1,75 @@
-//! ndf
+//! Microfacet normal distributions: small value types on the local shading frame (z = mean
+//! normal), modelled on Mitsuba 3's `MicrofacetDistribution` and pbrt-v4's
+//! `TrowbridgeReitzDistribution`.
+//!
+//! Every distribution offers the matched set
+//! - [`Ndf::d`]: the solid-angle density of microfacet normals, normalised so that
+//!   ∫ D(h) cosθh dω = 1 over the hemisphere;
+//! - [`Ndf::sample`]: a normal `h` from three uniforms (a mixture picks its component with the
+//!   third) and the density [`Ndf::pdf`] of that sample with respect to solid angle of `h`;
+//! - [`Ndf::g1`] and [`Ndf::g`]: Smith masking and masking–shadowing.
+//!
+//! New distributions (the footprint P-NDF, a normal-mapped Beckmann) are new enum variants; the
+//! enum keeps dispatch static in the integrator's hot loop.
+
+mod beckmann;
+
+pub use beckmann::{Beckmann, erf};
+
+use glam::Vec3;
+
+/// A microfacet distribution in the local shading frame.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Ndf {
+    Beckmann(Beckmann),
+}
+
+impl Ndf {
+    /// D(h): solid-angle density of microfacet normals (∫ D cosθh dω = 1).
+    #[inline]
+    pub fn d(&self, h: Vec3) -> f32 {
+        match self {
+            Ndf::Beckmann(b) => b.d(h),
+        }
+    }
+
+    /// A microfacet normal for outgoing direction `wo` and its pdf w.r.t. solid angle of `h`;
+    /// `None` when no valid normal results (never NaN).
+    #[inline]
+    pub fn sample(&self, wo: Vec3, u: [f32; 3]) -> Option<(Vec3, f32)> {
+        match self {
+            Ndf::Beckmann(b) => b.sample(wo, u),
+        }
+    }
+
+    /// The density of [`Ndf::sample`] at `h` given `wo`.
+    #[inline]
+    pub fn pdf(&self, wo: Vec3, h: Vec3) -> f32 {
+        match self {
+            Ndf::Beckmann(b) => b.pdf(wo, h),
+        }
+    }
+
+    /// Smith masking G1(w, h).
+    #[inline]
+    pub fn g1(&self, w: Vec3, h: Vec3) -> f32 {
+        match self {
+            Ndf::Beckmann(b) => b.g1(w, h),
+        }
+    }
+
+    /// Masking–shadowing G(wo, wi, h).
+    #[inline]
+    pub fn g(&self, wo: Vec3, wi: Vec3, h: Vec3) -> f32 {
+        match self {
+            Ndf::Beckmann(b) => b.g(wo, wi, h),
+        }
+    }
+
+    /// An RMS-slope-like roughness, used to widen ray differentials after a bounce.
+    pub fn roughness(&self) -> f32 {
+        match self {
+            Ndf::Beckmann(b) => b.alpha,
+        }
+    }
+}

@@ -1,0 +1,289 @@
+//! The `render` command line: argument structs (clap derive), their resolution into
+//! [`RenderSettings`], and the render/info commands.
+//!
+//! To add a flag: add a field to [`RenderArgs`] and map it in [`RenderArgs::settings`] (or read
+//! it in [`run_render`]).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::integrator::{FrameScene, Integrator, RenderSettings, Strategy};
+use crate::sampler::PixelPattern;
+
+/// `render SCENE.ase -o OUT.png [options]` or `render info SCENE.ase [--json]`.
+#[derive(Parser, Debug)]
+#[command(name = "render", version, about = "Path-traced images of ASE scenes")]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub render: RenderArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Print a summary of the scene.
+    Info {
+        scene: PathBuf,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Sub-pixel sample placement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SamplerArg {
+    Jitter,
+    Uniform,
+}
+
+/// Options of the render command.
+#[derive(Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// The ASE scene.
+    #[arg(required = true)]
+    pub scene: Option<PathBuf>,
+    /// Output PNG (sRGB, tone-mapped by --exposure). With --frames, frame numbers are inserted
+    /// before the extension (`out_0003.png`).
+    #[arg(short = 'o', long, required = true)]
+    pub output: Option<PathBuf>,
+    /// Also write linear float EXR here.
+    #[arg(long)]
+    pub exr: Option<PathBuf>,
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 16)]
+    pub spp: u32,
+    #[arg(long, value_enum, default_value_t = SamplerArg::Jitter)]
+    pub sampler: SamplerArg,
+    /// Maximum number of bounces on a path (1 = direct lighting).
+    #[arg(long, default_value_t = 8)]
+    pub max_depth: u32,
+    /// Direct lighting only.
+    #[arg(long)]
+    pub direct_only: bool,
+    /// Light sampling only (no MIS with BSDF sampling).
+    #[arg(long)]
+    pub no_mis: bool,
+    /// Radius of the spherical area lights replacing omni lights [default: 1% of the scene's
+    /// bounding-box diagonal].
+    #[arg(long)]
+    pub light_radius: Option<f32>,
+    /// Index of refraction of transparent materials.
+    #[arg(long, default_value_t = 1.5)]
+    pub ior: f32,
+    /// Clamp each sample's radiance to this maximum channel value (biased; off by default).
+    #[arg(long)]
+    pub clamp: Option<f32>,
+    /// Frame range `A..B` (inclusive) or a single frame `A` [default: the scene's first frame].
+    #[arg(long)]
+    pub frames: Option<String>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Exposure in stops applied before sRGB encoding of the PNG.
+    #[arg(long, default_value_t = 0.0)]
+    pub exposure: f32,
+}
+
+/// Errors of the command line tool.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error(transparent)]
+    Ase(#[from] crate::ase::AseError),
+    #[error(transparent)]
+    Film(#[from] crate::film::FilmError),
+    #[error("invalid --frames {0:?}: expected A..B or A with A <= B")]
+    Frames(String),
+    #[error("invalid argument: {0}")]
+    Invalid(String),
+    #[error("cannot start the thread pool: {0}")]
+    Threads(String),
+}
+
+/// Parses `A..B` (inclusive) or `A`.
+pub fn parse_frames(s: &str) -> Result<(u32, u32), CliError> {
+    let err = || CliError::Frames(s.to_string());
+    let (a, b) = match s.split_once("..") {
+        Some((a, b)) => (a.trim().parse().map_err(|_| err())?, b.trim().parse().map_err(|_| err())?),
+        None => {
+            let a = s.trim().parse().map_err(|_| err())?;
+            (a, a)
+        }
+    };
+    if a > b { Err(err()) } else { Ok((a, b)) }
+}
+
+/// `out.png` → `out_0007.png`.
+pub fn numbered(path: &Path, frame: u32) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match path.extension() {
+        Some(e) => format!("{stem}_{frame:04}.{}", e.to_string_lossy()),
+        None => format!("{stem}_{frame:04}"),
+    };
+    path.with_file_name(name)
+}
+
+impl RenderArgs {
+    /// The integrator settings these arguments ask for.
+    pub fn settings(&self) -> Result<RenderSettings, CliError> {
+        if self.width == 0 || self.height == 0 || self.spp == 0 {
+            return Err(CliError::Invalid("--width, --height and --spp must be positive".into()));
+        }
+        if !(self.ior.is_finite() && self.ior > 0.0) {
+            return Err(CliError::Invalid("--ior must be a positive number".into()));
+        }
+        if let Some(r) = self.light_radius
+            && !(r.is_finite() && r > 0.0)
+        {
+            return Err(CliError::Invalid("--light-radius must be a positive number".into()));
+        }
+        if let Some(c) = self.clamp
+            && !(c > 0.0)
+        {
+            return Err(CliError::Invalid("--clamp must be positive".into()));
+        }
+        Ok(RenderSettings {
+            width: self.width,
+            height: self.height,
+            spp: self.spp,
+            pattern: match self.sampler {
+                SamplerArg::Jitter => PixelPattern::Jitter,
+                SamplerArg::Uniform => PixelPattern::Uniform,
+            },
+            max_depth: self.max_depth,
+            direct_only: self.direct_only,
+            strategy: if self.no_mis { Strategy::LightOnly } else { Strategy::Mis },
+            light_radius: self.light_radius,
+            ior: self.ior,
+            clamp: self.clamp,
+            seed: self.seed,
+            tile_size: 16,
+        })
+    }
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Some(Command::Info { scene, json }) => {
+            let s = crate::ase::load(&scene)?;
+            let summary = crate::ase::summary(&s);
+            if json {
+                println!("{}", serde_json::to_string(&summary).map_err(|e| CliError::Invalid(e.to_string()))?);
+            } else {
+                println!("{summary}");
+            }
+            for w in &s.warnings {
+                eprintln!("warning: {w}");
+            }
+            Ok(())
+        }
+        None => run_render(&cli.render),
+    }
+}
+
+/// Loads the scene and renders the requested frames.
+pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
+    let settings = args.settings()?;
+    let (Some(scene_path), Some(output)) = (&args.scene, &args.output) else {
+        return Err(CliError::Invalid("a scene and -o OUT.png are required".into()));
+    };
+    let scene = crate::ase::load(scene_path)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let (first, last, numbered_out) = match &args.frames {
+        Some(f) => {
+            let (a, b) = parse_frames(f)?;
+            (a, b, true)
+        }
+        None => (scene.frames.first, scene.frames.first, false),
+    };
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = args.threads {
+        pool = pool.num_threads(n.max(1));
+    }
+    let pool = pool.build().map_err(|e| CliError::Threads(e.to_string()))?;
+    for frame in first..=last {
+        let start = Instant::now();
+        let fs = FrameScene::new(&scene, frame, &settings);
+        for w in &fs.warnings {
+            eprintln!("warning: {w}");
+        }
+        let bar = if std::io::stderr().is_terminal() {
+            let b = indicatif::ProgressBar::new(settings.width as u64 * settings.height as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{msg} [{elapsed_precise}] {wide_bar} {percent}% (ETA {eta})",
+            ) {
+                b.set_style(style);
+            }
+            b.set_message(format!("frame {frame}"));
+            Some(b)
+        } else {
+            None
+        };
+        let integrator = Integrator::new(&fs, &settings);
+        let (film, stats) = pool.install(|| {
+            integrator.render(&|n| {
+                if let Some(b) = &bar {
+                    b.inc(n);
+                }
+            })
+        });
+        if let Some(b) = &bar {
+            b.finish_and_clear();
+        }
+        let png = if numbered_out { numbered(output, frame) } else { output.clone() };
+        film.write_png(&png, args.exposure)?;
+        if let Some(exr) = &args.exr {
+            film.write_exr(&if numbered_out { numbered(exr, frame) } else { exr.clone() })?;
+        }
+        let secs = start.elapsed().as_secs_f64();
+        if stats.nonfinite_samples > 0 {
+            eprintln!("warning: {} samples had non-finite radiance and were dropped", stats.nonfinite_samples);
+        }
+        eprintln!(
+            "frame {frame}: {} in {secs:.2} s, {} samples, {} rays, {:.2} Mrays/s",
+            png.display(),
+            stats.samples,
+            stats.rays,
+            stats.rays as f64 / secs.max(1e-9) / 1e6
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_ranges_parse_inclusively_and_reject_reversed_ranges() {
+        assert_eq!(parse_frames("3..7").unwrap(), (3, 7));
+        assert_eq!(parse_frames("5").unwrap(), (5, 5));
+        assert!(parse_frames("7..3").is_err());
+        assert!(parse_frames("a..b").is_err());
+        assert_eq!(numbered(Path::new("dir/out.png"), 7), PathBuf::from("dir/out_0007.png"));
+    }
+
+    #[test]
+    fn command_line_parses_render_and_info_forms() {
+        let cli = Cli::try_parse_from(["render", "s.ase", "-o", "o.png", "--spp", "4", "--no-mis", "--frames", "1..2"]).unwrap();
+        let s = cli.render.settings().unwrap();
+        assert_eq!((s.spp, s.strategy), (4, Strategy::LightOnly));
+        let cli = Cli::try_parse_from(["render", "info", "s.ase", "--json"]).unwrap();
+        assert!(matches!(cli.command, Some(Command::Info { json: true, .. })));
+        assert!(Cli::try_parse_from(["render", "s.ase"]).is_err(), "-o is required");
+    }
+}
