@@ -112,6 +112,14 @@ fn descendants(n: usize, leaf: usize, memo: &mut BTreeMap<usize, usize>) -> usiz
     d
 }
 
+/// An element's centroid `(u, s)` and its input index: the build partitions a compact array
+/// of these (20 bytes each, contiguous) instead of chasing indices into the 52-byte elements.
+#[derive(Clone, Copy, Debug)]
+struct Item {
+    c: [f32; 4],
+    i: u32,
+}
+
 struct Ctx<'a> {
     elements: &'a [Element],
     params: BvhParams,
@@ -123,28 +131,22 @@ impl Ctx<'_> {
         if n <= self.params.leaf_size { 0 } else { self.memo[&n] }
     }
 
-    fn centroid(&self, i: u32, axis: usize) -> f32 {
-        let e = &self.elements[i as usize];
-        if axis < 2 { e.u[axis] } else { e.s[axis - 2] }
-    }
-
-    /// Builds the node over `idx` (elements `offset..offset+idx.len()` in leaf order), writing
-    /// its descendants into `block` whose first slot has global index `base`; returns the node
-    /// and its depth.
-    fn build(&self, idx: &mut [u32], offset: u32, block: &mut [Node], base: u32) -> (Node, u32) {
-        let n = idx.len();
+    /// Builds the node over `items` (elements `offset..offset+items.len()` in leaf order),
+    /// writing its descendants into `block` whose first slot has global index `base`; returns
+    /// the node and its depth.
+    fn build(&self, items: &mut [Item], offset: u32, block: &mut [Node], base: u32) -> (Node, u32) {
+        let n = items.len();
         if n <= self.params.leaf_size {
-            let b = idx.iter().fold(Box4::EMPTY, |b, &i| b.union(&element_box(&self.elements[i as usize])));
+            let b = items.iter().fold(Box4::EMPTY, |b, it| b.union(&element_box(&self.elements[it.i as usize])));
             return (b.node(offset, n as u32), 1);
         }
         // Widest normalised centroid extent; ties go to the lower axis.
         let mut lo = [f32::INFINITY; 4];
         let mut hi = [f32::NEG_INFINITY; 4];
-        for &i in idx.iter() {
+        for it in items.iter() {
             for a in 0..4 {
-                let c = self.centroid(i, a);
-                lo[a] = lo[a].min(c);
-                hi[a] = hi[a].max(c);
+                lo[a] = lo[a].min(it.c[a]);
+                hi[a] = hi[a].max(it.c[a]);
             }
         }
         let mut axis = 0;
@@ -158,14 +160,13 @@ impl Ctx<'_> {
         }
         let half = n / 2;
         // Total order (centroid, index) makes the partition independent of thread count.
-        idx.select_nth_unstable_by(half, |&a, &b| self.centroid(a, axis).total_cmp(&self.centroid(b, axis)).then(a.cmp(&b)));
-        let (li, ri) = idx.split_at_mut(half);
+        items.select_nth_unstable_by(half, |a, b| a.c[axis].total_cmp(&b.c[axis]).then(a.i.cmp(&b.i)));
+        let (li, ri) = items.split_at_mut(half);
         let (pair, rest) = block.split_at_mut(2);
         let (lblock, rblock) = rest.split_at_mut(self.desc(half));
         let lbase = base + 2;
         let rbase = lbase + self.desc(half) as u32;
-        let big = n > 4096;
-        let ((ln, ld), (rn, rd)) = if big {
+        let ((ln, ld), (rn, rd)) = if n > 4096 {
             rayon::join(|| self.build(li, offset, lblock, lbase), || self.build(ri, offset + half as u32, rblock, rbase))
         } else {
             (self.build(li, offset, lblock, lbase), self.build(ri, offset + half as u32, rblock, rbase))
@@ -186,11 +187,13 @@ pub fn build(elements: &[Element], params: BvhParams) -> Bvh {
     let mut memo = BTreeMap::new();
     let total = 1 + descendants(n, leaf_size, &mut memo);
     let ctx = Ctx { elements, params, memo };
-    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut items: Vec<Item> =
+        elements.iter().enumerate().map(|(i, e)| Item { c: [e.u[0], e.u[1], e.s[0], e.s[1]], i: i as u32 }).collect();
     let mut nodes = vec![Node::default(); total];
     let (root_slot, rest) = nodes.split_at_mut(1);
-    let (root, depth) = ctx.build(&mut order, 0, rest, 1);
+    let (root, depth) = ctx.build(&mut items, 0, rest, 1);
     root_slot[0] = root;
+    let order = items.iter().map(|it| it.i).collect();
     Bvh { nodes, order, depth }
 }
 

@@ -177,8 +177,7 @@ pub fn write_exr(path: &Path, n: u32, data: &[f32]) -> Result<(), String> {
     };
     let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let nn = n as usize;
-    let channels =
-        SpecificChannels::build().with_channel("Y").with_pixel_fn(|p: exr::math::Vec2<usize>| (data[p.1 * nn + p.0],));
+    let channels = SpecificChannels::build().with_channel("Y").with_pixel_fn(|p: exr::math::Vec2<usize>| (data[p.1 * nn + p.0],));
     Image::from_channels((nn, nn), channels)
         .write()
         .to_buffered(BufWriter::new(tmp.as_file_mut()))

@@ -23,11 +23,15 @@
 // Index loops mirror the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod atomic;
 pub mod bake;
 pub mod bvh;
+pub mod cli;
 pub mod cli_query;
 pub mod element;
 pub mod error;
+pub mod generate;
+pub mod inspect;
 pub mod levels;
 pub mod normal_map;
 

@@ -1,4 +1,9 @@
+use clap::Parser;
+
 fn main() {
-    eprintln!("pnd-build: not implemented yet");
-    std::process::exit(2);
+    let cli = pnd_build::cli::Cli::parse();
+    if let Err(e) = pnd_build::cli::run(&cli) {
+        eprintln!("pnd-build: error: {e}");
+        std::process::exit(1);
+    }
 }
