@@ -105,7 +105,7 @@ pub fn text(v: &Value) -> String {
             l["leaf_sizes"].as_array().into_iter().flatten().map(|h| format!("{}:{}", h["size"], h["leaves"])).collect();
         s.push_str(&format!(
             "  level {:>2}  spacing {} texels, grid {}x{}, {} elements, {} nodes, depth {}, {} bytes, weight {:.6}, leaf sizes {}\n",
-            l["level"],
+            l["level"].as_u64().unwrap_or(0),
             l["spacing"],
             l["grid"][0],
             l["grid"][1],

@@ -1,0 +1,234 @@
+//! The `pnd-build` binary end to end, in temporary directories.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pnd-build"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("spawn pnd-build")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let o = run(args);
+    assert!(o.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 temp path")
+}
+
+fn files_in(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir).expect("read_dir").map(|e| e.expect("entry").path()).collect();
+    v.sort();
+    v
+}
+
+/// Asserts a failed run with a one-line error naming `name`, and that `out` was not created.
+fn fails_naming(args: &[&str], name: &str, out: &Path) -> String {
+    let o = run(args);
+    assert!(!o.status.success(), "{args:?} unexpectedly succeeded");
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(name), "error does not name {name}: {err}");
+    assert!(!out.exists(), "{} left behind", out.display());
+    err
+}
+
+#[test]
+fn identical_input_and_flags_give_byte_identical_files_for_one_and_two_threads() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let map = d.path().join("s.png");
+    ok(&["gen", "scratches", "-o", s(&map), "--size", "96", "--seed", "5", "--quiet"]);
+    let mut outs = Vec::new();
+    for (name, threads) in [("a.pnd", "1"), ("b.pnd", "2"), ("c.pnd", "2")] {
+        let out = d.path().join(name);
+        ok(&["bake", s(&map), "-o", s(&out), "--threads", threads, "--step", "0.5", "--quiet"]);
+        outs.push(std::fs::read(&out).expect("read"));
+    }
+    assert!(outs[0] == outs[1] && outs[1] == outs[2], "files differ");
+}
+
+#[test]
+fn gen_is_deterministic_per_seed_and_writes_16_bit_png() {
+    let d = tempfile::tempdir().expect("tempdir");
+    for kind in ["scratches", "brushed", "flakes", "bumps"] {
+        let (a, b, c) = (d.path().join("a.png"), d.path().join("b.png"), d.path().join("c.png"));
+        ok(&["gen", kind, "-o", s(&a), "--size", "64", "--seed", "9", "--quiet"]);
+        ok(&["gen", kind, "-o", s(&b), "--size", "64", "--seed", "9", "--quiet"]);
+        ok(&["gen", kind, "-o", s(&c), "--size", "64", "--seed", "10", "--quiet"]);
+        let (ba, bb, bc) = (std::fs::read(&a).expect("a"), std::fs::read(&b).expect("b"), std::fs::read(&c).expect("c"));
+        assert_eq!(ba, bb, "{kind}");
+        assert_ne!(ba, bc, "{kind}");
+        let img = image::open(&a).expect("decode");
+        assert_eq!(img.color(), image::ColorType::Rgb16, "{kind}");
+        assert_eq!((img.width(), img.height()), (64, 64));
+    }
+}
+
+#[test]
+fn inspect_json_reports_the_documented_fields_correctly() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let map = d.path().join("b.png");
+    let out = d.path().join("b.pnd");
+    ok(&["gen", "bumps", "-o", s(&map), "--size", "64", "--quiet"]);
+    ok(&["bake", s(&map), "-o", s(&out), "--levels", "3", "--sigma-r", "0.01", "--compress", "--quiet"]);
+    let o = ok(&["inspect", s(&out), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    assert_eq!(v["version"].as_str().map(|x| x.split('.').count()), Some(2));
+    assert_eq!(v["width"], 64);
+    assert_eq!(v["height"], 64);
+    assert_eq!(v["step"].as_f64(), Some(1.0));
+    assert!((v["sigma_r"].as_f64().expect("sigma_r") - 0.01).abs() < 1e-7);
+    assert_eq!(v["compressed"], true);
+    assert_eq!(v["element_size"], 52);
+    assert_eq!(v["bytes"].as_u64(), Some(std::fs::metadata(&out).expect("meta").len()));
+    assert_eq!(v["source"]["name"], "b.png");
+    let hash = format!("{:016x}", xxhash_rust::xxh3::xxh3_64(&std::fs::read(&map).expect("map")));
+    assert_eq!(v["source"]["hash"].as_str(), Some(hash.as_str()));
+    let levels = v["levels"].as_array().expect("levels array");
+    assert_eq!(levels.len(), 3);
+    for (k, l) in levels.iter().enumerate() {
+        let side = 64u64 >> k;
+        assert_eq!(l["level"].as_u64(), Some(k as u64));
+        assert_eq!(l["spacing"].as_f64(), Some((1u64 << k) as f64));
+        assert_eq!(l["elements"].as_u64(), Some(side * side));
+        let nodes = l["nodes"].as_u64().expect("nodes");
+        assert!(nodes >= 1 && nodes < side * side);
+        assert!(l["depth"].as_u64().expect("depth") >= 1);
+        let leaves: u64 = l["leaf_sizes"]
+            .as_array()
+            .expect("hist")
+            .iter()
+            .map(|h| h["size"].as_u64().unwrap_or(0) * h["leaves"].as_u64().unwrap_or(0))
+            .sum();
+        assert_eq!(leaves, side * side, "leaf histogram covers the elements");
+    }
+    let text = ok(&["inspect", s(&out)]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("level  2"));
+}
+
+#[test]
+fn dump_level_writes_one_pixel_per_grid_cell() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let (map, out, img) = (d.path().join("f.png"), d.path().join("f.pnd"), d.path().join("l1.png"));
+    ok(&["gen", "flakes", "-o", s(&map), "--size", "64", "--quiet"]);
+    ok(&["bake", s(&map), "-o", s(&out), "--quiet"]);
+    ok(&["inspect", s(&out), "--dump-level", "1", "-o", s(&img)]);
+    let p = image::open(&img).expect("decode dump");
+    assert_eq!((p.width(), p.height()), (32, 32));
+    let missing = d.path().join("l9.png");
+    fails_naming(&["inspect", s(&out), "--dump-level", "9", "-o", s(&missing)], "f.pnd", &missing);
+}
+
+/// A PNG whose IHDR claims `w × h` texels but which holds no pixel data.
+fn png_header_only(w: u32, h: u32) -> Vec<u8> {
+    fn crc32(data: &[u8]) -> u32 {
+        let mut c = 0xFFFF_FFFFu32;
+        for &b in data {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    }
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend_from_slice(&w.to_be_bytes());
+    ihdr.extend_from_slice(&h.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
+    let mut v = b"\x89PNG\r\n\x1a\n".to_vec();
+    v.extend_from_slice(&13u32.to_be_bytes());
+    v.extend_from_slice(&ihdr);
+    v.extend_from_slice(&crc32(&ihdr).to_be_bytes());
+    // An empty IDAT chunk, so a decoder reaches the end of the header.
+    v.extend_from_slice(&0u32.to_be_bytes());
+    v.extend_from_slice(b"IDAT");
+    v.extend_from_slice(&crc32(b"IDAT").to_be_bytes());
+    v
+}
+
+#[test]
+fn bad_inputs_give_one_line_errors_naming_the_file_and_leave_no_output() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let out = d.path().join("out.pnd");
+    let o = s(&out);
+    let good = d.path().join("good.png");
+    ok(&["gen", "bumps", "-o", s(&good), "--size", "16", "--quiet"]);
+
+    fails_naming(&["bake", s(&d.path().join("missing.png")), "-o", o], "missing.png", &out);
+
+    let text = d.path().join("notes.png");
+    std::fs::write(&text, "not an image").expect("write");
+    fails_naming(&["bake", s(&text), "-o", o], "notes.png", &out);
+
+    let tiny = d.path().join("tiny.png");
+    image::RgbImage::from_pixel(1, 1, image::Rgb([128, 128, 255])).save(&tiny).expect("save");
+    let e = fails_naming(&["bake", s(&tiny), "-o", o], "tiny.png", &out);
+    assert!(e.contains("1x1"));
+
+    let huge = d.path().join("huge.png");
+    std::fs::write(&huge, png_header_only(100_000, 100_000)).expect("write");
+    let e = fails_naming(&["bake", s(&huge), "-o", o], "huge.png", &out);
+    assert!(e.contains("limit"), "{e}");
+
+    let grey = d.path().join("grey.png");
+    image::GrayImage::from_pixel(8, 8, image::Luma([200])).save(&grey).expect("save");
+    let e = fails_naming(&["bake", s(&grey), "-o", o], "grey.png", &out);
+    assert!(e.contains("grey"), "{e}");
+
+    for step in ["0", "-1", "nan"] {
+        let e = fails_naming(&["bake", s(&good), "-o", o, "--step", step], "good.png", &out);
+        assert!(e.contains("step"), "{e}");
+    }
+
+    let nested = d.path().join("no-such-dir").join("out.pnd");
+    fails_naming(&["bake", s(&good), "-o", s(&nested)], "no-such-dir", &nested);
+
+    // Only the inputs remain: no temporary files either.
+    let names: Vec<String> =
+        files_in(d.path()).iter().filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).collect();
+    assert_eq!(names, ["good.png", "grey.png", "huge.png", "notes.png", "tiny.png"]);
+}
+
+#[test]
+fn zero_and_nan_normals_are_repaired_and_counted_or_refused_with_no_repair() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let exr = d.path().join("holes.exr");
+    let mut img = image::Rgb32FImage::from_pixel(8, 8, image::Rgb([0.5, 0.5, 1.0]));
+    img.put_pixel(2, 3, image::Rgb([0.5, 0.5, 0.5]));
+    img.put_pixel(5, 1, image::Rgb([f32::NAN, 0.5, 1.0]));
+    img.save(&exr).expect("save exr");
+    let out = d.path().join("holes.pnd");
+    let o = ok(&["bake", s(&exr), "-o", s(&out)]);
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(summary.contains("2 texels repaired"), "{summary}");
+    std::fs::remove_file(&out).expect("rm");
+    let e = fails_naming(&["bake", s(&exr), "-o", s(&out), "--no-repair"], "holes.exr", &out);
+    assert!(e.contains("NaN or zero-length"), "{e}");
+}
+
+#[test]
+fn help_explains_every_bake_flag() {
+    let o = ok(&["bake", "--help"]);
+    let h = String::from_utf8_lossy(&o.stdout);
+    for flag in [
+        "--step",
+        "--sigma-r",
+        "--levels",
+        "--min-level",
+        "--max-level",
+        "--leaf-size",
+        "--compress",
+        "--threads",
+        "--quiet",
+        "--green-down",
+        "--wrap",
+        "--no-repair",
+    ] {
+        assert!(h.contains(flag), "{flag} missing from help");
+    }
+}
