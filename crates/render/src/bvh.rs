@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use glam::{Vec2, Vec3, Vec3A};
-use obvhs::{BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, ray::RayHit, triangle::Triangle as BvhTri};
+use obvhs::{Boundable, BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, cwbvh::builder::build_cwbvh, ray::RayHit};
 
 use crate::geometry::{Frame, Ray, SurfaceInteraction};
 use crate::scene::Mesh;
@@ -84,6 +84,29 @@ impl WatertightRay {
     }
 }
 
+/// A triangle's bounding box padded outward, the primitive the BVH is built over.
+///
+/// obvhs's slab test with rounded reciprocal directions (and its quantised 8-wide boxes) can
+/// miss a ray that touches a box exactly at its boundary, which is where rays aimed at mesh
+/// vertices and edges hit; padding every box by 2⁻¹⁶ of its largest coordinate magnitude (plus
+/// 10⁻⁶) makes traversal conservative, and the exact watertight test decides the hit (after
+/// Ize 2013, "Robust BVH Ray Traversal", which pads the slab distances instead).
+#[derive(Debug)]
+struct PaddedTri(Aabb);
+
+impl Boundable for PaddedTri {
+    fn aabb(&self) -> Aabb {
+        self.0
+    }
+}
+
+fn padded_bounds(p: &[Vec3; 3]) -> PaddedTri {
+    let lo = p[0].min(p[1]).min(p[2]);
+    let hi = p[0].max(p[1]).max(p[2]);
+    let pad = Vec3::splat(1.5e-5 * lo.abs().max(hi.abs()).max_element() + 1e-6);
+    PaddedTri(Aabb::new(Vec3A::from(lo - pad), Vec3A::from(hi + pad)))
+}
+
 /// Scene triangles in BVH order with the acceleration structure over them.
 #[derive(Debug)]
 pub struct Accel {
@@ -96,7 +119,8 @@ pub struct Accel {
 }
 
 impl Accel {
-    /// Builds the BVH over all triangles of `meshes` (`BvhBuildParams::medium_build`). Triangles
+    /// Builds the BVH over all triangles of `meshes` (`BvhBuildParams::medium_build`, over padded
+    /// triangle boxes, see [`PaddedTri`]). Triangles
     /// with non-finite vertices are left out.
     pub fn build(meshes: &[Mesh]) -> Self {
         Self::build_with(meshes, BvhBuildParams::medium_build())
@@ -126,10 +150,9 @@ impl Accel {
         if input.is_empty() {
             return Accel { bvh: None, tris: Vec::new(), refs: Vec::new(), bounds: (Vec3::ZERO, Vec3::ZERO) };
         }
-        let bvh_tris: Vec<BvhTri> =
-            input.iter().map(|p| BvhTri { v0: Vec3A::from(p[0]), v1: Vec3A::from(p[1]), v2: Vec3A::from(p[2]) }).collect();
+        let boxes: Vec<PaddedTri> = input.iter().map(padded_bounds).collect();
         let mut build_time = Duration::ZERO;
-        let bvh = build_cwbvh_from_tris(&bvh_tris, params, &mut build_time);
+        let bvh = build_cwbvh(&boxes, params, &mut build_time);
         let tris = bvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
         let refs = bvh.primitive_indices.iter().map(|&i| refs_in[i as usize]).collect();
         Accel { bvh: Some(bvh), tris, refs, bounds: (lo, hi) }

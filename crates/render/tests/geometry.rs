@@ -1,0 +1,113 @@
+//! Ray–triangle watertightness and the camera conventions.
+
+use glam::{Mat3, Vec2, Vec3};
+use rand_core::{RngCore, SeedableRng};
+use rand_pcg::Pcg32;
+use render::bvh::Accel;
+use render::camera::PinholeCamera;
+use render::geometry::Ray;
+use render::integrator::{RenderSettings, render_frame};
+use render::scene::{Camera, Material, Scene};
+use render::testing::uv_sphere;
+
+fn uniform(rng: &mut Pcg32) -> f32 {
+    (rng.next_u32() >> 8) as f32 / 16_777_216.0
+}
+
+fn uniform_dir(rng: &mut Pcg32) -> Vec3 {
+    let z = 1.0 - 2.0 * uniform(rng);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * std::f32::consts::PI * uniform(rng);
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+/// pbrt-v4's watertightness test: rays from points inside a closed sphere mesh (vertices
+/// jittered so edges are not axis-aligned) must all hit, including rays aimed exactly at
+/// vertices and edge midpoints, where non-watertight tests leak.
+#[test]
+fn rays_from_inside_a_closed_mesh_all_hit() {
+    let mut mesh = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 2.0, 24, 48, 0);
+    let mut rng = Pcg32::seed_from_u64(42);
+    let c = Vec3::new(0.3, -0.2, 0.1);
+    // Move every vertex radially by a function of its position, so that coincident vertices
+    // (poles, seam) move together and the mesh stays closed.
+    for p in &mut mesh.positions {
+        let d = *p - c;
+        *p = c + d * (1.0 + 0.04 * (7.0 * d.x + 3.0 * d.y).sin() * (5.0 * d.z).cos());
+    }
+    let accel = Accel::build(std::slice::from_ref(&mesh));
+    let mut targets: Vec<Vec3> = mesh.positions.clone();
+    for t in &mesh.triangles {
+        let p = t.v.map(|i| mesh.positions[i as usize]);
+        targets.extend([0.5 * (p[0] + p[1]), 0.5 * (p[1] + p[2]), 0.5 * (p[2] + p[0])]);
+    }
+    let mut misses = 0;
+    let mut total = 0;
+    for i in 0..100_000 {
+        let o = c + uniform_dir(&mut rng) * 1.5 * uniform(&mut rng);
+        let d = if i % 2 == 0 { (targets[i / 2 % targets.len()] - o).normalize() } else { uniform_dir(&mut rng) };
+        total += 1;
+        if accel.intersect(&Ray::new(o, d), f32::INFINITY).is_none() {
+            misses += 1;
+        }
+    }
+    assert_eq!(misses, 0, "{misses} of {total} rays escaped the closed mesh");
+}
+
+/// Renders a black unit sphere in front of a white background and returns the centroid (in
+/// pixels) of the dark pixels.
+fn dark_centroid(camera: Camera, target: Vec3, size: u32) -> Vec2 {
+    let scene = Scene {
+        background: Vec3::ONE,
+        materials: vec![Material { diffuse: Vec3::ZERO, ..Material::default() }],
+        meshes: vec![uv_sphere(target, 0.5, 16, 32, 0)],
+        camera: Some(camera),
+        ..Scene::default()
+    };
+    let s = RenderSettings { width: size, height: size, spp: 4, max_depth: 1, ..Default::default() };
+    let (film, _) = render_frame(&scene, 0, &s);
+    let (mut sum, mut n) = (Vec2::ZERO, 0.0);
+    for y in 0..size {
+        for x in 0..size {
+            let v = film.get(x, y).x;
+            let w = 1.0 - v.clamp(0.0, 1.0);
+            sum += w * Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+            n += w;
+        }
+    }
+    assert!(n > 4.0, "the sphere must be visible");
+    sum / n
+}
+
+/// A camera as 3ds Max exports it: position and node rotation (columns = camera x, y, z); it
+/// looks along −z.
+fn max_camera(rotation: Mat3) -> Camera {
+    Camera { name: "cam".into(), position: Vec3::new(1.0, 2.0, 3.0), orientation: rotation, fov_x: 0.8, motion: None }
+}
+
+#[test]
+fn object_on_the_camera_axis_lands_in_the_image_centre() {
+    let rot = Mat3::from_rotation_x(1.2) * Mat3::from_rotation_z(0.5);
+    let cam = max_camera(rot);
+    let target = cam.position - 6.0 * rot.z_axis;
+    let c = dark_centroid(cam, target, 33);
+    assert!((c - Vec2::splat(16.5)).length() < 0.3, "centroid {c}");
+}
+
+/// Rolling the camera by +90° about its view axis (a positive rotation about its local z, as
+/// 3ds Max's local-rotate) turns the image by −90°: an object on the camera's original right
+/// moves to the bottom of the image.
+#[test]
+fn rolled_camera_turns_the_image_as_3ds_max_does() {
+    let rot = Mat3::from_rotation_x(1.2);
+    let base = max_camera(rot);
+    let target = base.position - 6.0 * rot.z_axis + 1.5 * rot.x_axis;
+    let before = dark_centroid(base, target, 33);
+    assert!(before.x > 22.0 && (before.y - 16.5).abs() < 0.5, "before roll: {before}");
+    let rolled = max_camera(rot * Mat3::from_rotation_z(std::f32::consts::FRAC_PI_2));
+    let after = dark_centroid(rolled, target, 33);
+    assert!(after.y > 22.0 && (after.x - 16.5).abs() < 0.5, "after roll: {after}");
+    let cam = PinholeCamera::from_scene(&max_camera(rot), 33, 33);
+    let p = cam.project(target).unwrap();
+    assert!((p - before).length() < 0.5, "projection {p} vs image {before}");
+}
