@@ -99,12 +99,14 @@ impl Texture {
 
 impl UvTransform {
     /// 3ds Max's bitmap coordinate transform (`*UVW_U/V_OFFSET`, `*UVW_U/V_TILING`,
-    /// `*UVW_ANGLE`): about the tile centre (0.5, 0.5), rotate the coordinates by −angle (so the
-    /// image turns by +angle, counter-clockwise as seen with v up), scale by the tiling, and
-    /// shift by minus the offset. Checked against assimp's baked images
-    /// `expected/UVTransform_*.png` (see `tests/ase_textures.rs`).
+    /// `*UVW_ANGLE` in radians): about the tile centre (0.5, 0.5), rotate the coordinates by
+    /// +angle (counter-clockwise with v up, so the image turns clockwise), scale by the tiling,
+    /// and shift by minus the offset (a positive offset moves the image towards +u/+v).
+    /// The rotation direction and pivot are checked against assimp's baked image
+    /// `expected/UVTransform_ScaleUV2x_Rotate45.png` (`tests/ase_textures.rs`); the offset sign
+    /// follows the 3ds Max UI and is not checked by an image (see docs/ase.md).
     pub fn apply(&self, uv: Vec2) -> Vec2 {
-        let (s, c) = (-self.angle).sin_cos();
+        let (s, c) = self.angle.sin_cos();
         let d = uv - Vec2::splat(0.5);
         let r = Vec2::new(c * d.x - s * d.y, s * d.x + c * d.y);
         r * self.tiling + Vec2::splat(0.5) - self.offset
@@ -206,7 +208,7 @@ mod tests {
         assert!((t.apply(p) - Vec2::new(0.5 + 0.6 - 0.1, 0.5 - 0.6 - 0.2)).length() < 1e-6);
         let r = UvTransform { angle: std::f32::consts::FRAC_PI_2, ..UvTransform::default() };
         assert!((r.apply(Vec2::splat(0.5)) - Vec2::splat(0.5)).length() < 1e-6, "the centre is fixed");
-        assert!((r.apply(Vec2::new(1.0, 0.5)) - Vec2::new(0.5, 0.0)).length() < 1e-6);
+        assert!((r.apply(Vec2::new(1.0, 0.5)) - Vec2::new(0.5, 1.0)).length() < 1e-6);
     }
 
     #[test]

@@ -145,11 +145,12 @@ impl Assembler<'_> {
         }
         let n_v = raw.positions.len() as u64;
         for (i, f) in raw.faces.iter().enumerate() {
-            if let Some(&v) = f.v.iter().find(|&&v| u64::from(v) >= n_v) {
+            if let Some(k) = (0..3).find(|&k| u64::from(f.v[k]) >= n_v) {
+                let v = f.v[k];
                 return Err(AseError::Parse {
                     file: self.file.to_path_buf(),
-                    line: f.line,
-                    column: f.column,
+                    line: f.at[k].0,
+                    column: f.at[k].1,
                     kind: ErrorKind::FaceIndexOutOfRange { face: i as u32, vertex: u64::from(v), count: n_v },
                 });
             }

@@ -74,8 +74,8 @@ pub struct RawFace {
     /// Smoothing-group bit set (group g ↦ bit g−1); 0 = faceted.
     pub smoothing: u32,
     pub mtlid: u32,
-    pub line: u32,
-    pub column: u32,
+    /// Line and column of each corner's vertex index, for messages.
+    pub at: [(u32, u32); 3],
 }
 
 /// A `*MESH` block.
@@ -832,8 +832,7 @@ impl<'a> Parser<'a> {
     /// Variants: no colon after `i` (Q3Map2), no edge flags, no or empty smoothing (DarkRadiant,
     /// 3ds Max), and `A:5` written without a space.
     fn face(&mut self) -> Result<RawFace> {
-        let first = self.peek()?;
-        let mut f = RawFace { line: first.line, column: first.column, ..RawFace::default() };
+        let mut f = RawFace::default();
         let mut have = [false; 3];
         loop {
             let t = self.peek()?;
@@ -863,6 +862,7 @@ impl<'a> Parser<'a> {
                             .parse::<u64>()
                             .map_err(|_| self.error_at(vt, ErrorKind::BadNumber { text: text.into(), what: "vertex index" }))?;
                         f.v[k] = v.min(u32::MAX as u64) as u32;
+                        f.at[k] = (vt.line, vt.column + (vt.text.len() - text.len()) as u32);
                         have[k] = true;
                     }
                 }

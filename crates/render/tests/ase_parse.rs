@@ -1,0 +1,413 @@
+//! Hand-written ASE snippets: each supported keyword, the conventions of docs/ase.md, and the
+//! errors for malformed input.
+
+use std::f32::consts::FRAC_PI_2;
+use std::path::Path;
+
+use glam::{Vec2, Vec3};
+use render::ase::{self, AseError, ErrorKind};
+use render::scene::Scene;
+
+fn parse(text: &str) -> Scene {
+    ase::parse_str(text, Path::new("test.ase")).unwrap_or_else(|e| panic!("should parse: {e}"))
+}
+
+fn fail(text: &str) -> AseError {
+    match ase::parse_str(text, Path::new("bad.ase")) {
+        Ok(_) => panic!("should fail:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+const TRIANGLE_MESH: &str = "*MESH {
+    *MESH_NUMVERTEX 3
+    *MESH_NUMFACES 1
+    *MESH_VERTEX_LIST {
+        *MESH_VERTEX 0 0 0 0
+        *MESH_VERTEX 1 1 0 0
+        *MESH_VERTEX 2 0 1 0
+    }
+    *MESH_FACE_LIST {
+        *MESH_FACE 0: A: 0 B: 1 C: 2 AB: 1 BC: 1 CA: 1 *MESH_SMOOTHING 1 *MESH_MTLID 3
+    }
+}";
+
+fn geom(name: &str, extra: &str) -> String {
+    format!("*GEOMOBJECT {{\n*NODE_NAME \"{name}\"\n{TRIANGLE_MESH}\n{extra}\n}}\n")
+}
+
+const MATERIALS: &str = r#"*MATERIAL_LIST {
+    *MATERIAL_COUNT 2
+    *MATERIAL 0 {
+        *MATERIAL_NAME "plain"
+        *MATERIAL_CLASS "Standard"
+        *MATERIAL_DIFFUSE 0.1 0.2 0.3
+        *MATERIAL_SPECULAR 0.9 0.8 0.7
+        *MATERIAL_SHINE 0.25
+        *MATERIAL_SHINESTRENGTH 1.5
+        *MATERIAL_TRANSPARENCY 0.4
+        *MAP_DIFFUSE {
+            *MAP_CLASS "Bitmap"
+            *BITMAP "C:\Users\someone\maps\wood grain.png"
+            *MAP_AMOUNT 0.75
+            *UVW_U_OFFSET 0.1
+            *UVW_V_OFFSET 0.2
+            *UVW_U_TILING 3
+            *UVW_V_TILING 4
+            *UVW_ANGLE 0.5
+            *UVW_NOUSE_AMT 1.0
+        }
+        *MAP_SPECULAR { *BITMAP "spec.tga" }
+        *MAP_SHINE { *BITMAP "gloss" }
+        *MAP_OPACITY { *BITMAP "mask.bmp" }
+        *MAP_BUMP {
+            *MAP_CLASS "Normal Bump"
+            *MAP_AMOUNT 0.3
+            *MAP_GENERIC { *MAP_CLASS "Bitmap" *BITMAP "normal.png" }
+        }
+    }
+    *MATERIAL 1 {
+        *MATERIAL_NAME "multi"
+        *MATERIAL_CLASS "Multi/Sub-Object"
+        *NUMSUBMTLS 2
+        *SUBMATERIAL 0 { *MATERIAL_NAME "sub a" *MATERIAL_DIFFUSE 1 0 0 }
+        *SUBMATERIAL 1 { *MATERIAL_NAME "sub b" *MATERIAL_DIFFUSE 0 1 0 }
+    }
+}
+"#;
+
+#[test]
+fn scene_block_sets_frames_timing_and_background() {
+    let s = parse(
+        "*3DSMAX_ASCIIEXPORT 200\n*COMMENT \"x\"\n*SCENE {\n *SCENE_FILENAME \"a b.max\"\n *SCENE_FIRSTFRAME 2\n *SCENE_LASTFRAME 40\n \
+         *SCENE_FRAMESPEED 25\n *SCENE_TICKSPERFRAME 192\n *SCENE_BACKGROUND_STATIC 0.5 0.25 1\n *SCENE_AMBIENT_STATIC 0 0 0\n}\n",
+    );
+    assert_eq!((s.frames.first, s.frames.last, s.frames.speed, s.frames.ticks_per_frame), (2, 40, 25.0, 192));
+    assert_eq!(s.background, Vec3::new(0.5, 0.25, 1.0));
+    assert_eq!(ase::summary(&s).frames, 39);
+}
+
+#[test]
+fn material_keywords_and_maps_are_read_and_multi_sub_materials_are_flattened() {
+    let s = parse(&format!("{MATERIALS}{}{}", geom("a", "*MATERIAL_REF 0"), geom("b", "*MATERIAL_REF 1")));
+    let plain = &s.materials[0];
+    assert_eq!(plain.name, "plain");
+    assert_eq!((plain.diffuse, plain.specular), (Vec3::new(0.1, 0.2, 0.3), Vec3::new(0.9, 0.8, 0.7)));
+    assert_eq!((plain.shine, plain.shine_strength, plain.transparency), (0.25, 1.5, 0.4));
+    let d = plain.diffuse_map.as_ref().expect("diffuse map");
+    assert_eq!(d.bitmap, r"C:\Users\someone\maps\wood grain.png");
+    assert_eq!(d.path, None, "no such file beside test.ase");
+    assert_eq!(d.amount, 0.75);
+    assert_eq!((d.uv.offset, d.uv.tiling, d.uv.angle), (Vec2::new(0.1, 0.2), Vec2::new(3.0, 4.0), 0.5));
+    assert_eq!(plain.specular_map.as_ref().map(|m| m.bitmap.as_str()), Some("spec.tga"));
+    assert_eq!(plain.shine_map.as_ref().map(|m| m.bitmap.as_str()), Some("gloss"));
+    assert_eq!(plain.opacity_map.as_ref().map(|m| m.bitmap.as_str()), Some("mask.bmp"));
+    let bump = plain.bump_map.as_ref().expect("normal bump");
+    assert_eq!((bump.bitmap.as_str(), bump.amount), ("normal.png", 1.0), "the child bitmap of a Normal Bump map");
+    assert!(s.warnings.iter().filter(|w| w.contains("not found beside the scene")).count() == 5, "{:?}", s.warnings);
+    // Flattened: plain, sub a, sub b. A plain material ignores MTLID 3; the multi material
+    // picks submaterial 3 mod 2 = 1.
+    let names: Vec<_> = s.materials.iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(names, ["plain", "sub a", "sub b"]);
+    assert_eq!(s.meshes[0].triangles[0].material, 0);
+    assert_eq!(s.meshes[1].triangles[0].material, 2);
+    let sum = ase::summary(&s);
+    assert_eq!((sum.materials, sum.textures, sum.textures_missing), (3, 5, 5));
+}
+
+#[test]
+fn missing_or_dangling_material_ref_uses_one_default_material() {
+    let s = parse(&format!("{MATERIALS}{}{}", geom("a", ""), geom("b", "*MATERIAL_REF 9")));
+    assert_eq!(s.materials.len(), 4);
+    assert_eq!(s.materials[3], render::scene::Material::default());
+    assert!(s.meshes.iter().all(|m| m.triangles[0].material == 3));
+    assert!(s.warnings.iter().any(|w| w.contains("*MATERIAL_REF 9")));
+}
+
+#[test]
+fn uvs_and_file_normals_are_read_per_corner() {
+    let text = "*GEOMOBJECT { *NODE_NAME \"n\" *MESH {
+        *MESH_NUMVERTEX 3 *MESH_NUMFACES 1
+        *MESH_VERTEX_LIST { *MESH_VERTEX 0 0 0 0 *MESH_VERTEX 1 1 0 0 *MESH_VERTEX 2 0 1 0 }
+        *MESH_FACE_LIST { *MESH_FACE 0: A: 0 B: 1 C: 2 *MESH_SMOOTHING *MESH_MTLID 0 }
+        *MESH_NUMTVERTEX 2
+        *MESH_TVERTLIST { *MESH_TVERT 0 0.25 0.5 0 *MESH_TVERT 1 1 1 0 }
+        *MESH_NUMTVFACES 1
+        *MESH_TFACELIST { *MESH_TFACE 0 1 0 1 }
+        *MESH_NORMALS {
+            *MESH_FACENORMAL 0 0 0 1
+            *MESH_VERTEXNORMAL 0 0 0.6 0.8
+            *MESH_VERTEXNORMAL 1 0 0 1
+            *MESH_VERTEXNORMAL 2 0.6 0 0.8
+        }
+    } }";
+    let s = parse(text);
+    let m = &s.meshes[0];
+    assert_eq!(m.uvs, [Vec2::new(0.25, 0.5), Vec2::ONE]);
+    assert_eq!(m.triangles[0].uv, Some([1, 0, 1]));
+    assert_eq!(m.normals[0], [Vec3::new(0.0, 0.6, 0.8), Vec3::Z, Vec3::new(0.6, 0.0, 0.8)]);
+}
+
+#[test]
+fn smoothing_groups_give_normals_when_the_file_has_none() {
+    // Two faces folded along the x axis in one smoothing group: the shared corners average.
+    let text = "*GEOMOBJECT { *MESH {
+        *MESH_NUMVERTEX 4 *MESH_NUMFACES 2
+        *MESH_VERTEX_LIST { *MESH_VERTEX 0 0 0 0 *MESH_VERTEX 1 1 0 0 *MESH_VERTEX 2 0 1 0 *MESH_VERTEX 3 0 0 1 }
+        *MESH_FACE_LIST {
+            *MESH_FACE 0: A: 0 B: 1 C: 2 *MESH_SMOOTHING 1,4
+            *MESH_FACE 1: A: 1 B: 0 C: 3 *MESH_SMOOTHING 4
+        }
+    } }";
+    let s = parse(text);
+    let n = &s.meshes[0].normals;
+    let avg = (Vec3::Z + Vec3::Y).normalize();
+    assert!((n[0][0] - avg).length() < 1e-5 && (n[1][1] - avg).length() < 1e-5, "{n:?}");
+    assert!((n[0][2] - Vec3::Z).length() < 1e-5);
+    // All faces ungrouped and no file normals: flat shading (no normals stored).
+    let flat = parse(&text.replace("*MESH_SMOOTHING 1,4", "*MESH_SMOOTHING 0").replace("*MESH_SMOOTHING 4", ""));
+    assert!(flat.meshes[0].normals.is_empty());
+}
+
+#[test]
+fn object_space_file_normals_are_rotated_by_the_node_tm() {
+    // Node rotated +90° about world Z: object +X is world +Y. The world-space triangle faces
+    // +Y... its object-space normal is +X.
+    let text = "*GEOMOBJECT { *NODE_NAME \"r\"
+        *NODE_TM { *NODE_NAME \"r\" *TM_ROW0 0 1 0 *TM_ROW1 -1 0 0 *TM_ROW2 0 0 1 *TM_ROW3 0 0 0 }
+        *MESH { *MESH_NUMVERTEX 3 *MESH_NUMFACES 1
+        *MESH_VERTEX_LIST { *MESH_VERTEX 0 0 0 0 *MESH_VERTEX 1 0 0 1 *MESH_VERTEX 2 1 0 0 }
+        *MESH_FACE_LIST { *MESH_FACE 0: A: 0 B: 1 C: 2 }
+        *MESH_NORMALS { *MESH_FACENORMAL 0 1 0 0 *MESH_VERTEXNORMAL 0 1 0 0 *MESH_VERTEXNORMAL 1 1 0 0 *MESH_VERTEXNORMAL 2 1 0 0 }
+    } }";
+    let s = parse(text);
+    for n in s.meshes[0].normals[0] {
+        assert!((n - Vec3::Y).length() < 1e-6, "{n}");
+    }
+}
+
+fn camera(rows: &str) -> render::scene::Camera {
+    let text = format!(
+        "*CAMERAOBJECT {{ *NODE_NAME \"Camera01\" *CAMERA_TYPE Free
+        *NODE_TM {{ *NODE_NAME \"Camera01\" {rows} }}
+        *CAMERA_SETTINGS {{ *TIMEVALUE 0 *CAMERA_NEAR 0 *CAMERA_FAR 1000 *CAMERA_FOV 1.0 *CAMERA_TDIST 100 }} }}"
+    );
+    parse(&text).camera.expect("camera")
+}
+
+#[test]
+fn camera_with_identity_tm_at_origin_looks_along_minus_z_with_y_up() {
+    let c = camera("*TM_ROW0 1 0 0 *TM_ROW1 0 1 0 *TM_ROW2 0 0 1 *TM_ROW3 0 0 0");
+    assert_eq!(c.position, Vec3::ZERO);
+    assert_eq!(-c.orientation.z_axis, -Vec3::Z);
+    assert_eq!((c.orientation.x_axis, c.orientation.y_axis), (Vec3::X, Vec3::Y));
+    assert_eq!(c.fov_x, 1.0);
+}
+
+#[test]
+fn camera_rotated_like_max_front_view_looks_along_plus_y_with_z_up() {
+    // A camera created in 3ds Max's Front viewport: rotated +90° about X, so local −Z (view) is
+    // world +Y, local +Y (up) is world +Z and local +X (right) stays world +X.
+    let c = camera("*TM_ROW0 1 0 0 *TM_ROW1 0 0 1 *TM_ROW2 0 -1 0 *TM_ROW3 5 -100 20");
+    assert!((-c.orientation.z_axis - Vec3::Y).length() < 1e-6);
+    assert!((c.orientation.y_axis - Vec3::Z).length() < 1e-6);
+    assert!((c.orientation.x_axis - Vec3::X).length() < 1e-6);
+    assert_eq!(c.position, Vec3::new(5.0, -100.0, 20.0));
+}
+
+#[test]
+fn scaled_skewed_or_singular_camera_tm_is_orthonormalized_without_inversion() {
+    let c = camera("*TM_ROW0 2 0 0 *TM_ROW1 0.1 3 0 *TM_ROW2 0 0 0 *TM_ROW3 1 2 3");
+    let m = c.orientation;
+    assert!((m.determinant() - 1.0).abs() < 1e-5);
+    assert!((m.z_axis - Vec3::Z).length() < 1e-5, "a zero ROW2 is rebuilt from ROW0 × ROW1");
+    assert!(m.x_axis.dot(m.y_axis).abs() < 1e-6);
+    let all_zero = parse(
+        "*CAMERAOBJECT { *NODE_TM { *TM_ROW0 0 0 0 *TM_ROW1 0 0 0 *TM_ROW2 0 0 0 *TM_ROW3 0 0 0 } *CAMERA_SETTINGS { *CAMERA_FOV 0.7 } }",
+    );
+    assert_eq!(all_zero.camera.expect("camera").orientation, glam::Mat3::IDENTITY);
+    assert!(all_zero.warnings.iter().any(|w| w.contains("degenerate")));
+}
+
+#[test]
+fn target_node_tm_and_target_track_do_not_override_the_camera() {
+    let s = parse(
+        "*CAMERAOBJECT { *NODE_NAME \"C\" *CAMERA_TYPE Target
+         *NODE_TM { *NODE_NAME \"C\" *TM_ROW0 1 0 0 *TM_ROW1 0 1 0 *TM_ROW2 0 0 1 *TM_ROW3 1 1 1 }
+         *NODE_TM { *NODE_NAME \"C.Target\" *TM_ROW0 1 0 0 *TM_ROW1 0 1 0 *TM_ROW2 0 0 1 *TM_ROW3 9 9 9 }
+         *CAMERA_SETTINGS { *CAMERA_FOV 0.5 } }
+         *CAMERAOBJECT { *NODE_NAME \"second\" *CAMERA_SETTINGS { *CAMERA_FOV 1.5 } }",
+    );
+    let c = s.camera.expect("camera");
+    assert_eq!((c.name.as_str(), c.position, c.fov_x), ("C", Vec3::ONE, 0.5));
+    assert!(s.warnings.iter().any(|w| w.contains("1 more camera")));
+}
+
+#[test]
+fn omni_light_is_read_and_other_light_types_are_skipped_with_warnings() {
+    let s = parse(
+        "*LIGHTOBJECT { *NODE_NAME \"Omni01\" *LIGHT_TYPE Omni
+           *NODE_TM { *NODE_NAME \"Omni01\" *TM_ROW3 1 2 3 }
+           *LIGHT_SETTINGS { *TIMEVALUE 0 *LIGHT_COLOR 1 0.5 0.25 *LIGHT_INTENS 2.5 } }
+         *LIGHTOBJECT { *NODE_NAME \"Spot\" *LIGHT_TYPE Target *NODE_TM { *TM_ROW3 0 0 0 } }
+         *LIGHTOBJECT { *NODE_NAME \"Dir\" *LIGHT_TYPE\n*NODE_TM { *TM_ROW3 0 0 0 } }
+         *LIGHTOBJECT { *NODE_NAME \"Off\" *LIGHT_TYPE omni *LIGHT_USELIGHT 0 }",
+    );
+    assert_eq!(s.lights.len(), 1);
+    let l = &s.lights[0];
+    assert_eq!((l.name.as_str(), l.position, l.color, l.intensity), ("Omni01", Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 0.5, 0.25), 2.5));
+    assert!(s.warnings.iter().any(|w| w.contains("'Spot' of type Target")));
+    assert!(s.warnings.iter().any(|w| w.contains("'Dir' of type Target Direct")));
+    assert!(s.warnings.iter().any(|w| w.contains("'Off' is switched off")));
+}
+
+#[test]
+fn position_and_scale_tracks_of_every_controller_kind_interpolate_linearly_in_frames() {
+    let anim = |body: &str| {
+        let text = format!(
+            "*SCENE {{ *SCENE_TICKSPERFRAME 100 }}\n*GEOMOBJECT {{ *NODE_NAME \"a\" *NODE_TM {{ *TM_ROW3 1 0 0 *TM_SCALE 1 1 1 }} {TRIANGLE_MESH}
+             *TM_ANIMATION {{ *NODE_NAME \"a\" {body} }} }}"
+        );
+        parse(&text).meshes[0].motion.clone().expect("motion")
+    };
+    for pos in [
+        "*CONTROL_POS_TRACK { *CONTROL_POS_SAMPLE 0 1 0 0 *CONTROL_POS_SAMPLE 1000 11 0 0 }",
+        "*CONTROL_POS_LINEAR { *CONTROL_POS_KEY 0 1 0 0 *CONTROL_POS_KEY 1000 11 0 0 }",
+        "*CONTROL_POS_TCB { *CONTROL_TCB_POS_KEY 0 1 0 0 0 0 0 0 0 *CONTROL_TCB_POS_KEY 1000 11 0 0 0 0 0 0 0 }",
+        "*CONTROL_POS_BEZIER { *CONTROL_BEZIER_POS_KEY 1000 11 0 0 0 0 0 0 0 0 0 *CONTROL_BEZIER_POS_KEY 0 1 0 0 0 0 0 0 0 0 0 }",
+    ] {
+        let m = anim(pos);
+        assert_eq!(m.position_keys.iter().map(|k| k.frame).collect::<Vec<_>>(), [0.0, 10.0], "{pos}");
+        let p = m.transform_at(5.0).transform_point3(Vec3::new(1.0, 0.0, 0.0));
+        assert!((p - Vec3::new(6.0, 0.0, 0.0)).length() < 1e-5, "{pos}: {p}");
+    }
+    for scale in [
+        "*CONTROL_SCALE_TRACK { *CONTROL_SCALE_SAMPLE 0 1 1 1 0 0 0 0 *CONTROL_SCALE_SAMPLE 1000 3 3 3 0 0 0 0 }",
+        "*CONTROL_SCALE_LINEAR { *CONTROL_SCALE_KEY 0 1 1 1 0 0 0 0 *CONTROL_SCALE_KEY 1000 3 3 3 0 0 0 0 }",
+        "*CONTROL_SCALE_TCB { *CONTROL_TCB_SCALE_KEY 0 1 1 1 0 0 0 0 0 0 0 0 0 *CONTROL_TCB_SCALE_KEY 1000 3 3 3 0 0 0 0 0 0 0 0 0 }",
+        "*CONTROL_SCALE_BEZIER { *CONTROL_BEZIER_SCALE_KEY 0 1 1 1 0 0 0 0 0 0 0 0 0 0 0 *CONTROL_BEZIER_SCALE_KEY 1000 3 3 3 0 0 0 0 0 0 0 0 0 0 0 }",
+    ] {
+        let m = anim(scale);
+        // Half way the scale is 2 about the pivot (1, 0, 0).
+        let p = m.transform_at(5.0).transform_point3(Vec3::new(2.0, 0.0, 0.0));
+        assert!((p - Vec3::new(3.0, 0.0, 0.0)).length() < 1e-5, "{scale}: {p}");
+    }
+    // A one-key track is static: no motion.
+    let text = format!("*GEOMOBJECT {{ {TRIANGLE_MESH} *TM_ANIMATION {{ *CONTROL_POS_TRACK {{ *CONTROL_POS_SAMPLE 0 1 0 0 }} }} }}");
+    assert!(parse(&text).meshes[0].motion.is_none());
+}
+
+#[test]
+fn dialect_variants_crlf_tabs_no_colons_edge_flags_missing_and_unknown_blocks_parse_alike() {
+    let max = parse(&geom("a", "*MATERIAL_REF 0"));
+    let variant = "*GEOMOBJECT\t{\r\n*NODE_NAME\t\"a\"\r\n*MESH_ANIMATION { *MESH { *MESH_NUMVERTEX 99 } }\r\n*MESH\t{\r\n\t*TIMEVALUE\t0\r\n\
+        *MESH_NUMVERTEX\t3\r\n*MESH_NUMFACES\t1\r\n*COMMENT \"SURFACETYPE MST_PLANAR\"\r\n*MESH_VERTEX_LIST\t{\r\n*MESH_VERTEX\t0\t0\t0\t0\r\n\
+        *MESH_VERTEX\t1\t1\t0\t0\r\n*MESH_VERTEX\t2\t0\t1\t0\r\n}\r\n*MESH_FACE_LIST {\r\n*MESH_FACE\t0\tA:0\tB:\t1\tC:\t2\t*MESH_SMOOTHING\t1\r\n}\r\n\
+        *MESH_NUMCVERTEX 0\r\n*MESH_NUMCFACES 0\r\n*MESH_MAPPINGCHANNEL 2 { *MESH_NUMTVERTEX 1 }\r\n}\r\n*UNKNOWN_THING 1 2 \"x\" { { nested } }\r\n}\r\n";
+    let v = parse(variant);
+    assert_eq!(v.meshes[0].positions, max.meshes[0].positions);
+    assert_eq!(v.meshes[0].triangles[0].v, max.meshes[0].triangles[0].v);
+    assert_eq!(v.meshes[0].normals, max.meshes[0].normals);
+}
+
+#[test]
+fn groups_are_flattened_and_utf16le_with_bom_is_decoded() {
+    let text = format!("*GROUP \"g\" {{\n{}{}}}\n", geom("a", ""), geom("b", ""));
+    assert_eq!(parse(&text).meshes.len(), 2);
+    let utf16: Vec<u8> = [0xFF, 0xFE].into_iter().chain(text.encode_utf16().flat_map(u16::to_le_bytes)).collect();
+    let s = ase::parse_bytes(&utf16, Path::new("u16.ase")).expect("utf-16 parses");
+    assert_eq!(s.meshes.len(), 2);
+}
+
+#[test]
+fn summary_serializes_the_required_fields_and_displays() {
+    let s = parse(&format!("{MATERIALS}{}", geom("a", "*MATERIAL_REF 1")));
+    let json = serde_json::to_value(ase::summary(&s)).expect("json");
+    for key in ["objects", "triangles", "materials", "textures", "cameras", "lights", "frames"] {
+        assert!(json.get(key).is_some(), "{key} missing in {json}");
+    }
+    assert_eq!(json["objects"], 1);
+    assert_eq!(json["triangles"], 1);
+    let text = ase::summary(&s).to_string();
+    assert!(text.contains("objects    1 (1 triangles, 3 vertices)"), "{text}");
+}
+
+// ---- errors ----------------------------------------------------------------------------------
+
+fn assert_error(text: &str, line: u32, column: u32, check: impl Fn(&ErrorKind) -> bool) {
+    let e = fail(text);
+    assert!(e.kind().is_some_and(&check), "unexpected error kind: {e}");
+    assert_eq!(e.position(), Some((line, column)), "{e}");
+    assert!(e.to_string().starts_with(&format!("bad.ase:{line}:{column}: ")), "{e}");
+}
+
+#[test]
+fn unbalanced_braces_are_errors_at_the_offending_position() {
+    assert_error("*SCENE {\n *SCENE_FIRSTFRAME 0\n", 3, 1, |k| matches!(k, ErrorKind::UnclosedBlock { open_line: 1 }));
+    assert_error("*SCENE { }\n  }", 2, 3, |k| matches!(k, ErrorKind::UnbalancedClose));
+    assert_error("*GEOMOBJECT { *UNKNOWN { {\n } ", 2, 4, |k| matches!(k, ErrorKind::UnclosedBlock { open_line: 1 }));
+}
+
+#[test]
+fn truncated_file_is_an_error() {
+    let full = geom("a", "");
+    let cut = &full[..full.find("*MESH_VERTEX 2").expect("marker") + 16];
+    let e = fail(cut);
+    assert!(matches!(e.kind(), Some(ErrorKind::UnexpectedEof { .. })), "{e}");
+    let e = fail("*GEOMOBJECT { *NODE_NAME \"never closed");
+    assert!(matches!(e.kind(), Some(ErrorKind::UnterminatedString)), "{e}");
+    assert_eq!(e.position(), Some((1, 26)));
+}
+
+#[test]
+fn wrong_counts_and_out_of_range_indices_are_errors() {
+    let fewer = geom("a", "").replace("        *MESH_VERTEX 2 0 1 0\n", "");
+    assert!(matches!(fail(&fewer).kind(), Some(ErrorKind::WrongCount { declared: 3, found: 2, .. })), "{}", fail(&fewer));
+    let past = geom("a", "").replace("*MESH_VERTEX 2 0 1 0", "*MESH_VERTEX 3 0 1 0");
+    assert_error(&past, 9, 22, |k| matches!(k, ErrorKind::IndexOutOfRange { index: 3, count: 3, .. }));
+    let face = geom("a", "").replace("C: 2", "C: 7");
+    assert_error(&face, 12, 36, |k| matches!(k, ErrorKind::FaceIndexOutOfRange { face: 0, vertex: 7, count: 3 }));
+    let no_count = geom("a", "").replace("*MESH_NUMVERTEX 3", "");
+    assert!(matches!(fail(&no_count).kind(), Some(ErrorKind::MissingCount { .. })));
+    let duplicate = geom("a", "").replace("*MESH_VERTEX 2 0 1 0", "*MESH_VERTEX 1 0 1 0");
+    assert!(matches!(fail(&duplicate).kind(), Some(ErrorKind::Expected { .. })));
+    let no_corner = geom("a", "").replace("C: 2 ", "");
+    assert!(matches!(fail(&no_corner).kind(), Some(ErrorKind::Expected { .. })));
+}
+
+#[test]
+fn nan_and_malformed_numbers_are_errors_except_nan_uvs_which_warn() {
+    let nan = geom("a", "").replace("*MESH_VERTEX 1 1 0 0", "*MESH_VERTEX 1 nan 0 0");
+    assert_error(&nan, 8, 24, |k| matches!(k, ErrorKind::NonFinite { .. }));
+    let comma = geom("a", "").replace("*MESH_VERTEX 1 1 0 0", "*MESH_VERTEX 1 1,5 0 0");
+    assert!(matches!(fail(&comma).kind(), Some(ErrorKind::BadNumber { .. })));
+    let uv = "*GEOMOBJECT { *MESH { *MESH_NUMTVERTEX 1 *MESH_TVERTLIST { *MESH_TVERT 0 nan nan 1 } } }";
+    let s = parse(uv);
+    assert!(s.warnings.iter().any(|w| w.contains("non-finite texture coordinates")));
+}
+
+#[test]
+fn huge_declared_counts_are_rejected_before_allocating() {
+    let huge = geom("a", "").replace("*MESH_NUMVERTEX 3", "*MESH_NUMVERTEX 4000000000");
+    assert_error(&huge, 4, 21, |k| matches!(k, ErrorKind::CountTooLarge { count: 4_000_000_000, .. }));
+    let deep = format!("{}{}", "*GROUP {".repeat(200), "}".repeat(200));
+    assert!(fail(&deep).to_string().contains("nested blocks"));
+}
+
+#[test]
+fn out_of_range_texture_faces_drop_uvs_with_a_warning() {
+    let text = geom("a", "").replace(
+        "    }\n}\n\n}",
+        "    }\n*MESH_NUMTVERTEX 1\n*MESH_TVERTLIST { *MESH_TVERT 0 0 0 0 }\n*MESH_NUMTVFACES 1\n*MESH_TFACELIST {\n*MESH_TFACE 0 0 0 5 }\n}\n\n}",
+    );
+    let s = parse(&text);
+    assert!(s.meshes[0].uvs.is_empty() && s.meshes[0].triangles[0].uv.is_none(), "{text}");
+    assert!(s.warnings.iter().any(|w| w.starts_with("test.ase:") && w.contains("UVs are dropped")), "{:?}", s.warnings);
+}
+
+#[test]
+fn missing_file_is_an_io_error_naming_it() {
+    let e = ase::load(Path::new("/nonexistent/dir/scene.ase")).expect_err("missing");
+    assert!(matches!(e, AseError::Io { .. }) && e.to_string().contains("/nonexistent/dir/scene.ase"), "{e}");
+    let _ = FRAC_PI_2;
+}
