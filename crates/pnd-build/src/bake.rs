@@ -28,6 +28,11 @@ pub enum LevelSelection {
 /// `--levels auto` stops where one more level would have fewer elements than this.
 pub const AUTO_MIN_ELEMENTS: usize = 64;
 
+/// Most elements a bake may compute (all levels up to the coarsest stored one, stored or
+/// not): 2^28 elements are 14 GB, and a bake peaks at about twice its output, so larger bakes
+/// would not fit a 24 GiB machine. Checked before anything is allocated.
+pub const MAX_ELEMENTS: u64 = 1 << 28;
+
 /// Bake parameters; [`Default`] gives the CLI defaults.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BakeParams {
@@ -269,6 +274,16 @@ fn bake_inner(
     }
     let grids = level_grids((grid.cols, grid.rows));
     let (first, last) = select_levels(params.levels, &grids)?;
+    let computed: u64 = (0..=last).map(|k| grids[k as usize].0 as u64 * grids[k as usize].1 as u64).sum();
+    if computed > MAX_ELEMENTS {
+        return Err(BakeError::param(
+            "step",
+            format!(
+                "{} texels on a {}x{} map needs {computed} elements; the limit is {MAX_ELEMENTS} (use a larger step)",
+                params.step, map.width, map.height
+            ),
+        ));
+    }
     let stored: usize = (first..=last).map(|k| grids[k as usize].0 as usize * grids[k as usize].1 as usize).sum();
     let mut stats = BakeStats::default();
 
@@ -282,8 +297,7 @@ fn bake_inner(
     let t = Instant::now();
     progress.start("level-0 elements", grid.len() as u64);
     let mut current: Vec<Element> = vec![Element::default(); grid.len()];
-    element::build_level0(map, &grid, params.sigma_r, &mut current);
-    progress.advance(grid.len() as u64);
+    element::build_level0(map, &grid, params.sigma_r, &mut current, &|n| progress.advance(n));
     progress.finish();
     stats.element_seconds = t.elapsed().as_secs_f64();
     stats.elements_built = grid.len() as u64;

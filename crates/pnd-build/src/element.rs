@@ -60,7 +60,8 @@ pub fn jacobian(map: &NormalMap, u: [f32; 2], spacing: [f32; 2]) -> [f32; 4] {
 /// Writes the level-0 elements of `grid` into `out` (row-major grid order, `out.len() ==
 /// grid.len()`), in parallel over rows. Each element is `Element::curved(u, s(u), J(u),
 /// σh = spacing/√(8 ln 2), σr, weight = spacing_u·spacing_v)`, so the weights sum to 1.
-pub fn build_level0(map: &NormalMap, grid: &Grid, sigma_r: f32, out: &mut [Element]) {
+/// `row_done` is called after each grid row with its element count (for progress bars).
+pub fn build_level0(map: &NormalMap, grid: &Grid, sigma_r: f32, out: &mut [Element], row_done: &(dyn Fn(u64) + Sync)) {
     let sigma_h = [grid.spacing[0] / FWHM_PER_SIGMA, grid.spacing[1] / FWHM_PER_SIGMA];
     let weight = grid.spacing[0] * grid.spacing[1];
     out.par_chunks_mut(grid.cols as usize).enumerate().for_each(|(j, row)| {
@@ -70,6 +71,7 @@ pub fn build_level0(map: &NormalMap, grid: &Grid, sigma_r: f32, out: &mut [Eleme
             let jac = jacobian(map, u, grid.spacing);
             *e = Element::curved(u, s, jac, sigma_h, sigma_r, weight);
         }
+        row_done(row.len() as u64);
     });
 }
 
@@ -106,7 +108,7 @@ mod tests {
         let grid = Grid::for_step(16, 24, 0.5);
         assert_eq!((grid.cols, grid.rows), (32, 48));
         let mut out = vec![Element::default(); grid.len()];
-        build_level0(&map, &grid, 0.005, &mut out);
+        build_level0(&map, &grid, 0.005, &mut out, &|_| {});
         let total: f64 = out.iter().map(|e| e.weight()).sum();
         assert!((total - 1.0).abs() < 1e-4, "total weight {total}");
         assert!(out.iter().all(|e| e.is_well_formed()));

@@ -36,7 +36,8 @@ pub mod levels;
 pub mod normal_map;
 
 pub use bake::{
-    AUTO_MIN_ELEMENTS, BakeParams, BakeStats, BakeSummary, Baked, LevelSelection, NoProgress, Progress, bake, bake_file,
+    AUTO_MIN_ELEMENTS, BakeParams, BakeStats, BakeSummary, Baked, LevelSelection, MAX_ELEMENTS, NoProgress, Progress, bake,
+    bake_file,
 };
 pub use error::BakeError;
 pub use normal_map::{LoadOptions, LoadReport, MAX_SIDE, MIN_SIDE, NormalMap};

@@ -142,3 +142,13 @@ fn level0_density_at_a_texel_peaks_at_the_maps_normal() {
         }
     }
 }
+
+#[test]
+fn bakes_beyond_the_element_limit_are_refused_before_allocating() {
+    // 64² texels at step 0.003 would be 21333² ≈ 4.6e8 level-0 elements > 2^28.
+    let params = BakeParams { step: 0.003, ..BakeParams::default() };
+    match bake(&bumps(64, 64), "tiny-step", 0, &params, &NoProgress) {
+        Err(pnd_build::BakeError::Param { name: "step", reason }) => assert!(reason.contains("limit"), "{reason}"),
+        other => panic!("expected a step error, got {other:?}"),
+    }
+}
