@@ -90,15 +90,12 @@ mod tests {
         let grid = Grid::for_step(32, 16, 1.0);
         let u = grid.point(10, 7);
         let j = jacobian(&map, u, grid.spacing);
-        let n = map.texel(10, 7);
-        let scale = (1.0f32 - n[0] * n[0] - n[1] * n[1]).sqrt();
         // from_fn normalises, so the stored s deviates slightly from the raw slope; compare
         // with the finite difference of the stored texels.
         let dx = (map.texel(11, 7)[0] - map.texel(9, 7)[0]) / 2.0 * 32.0;
         let dy = (map.texel(10, 8)[1] - map.texel(10, 6)[1]) / 2.0 * 16.0;
         assert!((j[0] - dx).abs() < 1e-3 * dx.abs().max(1.0), "{} vs {dx}", j[0]);
         assert!((j[3] - dy).abs() < 1e-3 * dy.abs().max(1.0), "{} vs {dy}", j[3]);
-        assert!(scale > 0.9);
         assert!((j[0] - 0.32).abs() < 0.02 && (j[3] + 0.32).abs() < 0.02);
     }
 
@@ -114,5 +111,31 @@ mod tests {
         assert!(out.iter().all(|e| e.is_well_formed()));
         // Half-texel grid: point 0 sits a quarter texel right of the left edge.
         assert!((out[0].u[0] - 0.25 / 16.0).abs() < 1e-7);
+    }
+
+    #[test]
+    fn wrap_mode_decides_the_jacobian_at_the_edge() {
+        use pnd_format::WrapMode;
+        // s_x ramps 0, 0.01, …, 0.07 along x: repeat sees the jump 0.07 → 0 across the seam.
+        let ramp = NormalMap::from_fn(8, 4, |c, _| [0.01 * c as f32, 0.0, 1.0]);
+        let grid = Grid::for_step(8, 4, 1.0);
+        let u = grid.point(0, 1);
+        let rep = jacobian(&ramp.clone().with_wrap(WrapMode::Repeat), u, grid.spacing);
+        let clamp = jacobian(&ramp.with_wrap(WrapMode::Clamp), u, grid.spacing);
+        // Clamp: (s[1] − s[0]) / 2 per texel = 0.005·8 per UV unit; repeat: (s[1] − s[7]) / 2.
+        assert!((clamp[0] - 0.04).abs() < 1e-3, "{}", clamp[0]);
+        assert!(rep[0] < -0.2, "{}", rep[0]);
+    }
+
+    #[test]
+    fn steps_that_do_not_divide_the_size_still_tile_the_square() {
+        let g = Grid::for_step(10, 7, 3.0);
+        assert_eq!((g.cols, g.rows), (3, 2));
+        assert!((g.point(2, 1)[0] - 2.5 / 3.0).abs() < 1e-7 && (g.point(2, 1)[1] - 0.75).abs() < 1e-7);
+        let map = NormalMap::from_fn(10, 7, |_, _| [0.0, 0.0, 1.0]);
+        let mut out = vec![Element::default(); g.len()];
+        build_level0(&map, &g, 0.01, &mut out, &|_| {});
+        let total: f64 = out.iter().map(|e| e.weight()).sum();
+        assert!((total - 1.0).abs() < 1e-5, "{total}");
     }
 }

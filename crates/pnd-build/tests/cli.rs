@@ -232,3 +232,16 @@ fn help_explains_every_bake_flag() {
         assert!(h.contains(flag), "{flag} missing from help");
     }
 }
+
+#[test]
+fn min_and_max_level_store_only_that_range() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let (map, out) = (d.path().join("b.png"), d.path().join("b.pnd"));
+    ok(&["gen", "brushed", "-o", s(&map), "--size", "64", "--quiet"]);
+    ok(&["bake", s(&map), "-o", s(&out), "--min-level", "1", "--max-level", "2", "--quiet"]);
+    let o = ok(&["inspect", s(&out), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let levels: Vec<u64> = v["levels"].as_array().expect("levels").iter().filter_map(|l| l["level"].as_u64()).collect();
+    assert_eq!(levels, [1, 2]);
+    assert_eq!(v["levels"][0]["elements"], 32 * 32);
+}
