@@ -215,9 +215,13 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         pool = pool.num_threads(n.max(1));
     }
     let pool = pool.build().map_err(|e| CliError::Threads(e.to_string()))?;
+    let (materials, texture_warnings) = FrameScene::load_materials(&scene);
+    for w in &texture_warnings {
+        eprintln!("warning: {w}");
+    }
     for frame in first..=last {
         let start = Instant::now();
-        let fs = FrameScene::new(&scene, frame, &settings);
+        let fs = FrameScene::with_materials(&scene, frame, &settings, materials.clone());
         for w in &fs.warnings {
             eprintln!("warning: {w}");
         }

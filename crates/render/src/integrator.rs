@@ -5,6 +5,7 @@
 //! frame, pixel and sample index) and each pixel sums its samples in order, so the image is
 //! bit-identical for any thread count or tile schedule.
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{Affine3A, Vec2, Vec3};
@@ -17,7 +18,9 @@ use crate::film::Film;
 use crate::geometry::{Ray, offset_origin, power_heuristic};
 use crate::light::{LightSet, SphereLight};
 use crate::sampler::{PixelPattern, SampleStream, pixel_offset};
+use crate::material::SceneMaterial;
 use crate::scene::{Material, Mesh, Scene};
+use crate::texture::TextureCache;
 
 /// How direct light is estimated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -88,7 +91,7 @@ pub struct RenderStats {
 #[derive(Debug)]
 pub struct FrameScene {
     pub meshes: Vec<Mesh>,
-    pub materials: Vec<Material>,
+    pub materials: Arc<[SceneMaterial]>,
     pub accel: Accel,
     pub lights: LightSet,
     pub camera: PinholeCamera,
@@ -113,9 +116,24 @@ fn transform_mesh(mesh: &Mesh, xf: Affine3A) -> Mesh {
 }
 
 impl FrameScene {
+    /// Loads the scene's textures once, for [`FrameScene::with_materials`].
+    pub fn load_materials(scene: &Scene) -> (Arc<[SceneMaterial]>, Vec<String>) {
+        let cache = TextureCache::new();
+        let m: Arc<[SceneMaterial]> = scene.materials.iter().map(|m| SceneMaterial::new(m.clone(), &cache)).collect();
+        (m, cache.warnings())
+    }
+
     /// Poses `scene` at `frame` (applying each node's [`crate::scene::Motion`]) and builds the
-    /// BVH, the lights and the camera for the settings' resolution.
+    /// BVH, the lights and the camera for the settings' resolution (loading textures).
     pub fn new(scene: &Scene, frame: u32, settings: &RenderSettings) -> Self {
+        let (materials, warnings) = Self::load_materials(scene);
+        let mut fs = Self::with_materials(scene, frame, settings, materials);
+        fs.warnings.extend(warnings);
+        fs
+    }
+
+    /// [`FrameScene::new`] with materials loaded beforehand (shared across frames).
+    pub fn with_materials(scene: &Scene, frame: u32, settings: &RenderSettings, materials: Arc<[SceneMaterial]>) -> Self {
         let f = frame as f32;
         let meshes: Vec<Mesh> = scene
             .meshes
@@ -156,7 +174,7 @@ impl FrameScene {
                 PinholeCamera::default_for_bounds(lo, hi, settings.width, settings.height)
             }
         };
-        FrameScene { meshes, materials: scene.materials.clone(), accel, lights, camera, frame, warnings }
+        FrameScene { meshes, materials, accel, lights, camera, frame, warnings }
     }
 }
 
@@ -172,12 +190,12 @@ pub struct Integrator<'a> {
     pub scene: &'a FrameScene,
     pub settings: &'a RenderSettings,
     ctx: ShadingContext,
-    default_material: Material,
+    default_material: SceneMaterial,
 }
 
 impl<'a> Integrator<'a> {
     pub fn new(scene: &'a FrameScene, settings: &'a RenderSettings) -> Self {
-        Integrator { scene, settings, ctx: ShadingContext { ior: settings.ior }, default_material: Material::default() }
+        Integrator { scene, settings, ctx: ShadingContext { ior: settings.ior }, default_material: SceneMaterial::plain(Material::default()) }
     }
 
     fn max_depth(&self) -> u32 {

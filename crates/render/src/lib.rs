@@ -25,6 +25,7 @@ pub mod film;
 pub mod geometry;
 pub mod integrator;
 pub mod light;
+pub mod material;
 pub mod ndf;
 pub mod sampler;
 pub mod scene;

@@ -15,6 +15,7 @@ pub use lobes::{
 use glam::Vec3;
 
 use crate::geometry::{Frame, SurfaceInteraction};
+use crate::material::SceneMaterial;
 use crate::ndf::{Beckmann, Ndf};
 use crate::scene::Material;
 
@@ -86,8 +87,17 @@ impl Bsdf {
     ///   Smith G) plus, when F0 > 0, Ashikhmin–Shirley's coupled diffuse with Rs = F0, else
     ///   plain Lambert; this mix conserves energy (docs/rendering.md);
     /// - transparency t blends in a rough dielectric (index `ctx.ior`, same α) with weight t.
-    pub fn at(material: &Material, si: &SurfaceInteraction, ctx: &ShadingContext) -> Bsdf {
-        Self::from_parameters(material, si.shading, ctx)
+    ///
+    /// Textures: the diffuse map sets Rd ([`SceneMaterial::diffuse_at`]), the bump map tilts the
+    /// mean normal ([`SceneMaterial::shading_frame`]).
+    pub fn at(material: &SceneMaterial, si: &SurfaceInteraction, ctx: &ShadingContext) -> Bsdf {
+        let frame = material.shading_frame(si);
+        if material.diffuse_map.is_some() {
+            let params = Material { diffuse: material.diffuse_at(si.uv), ..material.params.clone() };
+            Self::from_parameters(&params, frame, ctx)
+        } else {
+            Self::from_parameters(&material.params, frame, ctx)
+        }
     }
 
     /// [`Bsdf::at`] for a given shading frame.

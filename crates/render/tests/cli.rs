@@ -1,0 +1,77 @@
+//! The `render` binary end to end on a tiny ASE scene in a temporary directory.
+
+use std::process::Command;
+
+const SCENE: &str = r#"*3DSMAX_ASCIIEXPORT 200
+*SCENE { *SCENE_FIRSTFRAME 0 *SCENE_LASTFRAME 2 *SCENE_FRAMESPEED 30 *SCENE_TICKSPERFRAME 160 *SCENE_BACKGROUND_STATIC 0.2 0.2 0.2 }
+*MATERIAL_LIST { *MATERIAL_COUNT 1 *MATERIAL 0 { *MATERIAL_NAME "grey" *MATERIAL_DIFFUSE 0.7 0.7 0.7 *MATERIAL_SPECULAR 1 1 1 *MATERIAL_SHINE 0.4 *MATERIAL_SHINESTRENGTH 0.3 *MATERIAL_TRANSPARENCY 0 } }
+*GEOMOBJECT { *NODE_NAME "floor" *MESH {
+    *MESH_NUMVERTEX 4 *MESH_NUMFACES 2
+    *MESH_VERTEX_LIST { *MESH_VERTEX 0 -5 -5 0 *MESH_VERTEX 1 5 -5 0 *MESH_VERTEX 2 5 5 0 *MESH_VERTEX 3 -5 5 0 }
+    *MESH_FACE_LIST { *MESH_FACE 0: A: 0 B: 1 C: 2 *MESH_SMOOTHING 1 *MESH_MTLID 0 *MESH_FACE 1: A: 0 B: 2 C: 3 *MESH_SMOOTHING 1 *MESH_MTLID 0 }
+} *MATERIAL_REF 0 }
+*LIGHTOBJECT { *NODE_NAME "omni" *LIGHT_TYPE Omni *NODE_TM { *TM_ROW0 1 0 0 *TM_ROW1 0 1 0 *TM_ROW2 0 0 1 *TM_ROW3 0 0 4 } *LIGHT_SETTINGS { *LIGHT_COLOR 1 1 1 *LIGHT_INTENSITY 10 } }
+*CAMERAOBJECT { *NODE_NAME "cam" *CAMERA_TYPE Free
+    *NODE_TM { *TM_ROW0 1 0 0 *TM_ROW1 0 0 1 *TM_ROW2 0 -1 0 *TM_ROW3 0 -8 3 }
+    *CAMERA_SETTINGS { *CAMERA_FOV 0.8 } }
+"#;
+
+fn run(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_render")).args(args).output().expect("run render")
+}
+
+#[test]
+fn cli_renders_numbered_frames_with_exr_and_reports_rays() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.ase");
+    std::fs::write(&scene, SCENE).unwrap();
+    let out = dir.path().join("o.png");
+    let exr = dir.path().join("o.exr");
+    let o = run(&[
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--exr",
+        exr.to_str().unwrap(),
+        "--width",
+        "12",
+        "--height",
+        "8",
+        "--spp",
+        "2",
+        "--frames",
+        "1..2",
+        "--threads",
+        "2",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("Mrays/s"), "{stderr}");
+    for f in ["o_0001.png", "o_0002.png", "o_0001.exr", "o_0002.exr"] {
+        assert!(dir.path().join(f).exists(), "{f} missing: {stderr}");
+    }
+    let img = image::open(dir.path().join("o_0001.exr")).unwrap().to_rgb32f();
+    assert_eq!(img.dimensions(), (12, 8));
+    assert!(img.pixels().all(|p| p.0.iter().all(|c| c.is_finite())));
+    assert!(img.pixels().any(|p| p.0[0] > 0.2), "the lit floor must be brighter than the background");
+}
+
+#[test]
+fn cli_fails_clearly_on_a_missing_scene() {
+    let o = run(&["/nonexistent/x.ase", "-o", "/tmp/never.png"]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.starts_with("error:") && stderr.contains("x.ase"), "{stderr}");
+}
+
+#[test]
+fn cli_info_prints_json_with_the_scene_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.ase");
+    std::fs::write(&scene, SCENE).unwrap();
+    let o = run(&["info", scene.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["triangles"], 2);
+    assert_eq!(v["lights"], 1);
+}
