@@ -32,7 +32,13 @@ pub struct WatertightRay {
 impl WatertightRay {
     pub fn new(origin: Vec3, d: Vec3) -> Self {
         let a = d.abs();
-        let kz = if a.x > a.y { if a.x > a.z { 0 } else { 2 } } else if a.y > a.z { 1 } else { 2 };
+        let kz = if a.x > a.y {
+            if a.x > a.z { 0 } else { 2 }
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
         let mut kx = (kz + 1) % 3;
         let mut ky = (kx + 1) % 3;
         if d[kz] < 0.0 {
@@ -132,8 +138,7 @@ impl Accel {
         let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for (mi, mesh) in meshes.iter().enumerate() {
             for (ti, tri) in mesh.triangles.iter().enumerate() {
-                let Some(p) = tri.v.iter().map(|&i| mesh.positions.get(i as usize).copied()).collect::<Option<Vec<_>>>()
-                else {
+                let Some(p) = tri.v.iter().map(|&i| mesh.positions.get(i as usize).copied()).collect::<Option<Vec<_>>>() else {
                     continue;
                 };
                 if !p.iter().all(|v| v.is_finite()) {

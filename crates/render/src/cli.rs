@@ -227,9 +227,9 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         }
         let bar = if std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(settings.width as u64 * settings.height as u64);
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "{msg} [{elapsed_precise}] {wide_bar} {percent}% (ETA {eta})",
-            ) {
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{msg} [{elapsed_precise}] {wide_bar} {percent}% (ETA {eta})")
+            {
                 b.set_style(style);
             }
             b.set_message(format!("frame {frame}"));

@@ -163,10 +163,7 @@ impl SurfaceInteraction {
 
     /// Derivatives of the shading normal along the pixel offsets (chain rule through u, v).
     fn dndxy(&self) -> (Vec3, Vec3) {
-        (
-            self.dndu * self.duvdx.x + self.dndv * self.duvdx.y,
-            self.dndu * self.duvdy.x + self.dndv * self.duvdy.y,
-        )
+        (self.dndu * self.duvdx.x + self.dndv * self.duvdx.y, self.dndu * self.duvdy.x + self.dndv * self.duvdy.y)
     }
 
     /// A ray leaving the surface towards `wi`, its origin pushed off the surface along the
@@ -198,10 +195,7 @@ impl SurfaceInteraction {
                 let dcos_dx = dwodx.dot(n) + wo.dot(dndx);
                 let dcos_dy = dwody.dot(n) + wo.dot(dndy);
                 let cos = wo.dot(n);
-                (
-                    wi - dwodx + 2.0 * (cos * dndx + dcos_dx * n),
-                    wi - dwody + 2.0 * (cos * dndy + dcos_dy * n),
-                )
+                (wi - dwodx + 2.0 * (cos * dndx + dcos_dx * n), wi - dwody + 2.0 * (cos * dndy + dcos_dy * n))
             }
             Some(eta) => {
                 if wo.dot(n) < 0.0 {

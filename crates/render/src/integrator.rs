@@ -17,8 +17,8 @@ use crate::camera::PinholeCamera;
 use crate::film::Film;
 use crate::geometry::{Ray, offset_origin, power_heuristic};
 use crate::light::{LightSet, SphereLight};
-use crate::sampler::{PixelPattern, SampleStream, pixel_offset};
 use crate::material::SceneMaterial;
+use crate::sampler::{PixelPattern, SampleStream, pixel_offset};
 use crate::scene::{Material, Mesh, Scene};
 use crate::texture::TextureCache;
 
@@ -195,7 +195,12 @@ pub struct Integrator<'a> {
 
 impl<'a> Integrator<'a> {
     pub fn new(scene: &'a FrameScene, settings: &'a RenderSettings) -> Self {
-        Integrator { scene, settings, ctx: ShadingContext { ior: settings.ior }, default_material: SceneMaterial::plain(Material::default()) }
+        Integrator {
+            scene,
+            settings,
+            ctx: ShadingContext { ior: settings.ior },
+            default_material: SceneMaterial::plain(Material::default()),
+        }
     }
 
     fn max_depth(&self) -> u32 {
@@ -274,7 +279,8 @@ impl<'a> Integrator<'a> {
                 && let Some(i) = lights.choose(u_light)
             {
                 let sel = lights.selection_pdf(i);
-                let ls = if i == env_index { Some(lights.sample_environment(u_ls)) } else { lights.spheres[i].sample(si.p, u_ls) };
+                let ls =
+                    if i == env_index { Some(lights.sample_environment(u_ls)) } else { lights.spheres[i].sample(si.p, u_ls) };
                 if let Some(ls) = ls {
                     let f = bsdf.f(wo, ls.wi) * ls.wi.dot(bsdf.frame.n).abs();
                     if f != Vec3::ZERO && ls.pdf > 0.0 {

@@ -129,11 +129,8 @@ impl LightSet {
         let r = scene_radius.max(1e-3);
         w.push(PI * lum(background) * 4.0 * PI * r * r);
         let total: f32 = w.iter().sum();
-        let select: Vec<f32> = if total > 0.0 && total.is_finite() {
-            w.iter().map(|x| x / total).collect()
-        } else {
-            vec![0.0; w.len()]
-        };
+        let select: Vec<f32> =
+            if total > 0.0 && total.is_finite() { w.iter().map(|x| x / total).collect() } else { vec![0.0; w.len()] };
         let mut acc = 0.0;
         let cdf = select
             .iter()

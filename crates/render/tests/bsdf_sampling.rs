@@ -94,7 +94,13 @@ fn materials() -> Vec<(&'static str, Material)> {
         ),
         (
             "glossy-metal",
-            Material { diffuse: Vec3::ZERO, specular: Vec3::new(1.0, 0.8, 0.5), shine: 0.6, shine_strength: 1.0, ..Material::default() },
+            Material {
+                diffuse: Vec3::ZERO,
+                specular: Vec3::new(1.0, 0.8, 0.5),
+                shine: 0.6,
+                shine_strength: 1.0,
+                ..Material::default()
+            },
         ),
         (
             "white-everything",

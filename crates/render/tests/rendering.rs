@@ -96,12 +96,7 @@ fn light_bsdf_and_mis_sampling_converge_to_the_same_image() {
                 let (ma, sa) = stats(&results[i].1, b);
                 let (mb, sb) = stats(&results[j].1, b);
                 let tol = 4.5 * (sa * sa + sb * sb).sqrt() + 1e-6 * ma.abs().max(mb.abs());
-                assert!(
-                    (ma - mb).abs() < tol,
-                    "block {b}: {:?} {ma} ± {sa} vs {:?} {mb} ± {sb}",
-                    results[i].0,
-                    results[j].0
-                );
+                assert!((ma - mb).abs() < tol, "block {b}: {:?} {ma} ± {sa} vs {:?} {mb} ± {sb}", results[i].0, results[j].0);
             }
         }
     }

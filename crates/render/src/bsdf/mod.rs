@@ -8,8 +8,8 @@
 mod lobes;
 
 pub use lobes::{
-    CoupledDiffuse, LobeSample, MicrofacetReflection, RoughDielectric, fr_dielectric, reflect, refract,
-    sample_cosine_hemisphere, schlick,
+    CoupledDiffuse, LobeSample, MicrofacetReflection, RoughDielectric, fr_dielectric, reflect, refract, sample_cosine_hemisphere,
+    schlick,
 };
 
 use glam::Vec3;
