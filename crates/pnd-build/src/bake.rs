@@ -5,6 +5,8 @@ use std::time::Instant;
 
 use pnd_format::{BuilderInfo, Element, GreenAxis, IndexRange, LevelInfo, Metadata, Node, SourceInfo, WrapMode, WriteOptions};
 
+use rayon::prelude::*;
+
 use crate::bvh::{self, BvhParams};
 use crate::element::{self, FWHM_PER_SIGMA, Grid};
 use crate::error::BakeError;
@@ -287,78 +289,113 @@ fn bake_inner(
     let stored: usize = (first..=last).map(|k| grids[k as usize].0 as usize * grids[k as usize].1 as usize).sum();
     let mut stats = BakeStats::default();
 
-    // Stored levels go straight into `elements` (capacity reserved, so no reallocation);
-    // each level stays in grid order until the next level has been merged from it, then it is
-    // reordered in place into BVH leaf order. Unstored finer levels live in `scratch`.
+    // Memory plan: stored levels go straight into `elements` (capacity reserved, so no
+    // reallocation), already in BVH leaf order. Level 0's tree is built from centroids
+    // (u, s(u)) before any element exists, then its elements are constructed in leaf order and
+    // merged into level 1 through the inverse permutation; a coarser level is merged in grid
+    // order into `prev`, which is gathered into `elements` in leaf order and kept only until
+    // the next level has been merged from it. No level is ever held twice except `prev`.
     let mut elements: Vec<Element> = Vec::with_capacity(stored);
     let mut nodes: Vec<Node> = Vec::new();
     let mut infos: Vec<LevelInfo> = Vec::new();
-
-    let t = Instant::now();
-    progress.start("level-0 elements", grid.len() as u64);
-    let mut current: Vec<Element> = vec![Element::default(); grid.len()];
-    element::build_level0(map, &grid, params.sigma_r, &mut current, &|n| progress.advance(n));
-    progress.finish();
-    stats.element_seconds = t.elapsed().as_secs_f64();
-    stats.elements_built = grid.len() as u64;
-
-    // `current` holds level k in grid order; when k is stored it is moved into `elements`.
-    let mut k = 0u32;
-    let mut level_start;
-    loop {
-        let (cols, rows) = grids[k as usize];
-        let is_stored = k >= first;
-        level_start = elements.len();
-        if is_stored {
-            elements.append(&mut current);
-        }
-        let fine: &[Element] = if is_stored { &elements[level_start..] } else { &current };
-        let next = if k < last {
-            let t = Instant::now();
-            progress.start(&format!("level {}", k + 1), 1);
-            let v = levels::build_coarser(fine, cols, rows);
-            progress.advance(1);
-            progress.finish();
-            stats.level_seconds += t.elapsed().as_secs_f64();
-            stats.elements_built += v.len() as u64;
-            Some(v)
-        } else {
-            None
-        };
-        if is_stored {
-            let t = Instant::now();
-            progress.start(&format!("BVH level {k}"), 1);
-            let spacing = [grid.spacing[0] * (1u64 << k) as f32, grid.spacing[1] * (1u64 << k) as f32];
-            let scale = [
+    let bvh_params = |k: u32| {
+        let spacing = [grid.spacing[0] * (1u64 << k) as f32, grid.spacing[1] * (1u64 << k) as f32];
+        BvhParams {
+            leaf_size: params.leaf_size,
+            scale: [
                 6.0 * spacing[0] / FWHM_PER_SIGMA,
                 6.0 * spacing[1] / FWHM_PER_SIGMA,
                 8.0 * params.sigma_r,
                 8.0 * params.sigma_r,
-            ];
-            let level = &mut elements[level_start..];
-            let tree = bvh::build(level, BvhParams { leaf_size: params.leaf_size, scale });
-            bvh::apply_order(level, tree.order);
-            let node_first = nodes.len() as u64;
-            nodes.extend_from_slice(&tree.nodes);
-            infos.push(LevelInfo {
-                level: k,
-                spacing: params.step * (1u64 << k) as f32,
-                grid: [cols, rows],
-                elements: IndexRange { first: level_start as u64, count: (cols as u64) * (rows as u64) },
-                nodes: IndexRange { first: node_first, count: tree.nodes.len() as u64 },
-                depth: tree.depth,
-            });
-            stats.elements_per_level.push(cols as u64 * rows as u64);
+            ],
+        }
+    };
+    let mut push_level = |k: u32, start: usize, tree: &bvh::Bvh, nodes: &mut Vec<Node>, stats: &mut BakeStats| {
+        let (cols, rows) = grids[k as usize];
+        let node_first = nodes.len() as u64;
+        nodes.extend_from_slice(&tree.nodes);
+        infos.push(LevelInfo {
+            level: k,
+            spacing: params.step * (1u64 << k) as f32,
+            grid: [cols, rows],
+            elements: IndexRange { first: start as u64, count: cols as u64 * rows as u64 },
+            nodes: IndexRange { first: node_first, count: tree.nodes.len() as u64 },
+            depth: tree.depth,
+        });
+        stats.elements_per_level.push(cols as u64 * rows as u64);
+    };
+
+    let n0 = grid.len();
+    stats.elements_built = n0 as u64;
+    // Level 0 in grid order (when not stored) or its inverse leaf permutation (when stored).
+    let mut prev: Option<Vec<Element>> = None;
+    let mut inv0: Option<Vec<u32>> = None;
+    if first == 0 {
+        let t = Instant::now();
+        progress.start("BVH level 0", 1);
+        let centroids = (0..n0).into_par_iter().map(|g| {
+            let u = grid.point((g % grid.cols as usize) as u32, (g / grid.cols as usize) as u32);
+            let s = map.s_at(u);
+            [u[0], u[1], s[0], s[1]]
+        });
+        let mut tree = bvh::build_topology(centroids.collect::<Vec<_>>(), bvh_params(0));
+        progress.finish();
+        let topo_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        progress.start("level-0 elements", n0 as u64);
+        elements.resize(n0, Element::default());
+        element::build_level0(map, &grid, params.sigma_r, Some(&tree.order), &mut elements, &|n| progress.advance(n));
+        progress.finish();
+        stats.element_seconds = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        bvh::refit(&mut tree.nodes, &|j| elements[j]);
+        let mut inv = vec![0u32; n0];
+        for (j, &g) in tree.order.iter().enumerate() {
+            inv[g as usize] = j as u32;
+        }
+        inv0 = Some(inv);
+        push_level(0, 0, &tree, &mut nodes, &mut stats);
+        stats.bvh_seconds += topo_s + t.elapsed().as_secs_f64();
+    } else {
+        let t = Instant::now();
+        progress.start("level-0 elements", n0 as u64);
+        let mut v = vec![Element::default(); n0];
+        element::build_level0(map, &grid, params.sigma_r, None, &mut v, &|n| progress.advance(n));
+        progress.finish();
+        stats.element_seconds = t.elapsed().as_secs_f64();
+        prev = Some(v);
+    }
+
+    for k in 1..=last {
+        let (cols, rows) = grids[k as usize - 1];
+        let t = Instant::now();
+        progress.start(&format!("level {k}"), 1);
+        let fine = match (&prev, &inv0) {
+            (Some(v), _) => levels::Fine::Grid(v),
+            (None, Some(inv)) => levels::Fine::Permuted { elements: &elements[..n0], inv },
+            (None, None) => unreachable!("level {} is kept in one of the two forms", k - 1),
+        };
+        let v = levels::build_coarser(fine, cols, rows);
+        inv0 = None;
+        progress.advance(1);
+        progress.finish();
+        stats.level_seconds += t.elapsed().as_secs_f64();
+        stats.elements_built += v.len() as u64;
+        if k >= first {
+            let t = Instant::now();
+            progress.start(&format!("BVH level {k}"), 1);
+            let tree = bvh::build(&v, bvh_params(k));
+            let start = elements.len();
+            elements.resize(start + v.len(), Element::default());
+            elements[start..].par_iter_mut().zip(tree.order.par_iter()).for_each(|(e, &g)| *e = v[g as usize]);
+            push_level(k, start, &tree, &mut nodes, &mut stats);
             progress.advance(1);
             progress.finish();
             stats.bvh_seconds += t.elapsed().as_secs_f64();
         }
-        match next {
-            Some(v) => current = v,
-            None => break,
-        }
-        k += 1;
+        prev = Some(v);
     }
+    drop(prev);
 
     let metadata = Metadata {
         source: SourceInfo { name: source_name.to_string(), hash: source_hash, width: map.width, height: map.height },

@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 
 use pnd_format::{Element, Node};
+use rayon::prelude::*;
 
 /// Axis-aligned box in (u, s): `[u_x, u_y, s_x, s_y]` minima and maxima.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -113,32 +114,30 @@ fn descendants(n: usize, leaf: usize, memo: &mut BTreeMap<usize, usize>) -> usiz
 }
 
 /// An element's centroid `(u, s)` and its input index: the build partitions a compact array
-/// of these (20 bytes each, contiguous) instead of chasing indices into the 52-byte elements.
+/// of these (20 bytes each, contiguous) instead of the 52-byte elements.
 #[derive(Clone, Copy, Debug)]
 struct Item {
     c: [f32; 4],
     i: u32,
 }
 
-struct Ctx<'a> {
-    elements: &'a [Element],
+struct Ctx {
     params: BvhParams,
     memo: BTreeMap<usize, usize>,
 }
 
-impl Ctx<'_> {
+impl Ctx {
     fn desc(&self, n: usize) -> usize {
         if n <= self.params.leaf_size { 0 } else { self.memo[&n] }
     }
 
     /// Builds the node over `items` (elements `offset..offset+items.len()` in leaf order),
     /// writing its descendants into `block` whose first slot has global index `base`; returns
-    /// the node and its depth.
+    /// the node (boxes are filled in later by [`refit`]) and its depth.
     fn build(&self, items: &mut [Item], offset: u32, block: &mut [Node], base: u32) -> (Node, u32) {
         let n = items.len();
         if n <= self.params.leaf_size {
-            let b = items.iter().fold(Box4::EMPTY, |b, it| b.union(&element_box(&self.elements[it.i as usize])));
-            return (b.node(offset, n as u32), 1);
+            return (Node { first: offset, count: n as u32, ..Node::default() }, 1);
         }
         // Widest normalised centroid extent; ties go to the lower axis.
         let mut lo = [f32::INFINITY; 4];
@@ -173,28 +172,53 @@ impl Ctx<'_> {
         };
         pair[0] = ln;
         pair[1] = rn;
-        let b = Box4::of_node(&ln).union(&Box4::of_node(&rn));
-        (b.node(base, 0), 1 + ld.max(rd))
+        (Node { first: base, count: 0, ..Node::default() }, 1 + ld.max(rd))
     }
 }
 
-/// Builds the BVH of `elements` (median split on the widest normalised axis, recursively in
-/// parallel with `rayon::join`). Deterministic for any thread count.
-pub fn build(elements: &[Element], params: BvhParams) -> Bvh {
+/// Builds the tree topology over element centroids `(u_x, u_y, s_x, s_y)` (median split on the
+/// widest normalised axis, recursively in parallel with `rayon::join`); node boxes are left
+/// empty for [`refit`]. Deterministic for any thread count.
+pub fn build_topology(centroids: impl IntoIterator<Item = [f32; 4]>, params: BvhParams) -> Bvh {
     let leaf_size = params.leaf_size.max(1);
     let params = BvhParams { leaf_size, ..params };
-    let n = elements.len();
+    let mut items: Vec<Item> = centroids.into_iter().enumerate().map(|(i, c)| Item { c, i: i as u32 }).collect();
+    let n = items.len();
     let mut memo = BTreeMap::new();
     let total = 1 + descendants(n, leaf_size, &mut memo);
-    let ctx = Ctx { elements, params, memo };
-    let mut items: Vec<Item> =
-        elements.iter().enumerate().map(|(i, e)| Item { c: [e.u[0], e.u[1], e.s[0], e.s[1]], i: i as u32 }).collect();
+    let ctx = Ctx { params, memo };
     let mut nodes = vec![Node::default(); total];
     let (root_slot, rest) = nodes.split_at_mut(1);
     let (root, depth) = ctx.build(&mut items, 0, rest, 1);
     root_slot[0] = root;
     let order = items.iter().map(|it| it.i).collect();
     Bvh { nodes, order, depth }
+}
+
+/// Fills in node boxes bottom-up: a leaf's box is the union of its elements' boxes
+/// (`leaf_element(j)` = element at leaf-order position j), an interior node's the union of its
+/// children's (children have larger indices, so one reverse pass suffices).
+pub fn refit(nodes: &mut [Node], leaf_element: &(dyn Fn(usize) -> Element + Sync)) {
+    nodes.par_iter_mut().filter(|n| n.is_leaf()).for_each(|n| {
+        let b = (n.first..n.first + n.count).fold(Box4::EMPTY, |b, j| b.union(&element_box(&leaf_element(j as usize))));
+        *n = b.node(n.first, n.count);
+    });
+    for i in (0..nodes.len()).rev() {
+        if !nodes[i].is_leaf() {
+            let c = nodes[i].first as usize;
+            let b = Box4::of_node(&nodes[c]).union(&Box4::of_node(&nodes[c + 1]));
+            nodes[i] = b.node(nodes[i].first, 0);
+        }
+    }
+}
+
+/// Builds the BVH of `elements` (given in any order): topology from their centroids, then
+/// boxes; the elements must then be stored in the returned `order`.
+pub fn build(elements: &[Element], params: BvhParams) -> Bvh {
+    let mut bvh = build_topology(elements.iter().map(|e| [e.u[0], e.u[1], e.s[0], e.s[1]]), params);
+    let order = &bvh.order;
+    refit(&mut bvh.nodes, &|j| elements[order[j] as usize]);
+    bvh
 }
 
 /// Reorders `v` in place so that `new v[j] = old v[order[j]]`, following the permutation's

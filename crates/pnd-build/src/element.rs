@@ -57,21 +57,35 @@ pub fn jacobian(map: &NormalMap, u: [f32; 2], spacing: [f32; 2]) -> [f32; 4] {
     [(xp[0] - xm[0]) / spacing[0], (yp[0] - ym[0]) / spacing[1], (xp[1] - xm[1]) / spacing[0], (yp[1] - ym[1]) / spacing[1]]
 }
 
-/// Writes the level-0 elements of `grid` into `out` (row-major grid order, `out.len() ==
-/// grid.len()`), in parallel over rows. Each element is `Element::curved(u, s(u), J(u),
+/// The level-0 element at grid index `g` (row-major): `Element::curved(u, s(u), J(u),
 /// σh = spacing/√(8 ln 2), σr, weight = spacing_u·spacing_v)`, so the weights sum to 1.
-/// `row_done` is called after each grid row with its element count (for progress bars).
-pub fn build_level0(map: &NormalMap, grid: &Grid, sigma_r: f32, out: &mut [Element], row_done: &(dyn Fn(u64) + Sync)) {
+pub fn level0_element(map: &NormalMap, grid: &Grid, sigma_r: f32, g: usize) -> Element {
     let sigma_h = [grid.spacing[0] / FWHM_PER_SIGMA, grid.spacing[1] / FWHM_PER_SIGMA];
     let weight = grid.spacing[0] * grid.spacing[1];
-    out.par_chunks_mut(grid.cols as usize).enumerate().for_each(|(j, row)| {
-        for (i, e) in row.iter_mut().enumerate() {
-            let u = grid.point(i as u32, j as u32);
-            let s = map.s_at(u);
-            let jac = jacobian(map, u, grid.spacing);
-            *e = Element::curved(u, s, jac, sigma_h, sigma_r, weight);
+    let (i, j) = ((g % grid.cols as usize) as u32, (g / grid.cols as usize) as u32);
+    let u = grid.point(i, j);
+    Element::curved(u, map.s_at(u), jacobian(map, u, grid.spacing), sigma_h, sigma_r, weight)
+}
+
+/// Writes the level-0 elements into `out` with `out[k] = element at grid index order[k]`
+/// (`order` = `None` for row-major grid order), in parallel. `done` is called with the number
+/// of elements finished after each chunk (for progress bars).
+pub fn build_level0(
+    map: &NormalMap,
+    grid: &Grid,
+    sigma_r: f32,
+    order: Option<&[u32]>,
+    out: &mut [Element],
+    done: &(dyn Fn(u64) + Sync),
+) {
+    const CHUNK: usize = 4096;
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
+        for (k, e) in chunk.iter_mut().enumerate() {
+            let pos = c * CHUNK + k;
+            let g = order.map_or(pos, |o| o[pos] as usize);
+            *e = level0_element(map, grid, sigma_r, g);
         }
-        row_done(row.len() as u64);
+        done(chunk.len() as u64);
     });
 }
 
@@ -105,7 +119,7 @@ mod tests {
         let grid = Grid::for_step(16, 24, 0.5);
         assert_eq!((grid.cols, grid.rows), (32, 48));
         let mut out = vec![Element::default(); grid.len()];
-        build_level0(&map, &grid, 0.005, &mut out, &|_| {});
+        build_level0(&map, &grid, 0.005, None, &mut out, &|_| {});
         let total: f64 = out.iter().map(|e| e.weight()).sum();
         assert!((total - 1.0).abs() < 1e-4, "total weight {total}");
         assert!(out.iter().all(|e| e.is_well_formed()));
@@ -134,7 +148,7 @@ mod tests {
         assert!((g.point(2, 1)[0] - 2.5 / 3.0).abs() < 1e-7 && (g.point(2, 1)[1] - 0.75).abs() < 1e-7);
         let map = NormalMap::from_fn(10, 7, |_, _| [0.0, 0.0, 1.0]);
         let mut out = vec![Element::default(); g.len()];
-        build_level0(&map, &g, 0.01, &mut out, &|_| {});
+        build_level0(&map, &g, 0.01, None, &mut out, &|_| {});
         let total: f64 = out.iter().map(|e| e.weight()).sum();
         assert!((total - 1.0).abs() < 1e-5, "{total}");
     }

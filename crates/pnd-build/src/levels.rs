@@ -104,9 +104,27 @@ fn span(b: u32, n: u32, fine: u32) -> std::ops::Range<u32> {
     2 * b..end
 }
 
-/// Builds level k+1 (row-major grid order) from level k's elements in row-major grid order.
-/// Requires `cols ≥ 2` and `rows ≥ 2`.
-pub fn build_coarser(fine: &[Element], cols: u32, rows: u32) -> Vec<Element> {
+/// Access to level k's elements by row-major grid index.
+#[derive(Clone, Copy, Debug)]
+pub enum Fine<'a> {
+    /// Stored in grid order.
+    Grid(&'a [Element]),
+    /// Stored in leaf order; `inv[g]` is the leaf-order position of grid index g.
+    Permuted { elements: &'a [Element], inv: &'a [u32] },
+}
+
+impl Fine<'_> {
+    fn get(&self, g: usize) -> &Element {
+        match self {
+            Fine::Grid(e) => &e[g],
+            Fine::Permuted { elements, inv } => &elements[inv[g] as usize],
+        }
+    }
+}
+
+/// Builds level k+1 (row-major grid order) from level k (`cols × rows`, `cols ≥ 2`,
+/// `rows ≥ 2`).
+pub fn build_coarser(fine: Fine<'_>, cols: u32, rows: u32) -> Vec<Element> {
     let (cc, cr) = coarser_grid(cols, rows);
     let mut out = vec![Element::default(); cc as usize * cr as usize];
     out.par_chunks_mut(cc as usize).enumerate().for_each(|(bj, row)| {
@@ -115,7 +133,7 @@ pub fn build_coarser(fine: &[Element], cols: u32, rows: u32) -> Vec<Element> {
             block.clear();
             for j in span(bj as u32, cr, rows) {
                 for i in span(bi as u32, cc, cols) {
-                    block.push(&fine[j as usize * cols as usize + i as usize]);
+                    block.push(fine.get(j as usize * cols as usize + i as usize));
                 }
             }
             *e = merge(&block);
@@ -177,7 +195,7 @@ mod tests {
             .flat_map(|j| (0..cols).map(move |i| ((i as f32 + 0.5) / 5.0, (j as f32 + 0.5) / 3.0)))
             .map(|(x, y)| Element::curved([x, y], [0.0, 0.0], [0.0; 4], [0.08, 0.14], 0.005, 1.0 / 15.0))
             .collect();
-        let coarse = build_coarser(&fine, cols, rows);
+        let coarse = build_coarser(Fine::Grid(&fine), cols, rows);
         assert_eq!(coarse.len(), 2);
         let total: f64 = coarse.iter().map(|e| e.weight()).sum();
         assert!((total - 1.0).abs() < 1e-5);
