@@ -55,7 +55,10 @@ pub fn assemble(raw: RawScene, file: &Path) -> Result<Scene, AseError> {
             Some((i, line)) => match slots.get(&i) {
                 Some(s) => Some(*s),
                 None => {
-                    a.warn(line, format_args!("*MATERIAL_REF {i} of '{}' names no material; using the default material", g.node.name));
+                    a.warn(
+                        line,
+                        format_args!("*MATERIAL_REF {i} of '{}' names no material; using the default material", g.node.name),
+                    );
                     None
                 }
             },
@@ -105,7 +108,10 @@ impl Assembler<'_> {
     fn leaf<'m>(&mut self, m: &'m RawMaterial) -> &'m RawMaterial {
         let mut m = m;
         while let Some(first) = m.subs.values().next() {
-            self.warn(m.line, format_args!("nested multi/sub-object material '{}': using its first submaterial", m.material.name));
+            self.warn(
+                m.line,
+                format_args!("nested multi/sub-object material '{}': using its first submaterial", m.material.name),
+            );
             m = first;
         }
         m
@@ -161,7 +167,9 @@ impl Assembler<'_> {
         if let Some((_, line)) = raw.tfaces.iter().flatten().find(|(t, _)| t.iter().any(|&i| i >= n_uv)) {
             self.warn(
                 *line,
-                format_args!("texture face indices of '{name}' point past its {n_uv} texture vertices; the mesh's UVs are dropped"),
+                format_args!(
+                    "texture face indices of '{name}' point past its {n_uv} texture vertices; the mesh's UVs are dropped"
+                ),
             );
             uv_ok = false;
         }
@@ -180,7 +188,10 @@ impl Assembler<'_> {
         let groups: Vec<u32> = raw.faces.iter().map(|f| f.smoothing).collect();
         let file_normals = normals::file_corner_normals(&raw.normals, &faces, raw.positions.len());
         if file_normals.is_none() && !raw.normals.is_empty() {
-            self.warn(g.node.line, format_args!("*MESH_NORMALS of '{name}' do not cover every face corner; rebuilt from smoothing groups"));
+            self.warn(
+                g.node.line,
+                format_args!("*MESH_NORMALS of '{name}' do not cover every face corner; rebuilt from smoothing groups"),
+            );
         }
         let normals = match file_normals {
             Some(corners) => {
@@ -202,7 +213,14 @@ impl Assembler<'_> {
             None => normals::smoothing_group_normals(&raw.positions, &faces, &groups),
         };
         let motion = self.motion(&name, g.node.animation.as_ref(), &tm, g.node.parent.as_deref(), ticks_per_frame);
-        Ok(Some(Mesh { name, positions: raw.positions, uvs: if uv_ok { raw.uvs } else { Vec::new() }, triangles, normals, motion }))
+        Ok(Some(Mesh {
+            name,
+            positions: raw.positions,
+            uvs: if uv_ok { raw.uvs } else { Vec::new() },
+            triangles,
+            normals,
+            motion,
+        }))
     }
 
     fn light(&mut self, l: RawLight, ticks_per_frame: f32) -> Option<OmniLight> {
@@ -248,7 +266,14 @@ impl Assembler<'_> {
 
     /// Position and scale tracks in frames. A track counts only with more than one key (3ds Max
     /// writes one-key tracks for static nodes); rotation tracks are reported and ignored.
-    fn motion(&mut self, name: &str, anim: Option<&RawAnimation>, tm: &NodeTm, parent: Option<&str>, ticks_per_frame: f32) -> Option<Motion> {
+    fn motion(
+        &mut self,
+        name: &str,
+        anim: Option<&RawAnimation>,
+        tm: &NodeTm,
+        parent: Option<&str>,
+        ticks_per_frame: f32,
+    ) -> Option<Motion> {
         let anim = anim?;
         if anim.rotation_keys > 1 {
             self.warn(anim.line, format_args!("rotation animation of '{name}' is not supported; ignored"));
@@ -267,7 +292,10 @@ impl Assembler<'_> {
             return None;
         }
         if let Some(p) = parent {
-            self.warn(anim.line, format_args!("'{name}' is animated relative to its parent '{p}'; keys are used as world values"));
+            self.warn(
+                anim.line,
+                format_args!("'{name}' is animated relative to its parent '{p}'; keys are used as world values"),
+            );
         }
         Some(Motion { base_position: tm.rows[3], base_scale: tm.scale, position_keys, scale_keys })
     }

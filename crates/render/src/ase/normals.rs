@@ -116,12 +116,7 @@ fn geometric_normal(p: &[Vec3], f: [u32; 3]) -> Vec3 {
 }
 
 /// Decides the space of the file normals by agreement with the geometry (see the module doc).
-pub fn detect_space(
-    positions: &[Vec3],
-    faces: &[[u32; 3]],
-    corners: &[[Vec3; 3]],
-    rows: &[Vec3; 3],
-) -> (NormalSpace, f32, f32) {
+pub fn detect_space(positions: &[Vec3], faces: &[[u32; 3]], corners: &[[Vec3; 3]], rows: &[Vec3; 3]) -> (NormalSpace, f32, f32) {
     let (mut as_is, mut rotated, mut n) = (0.0f64, 0.0f64, 0usize);
     for (i, &f) in faces.iter().enumerate() {
         let g = geometric_normal(positions, f).normalize_or_zero();
@@ -149,7 +144,13 @@ pub fn detect_space(
 
 /// Final world-space corner normals from file normals in the detected space; a corner whose
 /// normal vanishes (a singular `*NODE_TM` or a zero normal in the file) takes the face normal.
-pub fn world_corner_normals(positions: &[Vec3], faces: &[[u32; 3]], corners: &[[Vec3; 3]], space: NormalSpace, rows: &[Vec3; 3]) -> Vec<[Vec3; 3]> {
+pub fn world_corner_normals(
+    positions: &[Vec3],
+    faces: &[[u32; 3]],
+    corners: &[[Vec3; 3]],
+    space: NormalSpace,
+    rows: &[Vec3; 3],
+) -> Vec<[Vec3; 3]> {
     faces
         .iter()
         .zip(corners)
@@ -277,7 +278,12 @@ mod tests {
         let c = file_corner_normals(&per_corner, &faces, 4).expect("complete");
         assert_eq!(c[1], [-Vec3::X, -Vec3::Y, -Vec3::Z]);
         let mut per_vertex = vec![NormalEntry::Face { face: 0, normal: Vec3::Z }, NormalEntry::Face { face: 1, normal: Vec3::Z }];
-        per_vertex.extend([Vec3::X, Vec3::Y, Vec3::Z, -Vec3::Z].iter().enumerate().map(|(i, &n)| NormalEntry::Vertex { vertex: i as u32, normal: n }));
+        per_vertex.extend(
+            [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::Z]
+                .iter()
+                .enumerate()
+                .map(|(i, &n)| NormalEntry::Vertex { vertex: i as u32, normal: n }),
+        );
         let c = file_corner_normals(&per_vertex, &faces, 4).expect("complete");
         assert_eq!(c[1], [Vec3::Z, Vec3::Y, -Vec3::Z]);
         assert!(file_corner_normals(&per_vertex[..4], &faces, 4).is_none(), "vertex 3 has no normal");

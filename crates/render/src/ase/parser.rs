@@ -435,7 +435,10 @@ impl<'a> Parser<'a> {
                     if n > 0 && n <= u32::MAX as i64 {
                         frames.ticks_per_frame = n as u32;
                     } else {
-                        p.warn(t.line, format_args!("*SCENE_TICKSPERFRAME {n} is not positive; using {}", frames.ticks_per_frame));
+                        p.warn(
+                            t.line,
+                            format_args!("*SCENE_TICKSPERFRAME {n} is not positive; using {}", frames.ticks_per_frame),
+                        );
                     }
                 }
                 "SCENE_BACKGROUND_STATIC" => background = p.vec3("colour")?,
@@ -444,7 +447,10 @@ impl<'a> Parser<'a> {
             Ok(Step::Done)
         })?;
         if frames.last < frames.first {
-            self.warn(0, format_args!("*SCENE_LASTFRAME {} is before *SCENE_FIRSTFRAME {}; using one frame", frames.last, frames.first));
+            self.warn(
+                0,
+                format_args!("*SCENE_LASTFRAME {} is before *SCENE_FIRSTFRAME {}; using one frame", frames.last, frames.first),
+            );
             frames.last = frames.first;
         }
         self.raw.frames = frames;
@@ -474,7 +480,9 @@ impl<'a> Parser<'a> {
                     if let Some(n) = declared
                         && i >= n as u64
                     {
-                        return Err(p.error_at(it, ErrorKind::IndexOutOfRange { keyword: "MATERIAL".into(), index: i, count: n as u64 }));
+                        return Err(
+                            p.error_at(it, ErrorKind::IndexOutOfRange { keyword: "MATERIAL".into(), index: i, count: n as u64 })
+                        );
                     }
                     let m = p.nested(|p| p.material(t.line))?;
                     materials.insert(i as u32, m);
@@ -604,7 +612,9 @@ impl<'a> Parser<'a> {
                 "CONTROL_SCALE_TCB" => a.scale = p.keys(&["CONTROL_TCB_SCALE_KEY"])?,
                 "CONTROL_SCALE_BEZIER" => a.scale = p.keys(&["CONTROL_BEZIER_SCALE_KEY"])?,
                 "CONTROL_ROT_TRACK" | "CONTROL_ROT_LINEAR" | "CONTROL_ROT_TCB" | "CONTROL_ROT_BEZIER" => {
-                    a.rotation_keys += p.keys(&["CONTROL_ROT_SAMPLE", "CONTROL_ROT_KEY", "CONTROL_TCB_ROT_KEY", "CONTROL_BEZIER_ROT_KEY"])?.len();
+                    a.rotation_keys += p
+                        .keys(&["CONTROL_ROT_SAMPLE", "CONTROL_ROT_KEY", "CONTROL_TCB_ROT_KEY", "CONTROL_BEZIER_ROT_KEY"])?
+                        .len();
                 }
                 _ => return Ok(Step::Skip),
             }
@@ -785,7 +795,9 @@ impl<'a> Parser<'a> {
     }
 
     fn declared(&self, list: Token<'_>, n: Option<usize>, count_keyword: &str) -> Result<usize> {
-        n.ok_or_else(|| self.error_at(list, ErrorKind::MissingCount { list: list.text.into(), count_keyword: count_keyword.into() }))
+        n.ok_or_else(|| {
+            self.error_at(list, ErrorKind::MissingCount { list: list.text.into(), count_keyword: count_keyword.into() })
+        })
     }
 
     /// A list block of `*ENTRY i values...` lines with `i` below the declared count, each index
@@ -810,7 +822,10 @@ impl<'a> Parser<'a> {
                 return Err(p.error_at(it, ErrorKind::IndexOutOfRange { keyword: entry.into(), index: i, count: n as u64 }));
             }
             if seen[i as usize] {
-                return Err(p.error_at(it, ErrorKind::Expected { expected: format!("a new *{entry} index"), found: format!("{i} again") }));
+                return Err(p.error_at(
+                    it,
+                    ErrorKind::Expected { expected: format!("a new *{entry} index"), found: format!("{i} again") },
+                ));
             }
             seen[i as usize] = true;
             found += 1;
@@ -822,7 +837,12 @@ impl<'a> Parser<'a> {
                 file: self.file.to_path_buf(),
                 line: open_line,
                 column: list.column,
-                kind: ErrorKind::WrongCount { list: list.text.into(), count_keyword: count_keyword.into(), declared: n as u64, found },
+                kind: ErrorKind::WrongCount {
+                    list: list.text.into(),
+                    count_keyword: count_keyword.into(),
+                    declared: n as u64,
+                    found,
+                },
             });
         }
         Ok(())
@@ -870,7 +890,9 @@ impl<'a> Parser<'a> {
                     self.next()?;
                     for w in self.rest_of_line(t.line)? {
                         for g in w.text.split(',').filter(|s| !s.is_empty()) {
-                            let g: u32 = g.parse().map_err(|_| self.error_at(w, ErrorKind::BadNumber { text: w.text.into(), what: "smoothing group" }))?;
+                            let g: u32 = g.parse().map_err(|_| {
+                                self.error_at(w, ErrorKind::BadNumber { text: w.text.into(), what: "smoothing group" })
+                            })?;
                             if (1..=32).contains(&g) {
                                 f.smoothing |= 1 << (g - 1);
                             }

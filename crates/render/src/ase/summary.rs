@@ -56,7 +56,7 @@ pub fn summary(scene: &Scene) -> SceneSummary {
         textures_missing: missing.len(),
         cameras: usize::from(scene.camera.is_some()),
         lights: scene.lights.len(),
-        frames: scene.frames.last.saturating_sub(scene.frames.first) + 1,
+        frames: scene.frames.last.saturating_sub(scene.frames.first).saturating_add(1),
         first_frame: scene.frames.first,
         last_frame: scene.frames.last,
         animated_nodes: animated,
@@ -72,7 +72,11 @@ impl fmt::Display for SceneSummary {
         writeln!(f, "  textures   {} ({} missing)", self.textures, self.textures_missing)?;
         writeln!(f, "  cameras    {}", self.cameras)?;
         writeln!(f, "  lights     {}", self.lights)?;
-        writeln!(f, "  frames     {} ({}..={}), {} animated node(s)", self.frames, self.first_frame, self.last_frame, self.animated_nodes)?;
+        writeln!(
+            f,
+            "  frames     {} ({}..={}), {} animated node(s)",
+            self.frames, self.first_frame, self.last_frame, self.animated_nodes
+        )?;
         write!(f, "  warnings   {}", self.warnings.len())?;
         for w in &self.warnings {
             write!(f, "\n    {w}")?;
