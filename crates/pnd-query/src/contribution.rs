@@ -73,14 +73,13 @@ pub(crate) fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
         let gx = (myy * ex - mxy * ey) * im;
         let gy = (mxx * ey - mxy * ex) * im;
         let q = ex * gx + ey * gy;
-        if !(q <= R_U * R_U) {
+        if q.is_nan() || q > R_U * R_U {
             return None;
         }
         let weight = w * (-0.5 * q).exp() * im.sqrt() / TWO_PI;
         // K = Σh M⁻¹; mean shift K e = Σh g; Σ_u = Σh − K Σh.
         let (nxx, nxy, nyy) = (myy * im, -mxy * im, mxx * im);
-        let (kxx, kxy, kyx, kyy) =
-            (hxx * nxx + hxy * nxy, hxx * nxy + hxy * nyy, hxy * nxx + hyy * nxy, hxy * nxy + hyy * nyy);
+        let (kxx, kxy, kyx, kyy) = (hxx * nxx + hxy * nxy, hxx * nxy + hxy * nyy, hxy * nxx + hyy * nxy, hxy * nxy + hyy * nyy);
         let uxx = hxx - (kxx * hxx + kxy * hxy);
         let uyy = hyy - (kyx * hxy + kyy * hyy);
         let uxy = hxy - 0.5 * ((kxx * hxy + kxy * hyy) + (kyx * hxx + kyy * hxy));
@@ -106,7 +105,7 @@ impl Posterior {
         let dx = s[0] - self.mean[0];
         let dy = s[1] - self.mean[1];
         let q = (cyy * dx * dx - 2.0 * cxy * dx * dy + cxx * dy * dy) / det;
-        if !(q <= S_TEST) || !(det > 0.0) {
+        if q.is_nan() || q > S_TEST || det.is_nan() || det <= 0.0 {
             return 0.0;
         }
         self.weight * (-0.5 * q).exp() / (TWO_PI * KAPPA * det.sqrt())

@@ -143,9 +143,8 @@ impl<'v, 'a> Query<'v, 'a> {
                     let n: &Node = &nodes[stack[top] as usize];
                     stats.nodes_visited += 1;
                     let u_out = lo[0] > n.u_max[0] || hi[0] < n.u_min[0] || lo[1] > n.u_max[1] || hi[1] < n.u_min[1];
-                    let s_out = s.is_some_and(|s| {
-                        s[0] < n.s_min[0] || s[0] > n.s_max[0] || s[1] < n.s_min[1] || s[1] > n.s_max[1]
-                    });
+                    let s_out =
+                        s.is_some_and(|s| s[0] < n.s_min[0] || s[0] > n.s_max[0] || s[1] < n.s_min[1] || s[1] > n.s_max[1]);
                     if u_out || s_out {
                         continue;
                     }
@@ -245,7 +244,7 @@ impl<'v, 'a> Query<'v, 'a> {
 
     pub fn sample_with_stats(&self, u1: f32, u2: f32, u3: f32, stats: &mut QueryStats) -> Option<(Vec2, f32)> {
         let z = self.total_weight_with_stats(stats);
-        if !(z > 0.0) {
+        if z.is_nan() || z <= 0.0 {
             return None;
         }
         let target = u1.clamp(0.0, 1.0) * z;
@@ -256,17 +255,15 @@ impl<'v, 'a> Query<'v, 'a> {
             if chosen.is_some_and(|(_, done)| done) {
                 return;
             }
-            if let Some(post) = posterior(e, p) {
-                if post.weight > 0.0 {
-                    acc += post.weight;
-                    chosen = Some((post, acc > target));
-                }
+            if let Some(post) = posterior(e, p).filter(|post| post.weight > 0.0) {
+                acc += post.weight;
+                chosen = Some((post, acc > target));
             }
         });
         let (post, _) = chosen?;
         let s = post.sample(u2, u3);
         let s = Vec2::new(s[0], s[1]);
-        if !(s.length_squared() < 1.0) {
+        if s.is_nan() || s.length_squared() >= 1.0 {
             return None;
         }
         let d = self.eval_with_stats(s, stats);
@@ -284,7 +281,7 @@ impl<'v, 'a> Query<'v, 'a> {
                 m[1] += post.weight * post.mean[1];
             }
         });
-        if !(z > 0.0) {
+        if z.is_nan() || z <= 0.0 {
             return Vec3::Z;
         }
         let mut s = Vec2::new(m[0] / z, m[1] / z);

@@ -58,7 +58,9 @@ fn brute_force(m: &NormalMap, center: [f32; 2], sigma_tex: f32, sigma_r: f32, r:
             let y = (s[1] as f64 + r as f64) / cell - 0.5;
             let (x0, y0) = (x.floor(), y.floor());
             let (fx, fy) = (x - x0, y - y0);
-            for (dx, dy, f) in [(0, 0, (1.0 - fx) * (1.0 - fy)), (1, 0, fx * (1.0 - fy)), (0, 1, (1.0 - fx) * fy), (1, 1, fx * fy)] {
+            for (dx, dy, f) in
+                [(0, 0, (1.0 - fx) * (1.0 - fy)), (1, 0, fx * (1.0 - fy)), (0, 1, (1.0 - fx) * fy), (1, 1, fx * fy)]
+            {
                 let (cx, cy) = (x0 as i64 + dx, y0 as i64 + dy);
                 if (0..n as i64).contains(&cx) && (0..n as i64).contains(&cy) {
                     hist[cy as usize * n + cx as usize] += w * f;

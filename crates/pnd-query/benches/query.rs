@@ -1,0 +1,65 @@
+//! ns/query and elements/query of `eval` against footprint size S = 1..64 texels on a 2048²
+//! `gen bumps` map (step 1, σr = 0.005), with automatic levels and with level 0 forced.
+//! Each iteration runs 256 queries (footprint centre uniform over [0,1]², s drawn by `sample`).
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use glam::Vec2;
+use pnd_build::generate::{Kind, generate};
+use pnd_build::{BakeParams, NoProgress, NormalMap, bake};
+use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions, QueryStats};
+use rand_core::{RngCore, SeedableRng};
+
+const SIZE: u32 = 2048;
+const QUERIES: usize = 256;
+
+fn bench(c: &mut Criterion) {
+    let g = generate(Kind::Bumps, SIZE, 1);
+    let map = NormalMap::from_fn(SIZE, SIZE, |col, row| g.normals[(row * SIZE + col) as usize]);
+    let baked = bake(&map, "bumps.png", 0, &BakeParams::default(), &NoProgress).expect("bake");
+    let view = MixtureView::from_parts(&baked.metadata, &baked.elements, &baked.nodes).expect("view");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    let mut uni = move || (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
+    let mut group = c.benchmark_group("eval");
+    group.sample_size(10).warm_up_time(std::time::Duration::from_millis(500));
+    group.measurement_time(std::time::Duration::from_secs(2)).throughput(Throughput::Elements(QUERIES as u64));
+    for (name, level) in [("auto", LevelChoice::Auto), ("level0", LevelChoice::Forced(0))] {
+        let opts = QueryOptions { level, ..Default::default() };
+        for s_tex in [1.0f32, 4.0, 16.0, 64.0] {
+            let mut work = Vec::new();
+            while work.len() < QUERIES {
+                let fp = Footprint::isotropic_texels(Vec2::new(uni(), uni()), s_tex, SIZE, SIZE);
+                let q = view.query(&fp, &opts).expect("query");
+                if let Some((s, _)) = q.sample(uni(), uni(), uni()) {
+                    work.push((fp, s));
+                }
+            }
+            let mut stats = QueryStats::default();
+            let mut lvl = 0;
+            for (fp, s) in &work {
+                let q = view.query(fp, &opts).expect("query");
+                lvl = q.level();
+                q.eval_with_stats(*s, &mut stats);
+            }
+            println!(
+                "{name} S={s_tex}: level {lvl}, elements/query {:.1}, nodes/query {:.1}",
+                stats.elements_evaluated as f64 / QUERIES as f64,
+                stats.nodes_visited as f64 / QUERIES as f64
+            );
+            group.bench_with_input(BenchmarkId::new(name, s_tex), &work, |b, work| {
+                b.iter(|| {
+                    let mut sum = 0.0f32;
+                    for (fp, s) in work {
+                        if let Ok(q) = view.query(fp, &opts) {
+                            sum += q.eval(*s);
+                        }
+                    }
+                    sum
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
