@@ -113,10 +113,13 @@ impl UvTransform {
     }
 }
 
+/// Cache entries: `None` records a file that failed to load, so it is tried (and warned about) once.
+type Entries = HashMap<(PathBuf, TextureEncoding), Option<Arc<Texture>>>;
+
 /// Loads each texture file once and shares it between threads.
 #[derive(Debug, Default)]
 pub struct TextureCache {
-    entries: RwLock<HashMap<(PathBuf, TextureEncoding), Option<Arc<Texture>>>>,
+    entries: RwLock<Entries>,
     warnings: RwLock<Vec<String>>,
 }
 

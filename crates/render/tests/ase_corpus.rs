@@ -52,7 +52,14 @@ fn every_corpus_file_parses_or_fails_with_file_line_and_column() {
             Ok(scene) => {
                 parsed += 1;
                 let s = ase::summary(&scene);
-                eprintln!("{}: {} objects, {} triangles, {} materials, {} warnings", f.display(), s.objects, s.triangles, s.materials, s.warnings.len());
+                eprintln!(
+                    "{}: {} objects, {} triangles, {} materials, {} warnings",
+                    f.display(),
+                    s.objects,
+                    s.triangles,
+                    s.materials,
+                    s.warnings.len()
+                );
                 for w in &scene.warnings {
                     eprintln!("    {w}");
                 }
@@ -115,11 +122,16 @@ fn three_cubes_green_has_three_objects_and_three_materials() {
 
 #[test]
 fn utf16le_copy_parses_to_the_same_scene_as_the_utf8_file() {
-    let (Some(a), Some(b)) = (load("assimp/ASE/ThreeCubesGreen.ASE"), load("assimp/ASE/ThreeCubesGreen_UTF16LE.ASE")) else { return };
+    let (Some(a), Some(b)) = (load("assimp/ASE/ThreeCubesGreen.ASE"), load("assimp/ASE/ThreeCubesGreen_UTF16LE.ASE")) else {
+        return;
+    };
     assert_eq!(a.materials, b.materials);
     assert_eq!(a.meshes.len(), b.meshes.len());
     for (x, y) in a.meshes.iter().zip(&b.meshes) {
-        assert_eq!((&x.name, &x.positions, &x.triangles, &x.normals, &x.uvs), (&y.name, &y.positions, &y.triangles, &y.normals, &y.uvs));
+        assert_eq!(
+            (&x.name, &x.positions, &x.triangles, &x.normals, &x.uvs),
+            (&y.name, &y.positions, &y.triangles, &y.normals, &y.uvs)
+        );
     }
     assert_eq!(a.frames, b.frames);
 }
@@ -131,7 +143,8 @@ fn blender_249_vehicle_with_mesh_numcfaces_parses_with_world_space_normals() {
     assert_eq!((sum.objects, sum.triangles), (10, 2868));
     assert!(normal_agreement(&s) > 0.9, "{}", normal_agreement(&s));
     // Textures named by engine path resolve to the file beside the scene.
-    let hull = s.materials.iter().filter_map(|m| m.diffuse_map.as_ref()).find(|t| t.bitmap.ends_with("hull.png")).expect("hull map");
+    let hull =
+        s.materials.iter().filter_map(|m| m.diffuse_map.as_ref()).find(|t| t.bitmap.ends_with("hull.png")).expect("hull map");
     assert!(hull.path.as_ref().is_some_and(|p| p.ends_with("hull.png")));
 }
 
@@ -216,7 +229,8 @@ fn target_camera_looks_along_minus_z_at_its_target() {
     let view = -c.orientation.z_axis;
     assert!(view.dot((target - c.position).normalize()) > 0.9999, "{view}");
     assert!((c.orientation.y_axis - Vec3::Z).length() < 1e-3, "3ds Max is Z-up: {}", c.orientation.y_axis);
-    assert!((c.fov_x - 0.7854).abs() < 1e-6);
+    // The file writes 0.7854, π/4 rounded to 4 decimals.
+    assert!((c.fov_x - std::f32::consts::FRAC_PI_4).abs() < 1e-5);
     assert!(c.motion.is_some(), "position track");
 }
 
@@ -237,5 +251,6 @@ fn relative_windows_texture_path_resolves_in_the_uv_transform_files() {
     let Some(s) = load("assimp/ASE/TestUVTransform/UVTransform_ScaleUV2x_Rotate45.ASE") else { return };
     let t = s.materials[0].diffuse_map.as_ref().expect("diffuse map");
     assert!(t.path.as_ref().is_some_and(|p| p.ends_with("UVTransformTestImg.png") && p.is_file()), "{t:?}");
-    assert_eq!((t.uv.tiling.x, t.uv.tiling.y, t.uv.angle), (2.0, 2.0, 0.7854));
+    assert_eq!((t.uv.tiling.x, t.uv.tiling.y), (2.0, 2.0));
+    assert!((t.uv.angle - std::f32::consts::FRAC_PI_4).abs() < 1e-5, "the file writes 0.7854");
 }

@@ -1,7 +1,6 @@
 //! Hand-written ASE snippets: each supported keyword, the conventions of docs/ase.md, and the
 //! errors for malformed input.
 
-use std::f32::consts::FRAC_PI_2;
 use std::path::Path;
 
 use glam::{Vec2, Vec3};
@@ -255,7 +254,10 @@ fn omni_light_is_read_and_other_light_types_are_skipped_with_warnings() {
     );
     assert_eq!(s.lights.len(), 1);
     let l = &s.lights[0];
-    assert_eq!((l.name.as_str(), l.position, l.color, l.intensity), ("Omni01", Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 0.5, 0.25), 2.5));
+    assert_eq!(
+        (l.name.as_str(), l.position, l.color, l.intensity),
+        ("Omni01", Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 0.5, 0.25), 2.5)
+    );
     assert!(s.warnings.iter().any(|w| w.contains("'Spot' of type Target")));
     assert!(s.warnings.iter().any(|w| w.contains("'Dir' of type Target Direct")));
     assert!(s.warnings.iter().any(|w| w.contains("'Off' is switched off")));
@@ -293,7 +295,8 @@ fn position_and_scale_tracks_of_every_controller_kind_interpolate_linearly_in_fr
         assert!((p - Vec3::new(3.0, 0.0, 0.0)).length() < 1e-5, "{scale}: {p}");
     }
     // A one-key track is static: no motion.
-    let text = format!("*GEOMOBJECT {{ {TRIANGLE_MESH} *TM_ANIMATION {{ *CONTROL_POS_TRACK {{ *CONTROL_POS_SAMPLE 0 1 0 0 }} }} }}");
+    let text =
+        format!("*GEOMOBJECT {{ {TRIANGLE_MESH} *TM_ANIMATION {{ *CONTROL_POS_TRACK {{ *CONTROL_POS_SAMPLE 0 1 0 0 }} }} }}");
     assert!(parse(&text).meshes[0].motion.is_none());
 }
 
@@ -409,5 +412,4 @@ fn out_of_range_texture_faces_drop_uvs_with_a_warning() {
 fn missing_file_is_an_io_error_naming_it() {
     let e = ase::load(Path::new("/nonexistent/dir/scene.ase")).expect_err("missing");
     assert!(matches!(e, AseError::Io { .. }) && e.to_string().contains("/nonexistent/dir/scene.ase"), "{e}");
-    let _ = FRAC_PI_2;
 }

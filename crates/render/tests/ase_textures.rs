@@ -55,12 +55,12 @@ fn uv_transform_matches_assimp_expected_image_for_tiling_2_and_45_degrees() {
     }
     let src = Texture::load(&src, TextureEncoding::Linear).expect("test image");
     let exp = Texture::load(&exp, TextureEncoding::Linear).expect("expected image");
-    // The values written in UVTransform_ScaleUV2x_Rotate45.ASE.
-    let uv = UvTransform { offset: Vec2::ZERO, tiling: Vec2::splat(2.0), angle: 0.7854 };
+    // The values written in UVTransform_ScaleUV2x_Rotate45.ASE (angle 0.7854 = π/4 to 4 decimals).
+    let uv = UvTransform { offset: Vec2::ZERO, tiling: Vec2::splat(2.0), angle: std::f32::consts::FRAC_PI_4 };
     let a = agreement(&src, &exp, uv);
     assert!(a > 0.95, "agreement {a}");
     // The opposite rotation direction does not match: the test tells the conventions apart.
-    let wrong = agreement(&src, &exp, UvTransform { angle: -0.7854, ..uv });
+    let wrong = agreement(&src, &exp, UvTransform { angle: -std::f32::consts::FRAC_PI_4, ..uv });
     assert!(wrong < 0.85, "opposite rotation agreement {wrong}");
 }
 
