@@ -716,9 +716,6 @@ impl<'a> Parser<'a> {
 
     fn mesh(&mut self) -> Result<RawMesh> {
         let mut m = RawMesh::default();
-        let mut seen_v: Vec<bool> = Vec::new();
-        let mut seen_f: Vec<bool> = Vec::new();
-        let mut seen_t: Vec<bool> = Vec::new();
         let mut n_v: Option<usize> = None;
         let mut n_f: Option<usize> = None;
         let mut n_t: Option<usize> = None;
@@ -733,27 +730,15 @@ impl<'a> Parser<'a> {
                 "MESH_NUMTVFACES" => n_tf = Some(p.count(t)?),
                 "MESH_VERTEX_LIST" => {
                     let n = p.declared(t, n_v, "MESH_NUMVERTEX")?;
-                    m.positions = vec![Vec3::ZERO; n];
-                    seen_v = vec![false; n];
-                    p.indexed_list(t, "MESH_VERTEX", "MESH_NUMVERTEX", &mut seen_v, |p, i| {
-                        m.positions[i] = p.vec3("vertex coordinate")?;
-                        Ok(())
-                    })?;
+                    m.positions = p.indexed_list(t, "MESH_VERTEX", "MESH_NUMVERTEX", n, |p| p.vec3("vertex coordinate"))?;
                 }
                 "MESH_FACE_LIST" => {
                     let n = p.declared(t, n_f, "MESH_NUMFACES")?;
-                    m.faces = vec![RawFace::default(); n];
-                    seen_f = vec![false; n];
-                    p.indexed_list(t, "MESH_FACE", "MESH_NUMFACES", &mut seen_f, |p, i| {
-                        m.faces[i] = p.face()?;
-                        Ok(())
-                    })?;
+                    m.faces = p.indexed_list(t, "MESH_FACE", "MESH_NUMFACES", n, |p| p.face())?;
                 }
                 "MESH_TVERTLIST" => {
                     let n = p.declared(t, n_t, "MESH_NUMTVERTEX")?;
-                    m.uvs = vec![Vec2::ZERO; n];
-                    seen_t = vec![false; n];
-                    p.indexed_list(t, "MESH_TVERT", "MESH_NUMTVERTEX", &mut seen_t, |p, i| {
+                    m.uvs = p.indexed_list(t, "MESH_TVERT", "MESH_NUMTVERTEX", n, |p| {
                         // `u v w`; w (0 in Max, 1 in Q3Map2) is not used. Q3Map2 can write `nan`.
                         let mut uv = [0.0f32; 2];
                         for c in &mut uv {
@@ -766,21 +751,17 @@ impl<'a> Parser<'a> {
                                 nan_line = w.line;
                             }
                         }
-                        m.uvs[i] = Vec2::from(uv);
-                        Ok(())
+                        Ok(Vec2::from(uv))
                     })?;
                 }
                 "MESH_TFACELIST" => {
                     let n = p.declared(t, n_tf, "MESH_NUMTVFACES")?;
-                    m.tfaces = vec![None; n];
-                    let mut seen = vec![false; n];
-                    p.indexed_list(t, "MESH_TFACE", "MESH_NUMTVFACES", &mut seen, |p, i| {
+                    m.tfaces = p.indexed_list(t, "MESH_TFACE", "MESH_NUMTVFACES", n, |p| {
                         let (a, at) = p.index("texture vertex index")?;
                         let (b, _) = p.index("texture vertex index")?;
                         let (c, _) = p.index("texture vertex index")?;
                         let clamp = |x: u64| x.min(u32::MAX as u64) as u32;
-                        m.tfaces[i] = Some(([clamp(a), clamp(b), clamp(c)], at.line));
-                        Ok(())
+                        Ok(Some(([clamp(a), clamp(b), clamp(c)], at.line)))
                     })?;
                 }
                 "MESH_NORMALS" => p.normals(&mut m.normals)?,
@@ -800,19 +781,26 @@ impl<'a> Parser<'a> {
         })
     }
 
-    /// A list block of `*ENTRY i values...` lines with `i` below the declared count, each index
-    /// given once; the list must fill the count exactly.
-    fn indexed_list(
+    /// A list block of `*ENTRY i values...` lines with `i` below the declared count `n`, each
+    /// index given once, exactly `n` entries. Storage grows with the entries actually read (the
+    /// preallocation is capped), so a false count cannot make the parser allocate for it.
+    fn indexed_list<T: Clone + Default>(
         &mut self,
         list: Token<'_>,
         entry: &str,
         count_keyword: &str,
-        seen: &mut [bool],
-        mut read: impl FnMut(&mut Self, usize) -> Result<()>,
-    ) -> Result<()> {
-        let mut found = 0u64;
-        let n = seen.len();
-        let open_line = self.peek()?.line;
+        n: usize,
+        mut read: impl FnMut(&mut Self) -> Result<T>,
+    ) -> Result<Vec<T>> {
+        const PREALLOCATE_AT_MOST: usize = 1 << 12;
+        let wrong_count = |found: usize| ErrorKind::WrongCount {
+            list: list.text.into(),
+            count_keyword: count_keyword.into(),
+            declared: n as u64,
+            found: found as u64,
+        };
+        let mut items: Vec<(u32, Token<'a>, T)> = Vec::with_capacity(n.min(PREALLOCATE_AT_MOST));
+        let open = self.peek()?;
         self.block(&[], |p, t| {
             if t.text != entry {
                 return Ok(Step::Skip);
@@ -821,31 +809,27 @@ impl<'a> Parser<'a> {
             if i >= n as u64 {
                 return Err(p.error_at(it, ErrorKind::IndexOutOfRange { keyword: entry.into(), index: i, count: n as u64 }));
             }
-            if seen[i as usize] {
-                return Err(p.error_at(
-                    it,
-                    ErrorKind::Expected { expected: format!("a new *{entry} index"), found: format!("{i} again") },
-                ));
+            if items.len() == n {
+                return Err(p.error_at(t, wrong_count(n + 1)));
             }
-            seen[i as usize] = true;
-            found += 1;
-            read(p, i as usize)?;
+            let v = read(p)?;
+            items.push((i as u32, it, v));
             Ok(Step::Done)
         })?;
-        if found != n as u64 {
-            return Err(AseError::Parse {
-                file: self.file.to_path_buf(),
-                line: open_line,
-                column: list.column,
-                kind: ErrorKind::WrongCount {
-                    list: list.text.into(),
-                    count_keyword: count_keyword.into(),
-                    declared: n as u64,
-                    found,
-                },
-            });
+        if items.len() != n {
+            // Reported at the list's opening brace.
+            return Err(self.error_at(open, wrong_count(items.len())));
         }
-        Ok(())
+        let mut out = vec![T::default(); n];
+        let mut seen = vec![false; n];
+        for (i, it, v) in items {
+            if std::mem::replace(&mut seen[i as usize], true) {
+                let kind = ErrorKind::Expected { expected: format!("a new *{entry} index"), found: format!("{i} again") };
+                return Err(self.error_at(it, kind));
+            }
+            out[i as usize] = v;
+        }
+        Ok(out)
     }
 
     /// `*MESH_FACE i: A: a B: b C: c [AB: x BC: y CA: z] [*MESH_SMOOTHING g,h,...] [*MESH_MTLID m]`.
