@@ -19,9 +19,9 @@
 use pnd_format::Element;
 
 /// Mahalanobis radius (in `M`) beyond which an element's footprint weight is dropped:
-/// the u-pruning of evaluation *and* sampling. A 2D Gaussian keeps `1 − e^{−R²/2}` = 99.78% of its
-/// mass within R = 3.5.
-pub const R_U: f32 = 3.5;
+/// the u-pruning of evaluation *and* sampling. A 2D Gaussian keeps `1 − e^{−R²/2}` = 98.89% of its
+/// mass within R = 3 (the 3-sigma rule).
+pub const R_U: f32 = 3.0;
 /// Mahalanobis radius (in `Σ_s`) at which each element's conditional in `s` is truncated. The
 /// truncated Gaussian is renormalised by `KAPPA`, so pruning in `s` is exact, not approximate.
 pub const R_S: f32 = 4.0;
@@ -126,11 +126,12 @@ impl Posterior {
     }
 }
 
-/// Per-axis half-extents of everything the element can contribute, used to refit node boxes:
-/// in u, `R_U √Σh_kk`; in s, `R_U g_k + R_S √(σr² + g_k²)` with `g_k² = J_kᵀ Σh J_k`. Any element
-/// passing the u-test has `|μ_s − s_i|_k ≤ R_U g_k` (Cauchy–Schwarz in the `M⁻¹` inner product,
-/// with `Σh M⁻¹ Σh ⪯ Σh`) and `Σ_s,kk ≤ σr² + g_k²` (since `Σ_u ⪯ Σh`), so its truncated
-/// conditional lies inside the s-box.
+/// Per-axis half-extents of everything the element can contribute, used to refit node boxes.
+/// In u: `R_U √Σh_kk`. In s: with `g_k² = J_kᵀ Σh J_k`, `t = J_kᵀ Σh M⁻¹ Σh J_k ∈ [0, g_k²]`, a
+/// kept element has `|μ_s − s_i|_k ≤ R_U √t` (Cauchy–Schwarz in the `M⁻¹` inner product) and
+/// `Σ_s,kk = σr² + g_k² − t` (since `Σ_u = Σh − Σh M⁻¹ Σh`), so its truncated conditional reaches
+/// at most `max_t R_U √t + R_S √(r² − t)`, `r² = σr² + g_k²`: `√(R_U² + R_S²)·r` when the
+/// maximiser `t* = r² R_U²/(R_U² + R_S²)` is at most `g_k²`, else `R_U g_k + R_S σr` (at `t = g_k²`).
 pub(crate) fn element_extent(e: &Element) -> ([f32; 2], [f32; 2]) {
     let p = e.u_prec;
     let inv = 1.0 / (p[0] * p[2] - p[1] * p[1]);
@@ -138,6 +139,10 @@ pub(crate) fn element_extent(e: &Element) -> ([f32; 2], [f32; 2]) {
     let j = e.jacobian;
     let g2 = |a: f32, b: f32| (a * a * hxx + 2.0 * a * b * hxy + b * b * hyy).max(0.0);
     let sr2 = 1.0 / e.s_prec;
-    let ext_s = |g2: f32| R_U * g2.sqrt() + R_S * (sr2 + g2).sqrt();
+    let ext_s = |g2: f32| {
+        let r2 = sr2 + g2;
+        let t_star = r2 * R_U * R_U / (R_U * R_U + R_S * R_S);
+        if t_star <= g2 { (R_U * R_U + R_S * R_S).sqrt() * r2.sqrt() } else { R_U * g2.sqrt() + R_S * sr2.sqrt() }
+    };
     ([R_U * hxx.sqrt(), R_U * hyy.sqrt()], [ext_s(g2(j[0], j[1])), ext_s(g2(j[2], j[3]))])
 }

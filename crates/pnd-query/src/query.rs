@@ -9,10 +9,11 @@ use crate::view::{LevelRef, MAX_DEPTH, MixtureView, QueryError};
 
 /// Level-selection constant `C`: the automatic rule picks the coarsest level whose element
 /// spacing is at most `σ_min · 2^bias / C` (σ_min = the footprint's smaller standard deviation,
-/// in level-0 texels). Measured against brute force (docs/algorithms.md §4): on `gen bumps` a
-/// level of spacing σ/4 stays within 9% relative L1 (σ = 32), spacing σ/2 reaches 20%, spacing σ
-/// 66%; the elements per query stay constant in S at any fixed C.
-pub const LEVEL_C: f32 = 4.0;
+/// in level-0 texels). Measured (docs/algorithms.md §4): C = 2 keeps `gen bumps` within 9%
+/// relative L1 of brute force at every footprint tested, and keeps the elements evaluated per
+/// query within 4× from S = 1 to 64 texels (C = 4 grew 12×, because coarse elements' wide
+/// s-boxes defeat the s-pruning and the u-reach grows as C²).
+pub const LEVEL_C: f32 = 2.0;
 /// Footprint lower bound, as a fraction of the queried level's spacing: every eigenvalue of the
 /// footprint covariance is raised to at least `(LOWER_BOUND · spacing)²` texels². With level-0
 /// σh ≈ 0.43 h the element windows then sum to one within ≈ 0.1% (Poisson summation: the ripple
