@@ -373,7 +373,15 @@ fn wrong_counts_and_out_of_range_indices_are_errors() {
     let no_count = geom("a", "").replace("*MESH_NUMVERTEX 3", "");
     assert!(matches!(fail(&no_count).kind(), Some(ErrorKind::MissingCount { .. })));
     let duplicate = geom("a", "").replace("*MESH_VERTEX 2 0 1 0", "*MESH_VERTEX 1 0 1 0");
-    assert!(matches!(fail(&duplicate).kind(), Some(ErrorKind::Expected { .. })));
+    assert_error(&duplicate, 9, 22, |k| matches!(k, ErrorKind::Expected { .. }));
+    let extra = geom("a", "").replace("*MESH_VERTEX 2 0 1 0", "*MESH_VERTEX 2 0 1 0 *MESH_VERTEX 0 0 0 0");
+    assert!(matches!(fail(&extra).kind(), Some(ErrorKind::WrongCount { declared: 3, found: 4, .. })));
+    // Entries out of index order are placed by their index.
+    let shuffled = geom("a", "")
+        .replace("*MESH_VERTEX 0 0 0 0", "*MESH_VERTEX 9 0 0 0")
+        .replace("*MESH_VERTEX 2 0 1 0", "*MESH_VERTEX 0 0 1 0")
+        .replace("*MESH_VERTEX 9 0 0 0", "*MESH_VERTEX 2 0 0 0");
+    assert_eq!(parse(&shuffled).meshes[0].positions, [Vec3::Y, Vec3::X, Vec3::ZERO]);
     let no_corner = geom("a", "").replace("C: 2 ", "");
     assert!(matches!(fail(&no_corner).kind(), Some(ErrorKind::Expected { .. })));
 }

@@ -784,6 +784,8 @@ impl<'a> Parser<'a> {
     /// A list block of `*ENTRY i values...` lines with `i` below the declared count `n`, each
     /// index given once, exactly `n` entries. Storage grows with the entries actually read (the
     /// preallocation is capped), so a false count cannot make the parser allocate for it.
+    /// Entries in index order (what every exporter writes) are pushed directly; others are kept
+    /// aside with their position and placed at the end.
     fn indexed_list<T: Clone + Default>(
         &mut self,
         list: Token<'_>,
@@ -799,7 +801,8 @@ impl<'a> Parser<'a> {
             declared: n as u64,
             found: found as u64,
         };
-        let mut items: Vec<(u32, Token<'a>, T)> = Vec::with_capacity(n.min(PREALLOCATE_AT_MOST));
+        let mut in_order: Vec<T> = Vec::with_capacity(n.min(PREALLOCATE_AT_MOST));
+        let mut scattered: Vec<(u32, u32, u32, T)> = Vec::new();
         let open = self.peek()?;
         self.block(&[], |p, t| {
             if t.text != entry {
@@ -809,27 +812,36 @@ impl<'a> Parser<'a> {
             if i >= n as u64 {
                 return Err(p.error_at(it, ErrorKind::IndexOutOfRange { keyword: entry.into(), index: i, count: n as u64 }));
             }
-            if items.len() == n {
+            if in_order.len() + scattered.len() == n {
                 return Err(p.error_at(t, wrong_count(n + 1)));
             }
             let v = read(p)?;
-            items.push((i as u32, it, v));
+            if scattered.is_empty() && i as usize == in_order.len() {
+                in_order.push(v);
+            } else {
+                scattered.push((i as u32, it.line, it.column, v));
+            }
             Ok(Step::Done)
         })?;
-        if items.len() != n {
-            // Reported at the list's opening brace.
-            return Err(self.error_at(open, wrong_count(items.len())));
+        let found = in_order.len() + scattered.len();
+        if found != n {
+            return Err(self.error_at(open, wrong_count(found)));
         }
-        let mut out = vec![T::default(); n];
+        if scattered.is_empty() {
+            return Ok(in_order);
+        }
+        let prefix = in_order.len();
         let mut seen = vec![false; n];
-        for (i, it, v) in items {
+        seen[..prefix].fill(true);
+        in_order.resize(n, T::default());
+        for (i, line, column, v) in scattered {
             if std::mem::replace(&mut seen[i as usize], true) {
                 let kind = ErrorKind::Expected { expected: format!("a new *{entry} index"), found: format!("{i} again") };
-                return Err(self.error_at(it, kind));
+                return Err(AseError::Parse { file: self.file.to_path_buf(), line, column, kind });
             }
-            out[i as usize] = v;
+            in_order[i as usize] = v;
         }
-        Ok(out)
+        Ok(in_order)
     }
 
     /// `*MESH_FACE i: A: a B: b C: c [AB: x BC: y CA: z] [*MESH_SMOOTHING g,h,...] [*MESH_MTLID m]`.
