@@ -230,7 +230,7 @@ impl Accel {
             let inv = 1.0 / det;
             dpdu = (duv12.y * dp02 - duv02.y * dp12) * inv;
             dpdv = (duv02.x * dp12 - duv12.x * dp02) * inv;
-            degenerate = !(dpdu.cross(dpdv).length_squared() > 0.0) || !dpdu.is_finite() || !dpdv.is_finite();
+            degenerate = dpdu.cross(dpdv).length_squared() <= 0.0 || !dpdu.is_finite() || !dpdv.is_finite();
         }
         if degenerate {
             let f = Frame::from_normal(ng);

@@ -20,7 +20,11 @@ pub struct PinholeCamera {
 
 impl PinholeCamera {
     pub fn new(position: Vec3, orientation: Mat3, fov_x: f32, width: u32, height: u32) -> Self {
-        let fov = if fov_x.is_finite() && fov_x > 1e-4 && fov_x < std::f32::consts::PI - 1e-4 { fov_x } else { 0.7854 };
+        let fov = if fov_x.is_finite() && fov_x > 1e-4 && fov_x < std::f32::consts::PI - 1e-4 {
+            fov_x
+        } else {
+            std::f32::consts::FRAC_PI_4
+        };
         PinholeCamera { position, orientation, width: width.max(1), height: height.max(1), tan_half_x: (0.5 * fov).tan() }
     }
 

@@ -149,7 +149,7 @@ impl RenderArgs {
             return Err(CliError::Invalid("--light-radius must be a positive number".into()));
         }
         if let Some(c) = self.clamp
-            && !(c > 0.0)
+            && (c.is_nan() || c <= 0.0)
         {
             return Err(CliError::Invalid("--clamp must be positive".into()));
         }

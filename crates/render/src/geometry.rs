@@ -54,7 +54,7 @@ impl Frame {
     pub fn from_normal_tangent(n: Vec3, tangent: Vec3) -> Self {
         let t = tangent - n * n.dot(tangent);
         let len = t.length();
-        if !(len > 1e-12) || !len.is_finite() {
+        if len.is_nan() || len <= 1e-12 || !len.is_finite() {
             return Frame::from_normal(n);
         }
         let t = t / len;

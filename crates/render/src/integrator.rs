@@ -109,7 +109,7 @@ fn transform_mesh(mesh: &Mesh, xf: Affine3A) -> Mesh {
     let normal_m = xf.matrix3.inverse().transpose();
     if normal_m.is_finite() {
         for n in m.normals.iter_mut().flatten() {
-            *n = (normal_m * glam::Vec3::from(*n)).normalize_or(*n);
+            *n = (normal_m * *n).normalize_or(*n);
         }
     }
     m

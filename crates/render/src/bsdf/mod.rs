@@ -194,7 +194,7 @@ impl Bsdf {
         let wi = self.frame.to_world(li).normalize();
         let f = self.f(wo, wi);
         let pdf = self.pdf(wo, wi);
-        if !(pdf > 0.0) || !pdf.is_finite() || f == Vec3::ZERO || !f.is_finite() || !wi.is_finite() {
+        if pdf.is_nan() || pdf <= 0.0 || !pdf.is_finite() || f == Vec3::ZERO || !f.is_finite() || !wi.is_finite() {
             return None;
         }
         let roughness = match kind {
