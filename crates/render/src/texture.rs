@@ -64,7 +64,9 @@ impl Texture {
     }
 
     /// A texture from texels stored top row first; `encoding` says whether RGB is sRGB-encoded.
+    /// Panics unless there are `width × height ≥ 1` texels (a programming error, not input).
     pub fn from_texels(width: u32, height: u32, mut texels: Vec<Vec4>, encoding: TextureEncoding) -> Texture {
+        assert!(width > 0 && height > 0, "a texture needs at least one texel");
         assert_eq!(texels.len(), width as usize * height as usize, "texel count must be width × height");
         if encoding == TextureEncoding::Srgb {
             for t in &mut texels {
