@@ -183,6 +183,13 @@ pub fn write_exr(path: &Path, n: u32, data: &[f32]) -> Result<(), String> {
         .to_buffered(BufWriter::new(tmp.as_file_mut()))
         .map_err(|e| format!("{}: cannot write EXR: {e}", path.display()))?;
     tmp.as_file().sync_all().map_err(|e| format!("{}: {e}", path.display()))?;
+    // Temporary files are created 0600; the result is an ordinary image, readable by all.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
     tmp.persist(path).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(())
 }
