@@ -57,7 +57,8 @@ fn bench_counts_work_per_query_at_the_chosen_level() {
     let m = Mixture::open(tilted_pnd(dir.path())).expect("open");
     let view = MixtureView::from_mixture(&m).expect("view");
     let r = bench_view(&view, 8.0, 300, LevelChoice::Auto, SMode::Sampled, 3).expect("bench");
-    assert_eq!((r.level, r.queries), (1, 300));
+    // Auto rule: the coarsest level with spacing ≤ σ/C = 8/2 texels is level 2 (spacing 4).
+    assert_eq!((r.level, r.queries), (2, 300));
     assert!(r.elements_per_query >= 1.0 && r.nodes_per_query >= 1.0 && r.ns_per_query > 0.0, "{r:?}");
     let r0 = bench_view(&view, 8.0, 300, LevelChoice::Forced(0), SMode::Uniform, 3).expect("bench");
     assert_eq!(r0.level, 0);
