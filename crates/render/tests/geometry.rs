@@ -111,3 +111,55 @@ fn rolled_camera_turns_the_image_as_3ds_max_does() {
     let p = cam.project(target).unwrap();
     assert!((p - before).length() < 0.5, "projection {p} vs image {before}");
 }
+
+/// The same conventions through the ASE loader: a 3ds Max camera whose `*NODE_TM` rows are its
+/// local axes (looking along −z) sees a black quad on its axis in the image centre, and after a
+/// +90° roll a quad on its right moves to the bottom of the image.
+#[test]
+fn ase_camera_centres_its_axis_and_rolls_as_3ds_max() {
+    let scene_text = |rows: [&str; 3], qx: f32| {
+        format!(
+            r#"*3DSMAX_ASCIIEXPORT 200
+*SCENE {{ *SCENE_BACKGROUND_STATIC 1 1 1 }}
+*MATERIAL_LIST {{ *MATERIAL_COUNT 1 *MATERIAL 0 {{ *MATERIAL_NAME "black" *MATERIAL_DIFFUSE 0 0 0 }} }}
+*GEOMOBJECT {{ *NODE_NAME "quad" *MESH {{
+    *MESH_NUMVERTEX 4 *MESH_NUMFACES 2
+    *MESH_VERTEX_LIST {{ *MESH_VERTEX 0 {a} 0 -0.5 *MESH_VERTEX 1 {b} 0 -0.5 *MESH_VERTEX 2 {b} 0 0.5 *MESH_VERTEX 3 {a} 0 0.5 }}
+    *MESH_FACE_LIST {{ *MESH_FACE 0: A: 0 B: 1 C: 2 *MESH_MTLID 0 *MESH_FACE 1: A: 0 B: 2 C: 3 *MESH_MTLID 0 }}
+}} *MATERIAL_REF 0 }}
+*CAMERAOBJECT {{ *NODE_NAME "cam" *CAMERA_TYPE Free
+    *NODE_TM {{ *TM_ROW0 {} *TM_ROW1 {} *TM_ROW2 {} *TM_ROW3 0 -8 0 }}
+    *CAMERA_SETTINGS {{ *CAMERA_FOV 0.8 }} }}
+"#,
+            rows[0],
+            rows[1],
+            rows[2],
+            a = qx - 0.5,
+            b = qx + 0.5
+        )
+    };
+    let centroid = |text: String| {
+        let scene = render::ase::parse_str(&text, std::path::Path::new("camera.ase")).expect("test scene parses");
+        let cam = scene.camera.clone().expect("camera");
+        let s = RenderSettings { width: 33, height: 33, spp: 4, max_depth: 1, ..Default::default() };
+        let (film, _) = render_frame(&Scene { camera: Some(cam), ..scene }, 0, &s);
+        let (mut sum, mut n) = (Vec2::ZERO, 0.0);
+        for y in 0..33 {
+            for x in 0..33 {
+                let w = 1.0 - film.get(x, y).x.clamp(0.0, 1.0);
+                sum += w * Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                n += w;
+            }
+        }
+        assert!(n > 4.0, "the quad must be visible");
+        sum / n
+    };
+    let front = ["1 0 0", "0 0 1", "0 -1 0"];
+    let c = centroid(scene_text(front, 0.0));
+    assert!((c - Vec2::splat(16.5)).length() < 0.3, "on-axis quad at {c}");
+    let right = centroid(scene_text(front, 2.0));
+    assert!(right.x > 22.0 && (right.y - 16.5).abs() < 0.5, "quad on the right at {right}");
+    // Rolled +90° about the view axis: new x = old y, new y = −old x.
+    let rolled = centroid(scene_text(["0 0 1", "-1 0 0", "0 -1 0"], 2.0));
+    assert!(rolled.y > 22.0 && (rolled.x - 16.5).abs() < 0.5, "after the roll the quad is at {rolled}");
+}
