@@ -1,6 +1,112 @@
 //! `pnd-bench`: the speed-against-accuracy suite (see docs/results.md).
 
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+use pnd_bench::{Config, Group, run_group};
+
+/// Speed-against-accuracy benchmarks: CSV files and SVG charts for docs/results.md.
+#[derive(Debug, Parser)]
+#[command(name = "pnd-bench")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+    /// Smaller inputs and budgets (under 5 minutes on 2 cores).
+    #[arg(long, global = true)]
+    quick: bool,
+    /// The tiny inputs of the CI test (seconds).
+    #[arg(long, global = true, conflicts_with = "quick")]
+    tiny: bool,
+    /// Output directory for CSV and SVG files.
+    #[arg(long, global = true, default_value = "docs/results")]
+    out: PathBuf,
+    /// Override the map side of the query and stability groups.
+    #[arg(long, global = true)]
+    map_size: Option<u32>,
+    /// Override the footprints (σ in texels, comma separated) of the query group.
+    #[arg(long, global = true, value_delimiter = ',')]
+    footprints: Option<Vec<f32>>,
+    /// Override the map sides of the bake group (comma separated).
+    #[arg(long, global = true, value_delimiter = ',')]
+    bake_sizes: Option<Vec<u32>>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// P-NDF query error vs time and elements per query.
+    Queries,
+    /// Bake time, peak memory and file size vs map size.
+    Bake,
+    /// Sub-texel and grazing-angle query error; non-finite counts.
+    Stability,
+    /// Every group.
+    All,
+    /// Internal: one bake in this process, reporting JSON (used by `bake`).
+    #[command(hide = true)]
+    BakeChild {
+        #[arg(long)]
+        input: PathBuf,
+        #[arg(long)]
+        output: PathBuf,
+        #[arg(long)]
+        compress: bool,
+        #[arg(long)]
+        min_level: Option<u32>,
+        #[arg(long)]
+        max_level: Option<u32>,
+    },
+}
+
 fn main() {
-    eprintln!("pnd-bench: not implemented yet");
-    std::process::exit(2);
+    let cli = Cli::parse();
+    if let Err(e) = run(&cli) {
+        eprintln!("pnd-bench: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: &Cli) -> Result<(), String> {
+    if let Cmd::BakeChild { input, output, compress, min_level, max_level } = &cli.command {
+        let levels =
+            (min_level.is_some() || max_level.is_some()).then(|| (min_level.unwrap_or(0), max_level.unwrap_or(u32::MAX)));
+        let r = pnd_bench::bakebench::child(input, output, *compress, levels)?;
+        println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+        return Ok(());
+    }
+    let mut cfg = if cli.tiny {
+        Config::tiny()
+    } else if cli.quick {
+        Config::quick()
+    } else {
+        Config::full()
+    };
+    if let Some(n) = cli.map_size {
+        cfg.map_size = n;
+    }
+    if let Some(f) = &cli.footprints {
+        cfg.footprints = f.clone();
+    }
+    if let Some(b) = &cli.bake_sizes {
+        cfg.bake_sizes = b.clone();
+    }
+    let groups = match cli.command {
+        Cmd::Queries => vec![Group::Queries],
+        Cmd::Bake => vec![Group::Bake],
+        Cmd::Stability => vec![Group::Stability],
+        _ => vec![Group::Queries, Group::Bake, Group::Stability],
+    };
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let start = std::time::Instant::now();
+    for g in groups {
+        let t = std::time::Instant::now();
+        let table = run_group(g, &cfg, &cli.out, &exe, &mut |l| eprintln!("{l}"))?;
+        println!("== {g:?} ({:.1} s)\n{table}", t.elapsed().as_secs_f64());
+    }
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!(
+        "total {:.1} s; load average {}",
+        start.elapsed().as_secs_f64(),
+        load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+    );
+    Ok(())
 }

@@ -1,0 +1,96 @@
+//! The `--tiny` pipeline end to end: every group writes a complete CSV (every cell present once,
+//! every number finite) and its SVG charts.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use pnd_bench::{Config, Group, bakebench, queries, run_group};
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().expect("header").split(',').map(str::to_string).collect();
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "{}: row {r:?}", path.display());
+    }
+    (header, rows)
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+fn assert_finite(header: &[String], rows: &[Vec<String>], names: &[&str]) {
+    for n in names {
+        let c = col(header, n);
+        for r in rows {
+            let v: f64 = r[c].parse().unwrap_or_else(|_| panic!("{n} = {:?} is not a number", r[c]));
+            assert!(v.is_finite() && v >= 0.0, "{n} = {v} in {r:?}");
+        }
+    }
+}
+
+fn assert_svg(path: &Path, must_contain: &[&str]) {
+    let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"), "{} is not a complete SVG", path.display());
+    for m in must_contain {
+        assert!(s.contains(m), "{} lacks {m:?}", path.display());
+    }
+}
+
+#[test]
+fn tiny_pipeline_writes_complete_csvs_and_charts() {
+    let cfg = Config::tiny();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let exe = Path::new(env!("CARGO_BIN_EXE_pnd-bench"));
+    for g in [Group::Queries, Group::Bake, Group::Stability] {
+        let table = run_group(g, &cfg, dir.path(), exe, &mut |_| {}).unwrap_or_else(|e| panic!("{g:?}: {e}"));
+        assert!(table.lines().count() > 1, "{g:?} printed no rows");
+    }
+
+    // Queries: every kind × footprint × method exactly once, numbers finite.
+    let (h, rows) = read_csv(&dir.path().join("queries.csv"));
+    let methods: Vec<&str> = queries::methods().iter().map(|m| m.name()).collect();
+    let mut want = BTreeSet::new();
+    for k in &cfg.kinds {
+        for f in &cfg.footprints {
+            for m in &methods {
+                want.insert((queries::kind_name(*k), f.to_string(), m.to_string()));
+            }
+        }
+    }
+    let got: Vec<_> = rows
+        .iter()
+        .map(|r| (r[col(&h, "kind")].clone(), r[col(&h, "footprint_texels")].clone(), r[col(&h, "method")].clone()))
+        .collect();
+    assert_eq!(got.len(), want.len(), "duplicate or missing query cells");
+    assert_eq!(got.into_iter().collect::<BTreeSet<_>>(), want);
+    assert_finite(&h, &rows, &["level", "ns_per_query", "elements_per_query", "nodes_per_query", "rel_l1"]);
+    assert_svg(&dir.path().join("queries_error_vs_time.svg"), &methods);
+    assert_svg(&dir.path().join("queries_elements.svg"), &methods);
+
+    // Bake: every size × variant, positive sizes.
+    let (h, rows) = read_csv(&dir.path().join("bake.csv"));
+    assert_eq!(rows.len(), cfg.bake_sizes.len() * bakebench::VARIANTS.len());
+    for s in &cfg.bake_sizes {
+        for v in bakebench::VARIANTS {
+            assert!(
+                rows.iter().any(|r| r[col(&h, "size")] == s.to_string() && r[col(&h, "variant")] == v.name),
+                "{s} {}",
+                v.name
+            );
+        }
+    }
+    assert_finite(&h, &rows, &["seconds", "peak_mib", "file_mib", "elements"]);
+    assert_svg(&dir.path().join("bake.svg"), &["all levels + zstd (--compress)"]);
+
+    // Stability: every kind × case × method, and no non-finite value anywhere.
+    let (h, rows) = read_csv(&dir.path().join("stability.csv"));
+    assert_eq!(rows.len(), cfg.kinds.len() * (cfg.subtexel.len() + cfg.grazing.len()) * 2);
+    assert_finite(&h, &rows, &["rel_l1", "elements_per_query", "checked"]);
+    for r in &rows {
+        assert_eq!(r[col(&h, "nonfinite")], "0", "{r:?}");
+    }
+    assert_svg(&dir.path().join("stability.svg"), &["grazing"]);
+}
