@@ -16,6 +16,8 @@ pub struct Config {
     pub time_budget: f64,
     /// Footprints per cell whose error against `D_ref` is measured.
     pub error_footprints: usize,
+    /// Footprints per cell of the stability group.
+    pub stability_footprints: usize,
     /// At most this many comparison points per s-axis.
     pub s_side: usize,
     /// Map sides of the baking chart.
@@ -39,6 +41,7 @@ impl Config {
             max_queries: 20_000,
             time_budget: 0.3,
             error_footprints: 3,
+            stability_footprints: 16,
             s_side: 40,
             bake_sizes: vec![256, 512, 1024, 2048, 4096],
             subtexel: vec![0.125, 0.25, 0.5, 1.0],
@@ -55,6 +58,7 @@ impl Config {
             max_queries: 4000,
             time_budget: 0.1,
             error_footprints: 2,
+            stability_footprints: 8,
             s_side: 28,
             bake_sizes: vec![256, 512, 1024],
             ..Config::full()
@@ -69,6 +73,7 @@ impl Config {
             max_queries: 200,
             time_budget: 0.01,
             error_footprints: 1,
+            stability_footprints: 2,
             s_side: 12,
             bake_sizes: vec![64, 128],
             subtexel: vec![0.25, 1.0],

@@ -65,6 +65,11 @@ fn main() {
     }
 }
 
+/// The three load averages of `/proc/loadavg`.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg").unwrap_or_default().split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+}
+
 fn run(cli: &Cli) -> Result<(), String> {
     if let Cmd::BakeChild { input, output, compress, min_level, max_level } = &cli.command {
         let levels =
@@ -97,16 +102,32 @@ fn run(cli: &Cli) -> Result<(), String> {
     };
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let start = std::time::Instant::now();
+    let load_start = load_average();
     for g in groups {
         let t = std::time::Instant::now();
         let table = run_group(g, &cfg, &cli.out, &exe, &mut |l| eprintln!("{l}"))?;
         println!("== {g:?} ({:.1} s)\n{table}", t.elapsed().as_secs_f64());
     }
-    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    println!(
-        "total {:.1} s; load average {}",
-        start.elapsed().as_secs_f64(),
-        load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+    let load_end = load_average();
+    let total = start.elapsed().as_secs_f64();
+    println!("total {total:.1} s; load average {load_start} at the start, {load_end} at the end");
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .unwrap_or_default()
+        .lines()
+        .find_map(|l| l.strip_prefix("model name").map(|v| v.trim_start_matches([' ', '\t', ':']).to_string()))
+        .unwrap_or_else(|| "unknown".into());
+    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let machine = format!(
+        "command: pnd-bench {}\ncpu: {cpu}\nthreads: {threads}\nload average (1, 5, 15 min): {load_start} at the start, {load_end} at the end\n\
+         seconds: {total:.1}\npnd-query LEVEL_C = {}, R_U = {}, R_S = {}; baked with sigma_r = {}\n",
+        args.join(" "),
+        pnd_query::LEVEL_C,
+        pnd_query::contribution::R_U,
+        pnd_query::contribution::R_S,
+        pnd_bench::queries::SIGMA_R,
     );
+    let path = cli.out.join("machine.txt");
+    std::fs::write(&path, machine).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(())
 }

@@ -261,11 +261,24 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<QueryRow>, Str
         for &sigma in &cfg.footprints {
             let work = workload(&view, [sigma, sigma, 0.0], cfg.max_queries, cfg.seed ^ sigma.to_bits() as u64)?;
             let t_ref = Instant::now();
-            let refs: Vec<_> =
-                work.iter().take(cfg.error_footprints).map(|(f, _)| (f, reference_for(&prep.map, f, cfg.s_side))).collect();
+            // Small footprints see few features, so their error varies more between footprints;
+            // they are also cheap: up to 8× more error footprints below 16 texels.
+            let n_err = cfg.error_footprints * (16.0 / sigma).clamp(1.0, 8.0) as usize;
+            let refs: Vec<_> = work.iter().take(n_err).map(|(f, _)| (f, reference_for(&prep.map, f, cfg.s_side))).collect();
             let ref_seconds = t_ref.elapsed().as_secs_f64();
-            for m in &methods {
-                let t = time_method(&view, &lattice, m, &work, cfg.time_budget)?;
+            // Three interleaved rounds per method, keeping the fastest: other processes on the
+            // machine slow single rounds down, never speed them up.
+            let mut best: Vec<Option<Timing>> = vec![None; methods.len()];
+            for _ in 0..3 {
+                for (m, b) in methods.iter().zip(best.iter_mut()) {
+                    let t = time_method(&view, &lattice, m, &work, cfg.time_budget / 3.0)?;
+                    if b.is_none_or(|b| t.ns_per_query < b.ns_per_query) {
+                        *b = Some(t);
+                    }
+                }
+            }
+            for (m, t) in methods.iter().zip(best) {
+                let t = t.unwrap_or_default();
                 let mut err = 0.0;
                 for (f, (_, g, d_ref)) in &refs {
                     let d = eval_on_grid(&view, &lattice, m, f, g)?;

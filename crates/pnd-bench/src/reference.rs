@@ -3,10 +3,13 @@
 //! normal field of [`NormalMap::s_at`], evaluated on a regular grid of `s`.
 //!
 //! Quadrature: the footprint's ±4σ box (texel units) is cut into the bilinear cells between
-//! texel centres; each cell gets `n × n` midpoint samples with `n` large enough that the field
+//! texel centres; each cell gets `n × n` stratified samples (one uniformly jittered point per
+//! sub-square, so every cell's estimate is unbiased) with `n` large enough that the field
 //! moves less than σr/2 between samples (`n ≥ Δs_cell / (σr/2)`, Δs_cell the largest change of a
 //! component over the cell's four corner texels, which bound the bilinear cell) and that `Gp`
-//! changes little (`n ≥ 4/σ_min`), capped at 32. Each sample of weight `Gp(u)·du` is deposited
+//! changes little (`n ≥ 4/σ_min`), capped at 32. When the footprint covers so many steep cells
+//! that this exceeds [`SAMPLE_BUDGET`], every `n` is scaled down (at least 1): the per-cell
+//! estimates stay unbiased and their noise averages over the many cells. Each sample of weight `Gp(u)·du` is deposited
 //! into the s-grid by bilinear (cloud-in-cell) weights, and the histogram is convolved separably
 //! with a Gaussian of variance `σr² − Δ²/6` per axis: the deposit itself is a convolution with a
 //! unit hat of width 2Δ (variance Δ²/6), so the total kernel has variance σr² to second order.
@@ -90,6 +93,17 @@ impl Reference {
 
 /// Largest fine-grid side; the spacing grows beyond it.
 const MAX_SIDE: usize = 1024;
+/// Quadrature samples per reference, at most (about), before sub-sample counts are scaled down.
+pub const SAMPLE_BUDGET: f64 = 8e6;
+
+/// A uniform number in [0, 1) from a 64-bit key (splitmix64 finaliser).
+fn hash01(mut z: u64) -> f64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
 
 /// Brute-force `D_ref` for the footprint `N(u; center, cov)` (`center` in UV, `cov` in level-0
 /// texels² as (xx, xy, yy), positive definite) on `map`, with intrinsic roughness `sigma_r`.
@@ -141,9 +155,12 @@ pub fn reference(map: &NormalMap, center: [f32; 2], cov_texels: [f64; 3], sigma_
         })
         .collect();
     let mut range = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
-    for (_, r) in &rows {
+    let mut wanted = 0.0f64;
+    for (subs, r) in &rows {
         range = [range[0].min(r[0]), range[1].min(r[1]), range[2].max(r[2]), range[3].max(r[3])];
+        wanted += subs.iter().map(|&n| (n as f64) * (n as f64)).sum::<f64>();
     }
+    let scale = if wanted > SAMPLE_BUDGET { (SAMPLE_BUDGET / wanted).sqrt() } else { 1.0 };
     let pad = 5.0 * sigma_r as f64;
     let (x0, y0) = (range[0] - pad, range[1] - pad);
     let extent = (range[2] - range[0]).max(range[3] - range[1]) + 2.0 * pad;
@@ -160,12 +177,14 @@ pub fn reference(map: &NormalMap, center: [f32; 2], cov_texels: [f64; 3], sigma_
                 let cy = cy0 + ry as i64;
                 for (rx, &n) in subs.iter().enumerate() {
                     let cx = cx0 + rx as i64;
-                    let n = n as usize;
+                    let n = ((n as f64 * scale).floor() as usize).max(1);
                     let du = 1.0 / n as f64;
+                    let key = ((cx as u64) << 32) ^ (cy as u64 & 0xFFFF_FFFF);
                     for b in 0..n {
-                        let ty = cy as f64 + 0.5 + (b as f64 + 0.5) * du;
                         for a in 0..n {
-                            let tx = cx as f64 + 0.5 + (a as f64 + 0.5) * du;
+                            let k = key.wrapping_mul(1024).wrapping_add((b * n + a) as u64);
+                            let tx = cx as f64 + 0.5 + (a as f64 + hash01(k.wrapping_mul(2))) * du;
+                            let ty = cy as f64 + 0.5 + (b as f64 + hash01(k.wrapping_mul(2).wrapping_add(1))) * du;
                             let (ex, ey) = (tx - c[0], ty - c[1]);
                             let q = ex * ex * ixx + 2.0 * ex * ey * ixy + ey * ey * iyy;
                             let wq = norm * (-0.5 * q).exp() * du * du;

@@ -69,8 +69,11 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<StabilityRow>,
         }
         for (test, param, sigma) in cases {
             let work = workload(&view, sigma, 200, cfg.seed ^ param.to_bits() as u64)?;
-            let refs: Vec<_> =
-                work.iter().take(cfg.error_footprints).map(|(f, _)| (f, reference_for(&prep.map, f, cfg.s_side))).collect();
+            let refs: Vec<_> = work
+                .iter()
+                .take(if test == "subtexel" { cfg.stability_footprints } else { cfg.error_footprints })
+                .map(|(f, _)| (f, reference_for(&prep.map, f, cfg.s_side)))
+                .collect();
             for m in &chosen {
                 let QueryMethod::Bvh(_, opts) = m else { continue };
                 let t = time_method(&view, &lattice, m, &work, f64::INFINITY)?;
