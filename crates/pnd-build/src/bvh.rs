@@ -212,9 +212,34 @@ pub fn refit(nodes: &mut [Node], leaf_element: &(dyn Fn(usize) -> Element + Sync
     }
 }
 
-/// Builds the BVH of `elements` (given in any order): topology from their centroids, then
-/// boxes; the elements must then be stored in the returned `order`.
+/// Per-axis normalisation for splitting `elements`: at least `scale`, widened to the mean width
+/// of the elements' own boxes. Merged (coarse) elements spread over the normals of their whole
+/// block, so their s-boxes are many times `8σr` wide; measured against `8σr` the s axis would
+/// win most splits and leaves would gather spatially scattered elements that the query's u-test
+/// cannot prune.
+pub fn element_scale(elements: &[Element], scale: [f32; 4]) -> [f32; 4] {
+    if elements.is_empty() {
+        return scale;
+    }
+    let mut sum = [0.0f64; 4];
+    for e in elements {
+        let b = element_box(e);
+        for a in 0..4 {
+            sum[a] += (b.max[a] - b.min[a]) as f64;
+        }
+    }
+    let mut out = scale;
+    for a in 0..4 {
+        out[a] = out[a].max((sum[a] / elements.len() as f64) as f32);
+    }
+    out
+}
+
+/// Builds the BVH of `elements` (given in any order): topology from their centroids, with axes
+/// normalised by [`element_scale`], then boxes; the elements must then be stored in the returned
+/// `order`.
 pub fn build(elements: &[Element], params: BvhParams) -> Bvh {
+    let params = BvhParams { scale: element_scale(elements, params.scale), ..params };
     let mut bvh = build_topology(elements.iter().map(|e| [e.u[0], e.u[1], e.s[0], e.s[1]]), params);
     let order = &bvh.order;
     refit(&mut bvh.nodes, &|j| elements[order[j] as usize]);
@@ -279,6 +304,21 @@ mod tests {
             let mut seen = bvh.order.clone();
             seen.sort_unstable();
             assert_eq!(seen, (0..n as u32).collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
+    fn element_scale_widens_axes_to_the_mean_element_box_width() {
+        // Coarse-like elements: wide conditional spread (τ = 1/0.05²), so s-boxes ≈ 8·0.05 = 0.4.
+        let es: Vec<Element> = (0..16)
+            .map(|i| Element::curved([i as f32 / 16.0, 0.5], [0.0, 0.0], [0.0; 4], [0.01, 0.01], 0.05, 1.0 / 16.0))
+            .collect();
+        let given = [0.1, 0.1, 0.04, 0.04];
+        let s = element_scale(&es, given);
+        let b = element_box(&es[0]);
+        assert_eq!(&s[..2], &given[..2], "u boxes (0.06) are narrower than the given scale");
+        for a in 2..4 {
+            assert!((s[a] - (b.max[a] - b.min[a])).abs() < 1e-6, "axis {a}: {} vs {}", s[a], b.max[a] - b.min[a]);
         }
     }
 }

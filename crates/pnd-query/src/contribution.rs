@@ -126,13 +126,30 @@ impl Posterior {
     }
 }
 
+/// What an element can reach, for refitting node boxes (docs/algorithms.md §4.3).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Extent {
+    /// u half-extents `R_U √Σh_kk`.
+    pub u: [f32; 2],
+    /// Exact s half-extents `E_k` for any footprint.
+    pub s: [f32; 2],
+    /// `R_S r_k`, `r_k² = σr² + g_k²`.
+    pub r: [f32; 2],
+    /// `R_U g_k`, `g_k² = J_kᵀ Σh J_k`.
+    pub g: [f32; 2],
+    /// `λ_max(Σh)`.
+    pub lambda_h: f32,
+}
+
 /// Per-axis half-extents of everything the element can contribute, used to refit node boxes.
 /// In u: `R_U √Σh_kk`. In s: with `g_k² = J_kᵀ Σh J_k`, `t = J_kᵀ Σh M⁻¹ Σh J_k ∈ [0, g_k²]`, a
 /// kept element has `|μ_s − s_i|_k ≤ R_U √t` (Cauchy–Schwarz in the `M⁻¹` inner product) and
 /// `Σ_s,kk = σr² + g_k² − t` (since `Σ_u = Σh − Σh M⁻¹ Σh`), so its truncated conditional reaches
 /// at most `max_t R_U √t + R_S √(r² − t)`, `r² = σr² + g_k²`: `√(R_U² + R_S²)·r` when the
 /// maximiser `t* = r² R_U²/(R_U² + R_S²)` is at most `g_k²`, else `R_U g_k + R_S σr` (at `t = g_k²`).
-pub(crate) fn element_extent(e: &Element) -> ([f32; 2], [f32; 2]) {
+/// Footprint-dependent form: `t ≤ β g_k²` with `β = λ_max(Σh (P + Σh)⁻¹)`, so the reach is also
+/// at most `R_S r_k + √β R_U g_k` (the `r` and `g` fields).
+pub(crate) fn element_extent(e: &Element) -> Extent {
     let p = e.u_prec;
     let inv = 1.0 / (p[0] * p[2] - p[1] * p[1]);
     let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
@@ -144,5 +161,12 @@ pub(crate) fn element_extent(e: &Element) -> ([f32; 2], [f32; 2]) {
         let t_star = r2 * R_U * R_U / (R_U * R_U + R_S * R_S);
         if t_star <= g2 { (R_U * R_U + R_S * R_S).sqrt() * r2.sqrt() } else { R_U * g2.sqrt() + R_S * sr2.sqrt() }
     };
-    ([R_U * hxx.sqrt(), R_U * hyy.sqrt()], [ext_s(g2(j[0], j[1])), ext_s(g2(j[2], j[3]))])
+    let (ga, gb) = (g2(j[0], j[1]), g2(j[2], j[3]));
+    Extent {
+        u: [R_U * hxx.sqrt(), R_U * hyy.sqrt()],
+        s: [ext_s(ga), ext_s(gb)],
+        r: [R_S * (sr2 + ga).sqrt(), R_S * (sr2 + gb).sqrt()],
+        g: [R_U * ga.sqrt(), R_U * gb.sqrt()],
+        lambda_h: crate::footprint::sym_eigen([hxx, hxy, hyy]).1,
+    }
 }

@@ -1,11 +1,11 @@
 //! Footprint queries: level selection, BVH traversal, and the matched eval / pdf / sample triple.
 
 use glam::{Vec2, Vec3};
-use pnd_format::{Element, Node, WrapMode};
+use pnd_format::{Element, WrapMode};
 
 use crate::contribution::{FootprintParams, R_U, posterior};
 use crate::footprint::{Footprint, clamp_eigen, sym_eigen};
-use crate::view::{LevelRef, MAX_DEPTH, MixtureView, QueryError};
+use crate::view::{LevelRef, MAX_DEPTH, MixtureView, QNode, QueryError};
 
 /// Level-selection constant `C`: the automatic rule picks the coarsest level whose element
 /// spacing is at most `σ_min · 2^bias / C` (σ_min = the footprint's smaller standard deviation,
@@ -27,6 +27,11 @@ pub enum LevelChoice {
     Auto,
     /// This absolute level index.
     Forced(u32),
+    /// The level of [`LevelChoice::Auto`], or the coarsest finer level whose
+    /// [excess blur](LevelRef::excess_blur) is at most this many σr (level 0, whose blur is 0,
+    /// when none is). Trades elements per query for accuracy on maps whose 2×2 blocks hold
+    /// normals a single Gaussian cannot (grooves, flakes); docs/algorithms.md §4.5.
+    AutoMaxBlur(f32),
 }
 
 /// Options of a query.
@@ -62,7 +67,15 @@ pub struct Query<'v, 'a> {
     shift_lo: [i32; 2],
     shift_hi: [i32; 2],
     half_extent: [f32; 2],
+    /// `λ_max(P)` of the effective footprint (UV²), for the node disc test.
+    p_max: f32,
+    /// `√β`, `β = λh/(λh + λ_min(P))` with λh the level's largest `λ_max(Σh)` (0 in the
+    /// whole-period limit), for the footprint-dependent node s-test.
+    sqrt_beta: f32,
 }
+
+/// `R_U²` with a relative 1e-4 margin, so rounding never prunes a node the element test keeps.
+const DISC: f32 = R_U * R_U * (1.0 + 1e-4);
 
 impl<'a> MixtureView<'a> {
     /// Resolves `footprint` against the level chosen by `options`.
@@ -75,11 +88,19 @@ impl<'a> MixtureView<'a> {
         let tex = [xx * w * w, xy * w * h, yy * h * h];
         let level = match options.level {
             LevelChoice::Forced(k) => self.levels.iter().find(|l| l.level == k).ok_or(QueryError::NoSuchLevel(k))?,
-            LevelChoice::Auto => {
+            LevelChoice::Auto | LevelChoice::AutoMaxBlur(_) => {
                 let sigma_min = sym_eigen(tex).0.max(0.0).sqrt();
                 let bias = if options.level_bias.is_finite() { options.level_bias } else { 0.0 };
                 let limit = sigma_min * bias.exp2() / LEVEL_C;
-                self.levels.iter().rev().find(|l| l.spacing <= limit).unwrap_or(&self.levels[0])
+                let auto = self.levels.iter().rposition(|l| l.spacing <= limit).unwrap_or(0);
+                let pick = match options.level {
+                    LevelChoice::AutoMaxBlur(k) => {
+                        let max_blur = k as f64 * self.sigma_r2.sqrt();
+                        self.levels[..=auto].iter().rposition(|l| l.excess_blur(self.sigma_r2) <= max_blur).unwrap_or(0)
+                    }
+                    _ => auto,
+                };
+                &self.levels[pick]
             }
         };
         let floor = (LOWER_BOUND * level.spacing).powi(2);
@@ -103,7 +124,18 @@ impl<'a> MixtureView<'a> {
                 shift_hi[a] = (center[a] + half_extent[a] - root.u_min[a]).floor().min(1e6) as i32;
             }
         }
-        Ok(Query { level, params: FootprintParams { center, cov, whole_period }, shift_lo, shift_hi, half_extent })
+        let (p_min, p_max) = sym_eigen(cov);
+        let lh = level.root().lambda_h;
+        let sqrt_beta = if whole_period { 0.0 } else { (lh / (lh + p_min.max(0.0))).sqrt() * (1.0 + 1e-5) };
+        Ok(Query {
+            level,
+            params: FootprintParams { center, cov, whole_period },
+            shift_lo,
+            shift_hi,
+            half_extent,
+            p_max: p_max.max(0.0),
+            sqrt_beta,
+        })
     }
 }
 
@@ -141,12 +173,25 @@ impl<'v, 'a> Query<'v, 'a> {
                 stack[0] = 0;
                 while top > 0 {
                     top -= 1;
-                    let n: &Node = &nodes[stack[top] as usize];
+                    let n: &QNode = &nodes[stack[top] as usize];
                     stats.nodes_visited += 1;
                     let u_out = lo[0] > n.u_max[0] || hi[0] < n.u_min[0] || lo[1] > n.u_max[1] || hi[1] < n.u_min[1];
-                    let s_out =
-                        s.is_some_and(|s| s[0] < n.s_min[0] || s[0] > n.s_max[0] || s[1] < n.s_min[1] || s[1] > n.s_max[1]);
-                    if u_out || s_out {
+                    // Disc test: a kept element has |e|² ≤ eᵀM⁻¹e·λ_max(M) ≤ R_U²(λ_max(P) + λh).
+                    let dx = (n.c_min[0] - p.center[0]).max(p.center[0] - n.c_max[0]).max(0.0);
+                    let dy = (n.c_min[1] - p.center[1]).max(p.center[1] - n.c_max[1]).max(0.0);
+                    let disc_out = !p.whole_period && dx * dx + dy * dy > DISC * (self.p_max + n.lambda_h);
+                    let sb = self.sqrt_beta;
+                    let s_out = s.is_some_and(|s| {
+                        s[0] < n.s_min[0]
+                            || s[0] > n.s_max[0]
+                            || s[1] < n.s_min[1]
+                            || s[1] > n.s_max[1]
+                            || s[0] < n.r_min[0] - sb * n.g[0]
+                            || s[0] > n.r_max[0] + sb * n.g[0]
+                            || s[1] < n.r_min[1] - sb * n.g[1]
+                            || s[1] > n.r_max[1] + sb * n.g[1]
+                    });
+                    if u_out || disc_out || s_out {
                         continue;
                     }
                     if n.count > 0 {

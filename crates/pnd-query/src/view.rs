@@ -23,6 +23,78 @@ pub enum QueryError {
     BadMetadata(String),
 }
 
+/// A BVH node of a [`LevelRef`], refit for the query's pruning rule (docs/algorithms.md §4.3).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct QNode {
+    /// Box of the element u-extents `u_i ± R_U √Σh,kk`.
+    pub u_min: [f32; 2],
+    pub u_max: [f32; 2],
+    /// Box of the element centres `u_i`.
+    pub c_min: [f32; 2],
+    pub c_max: [f32; 2],
+    /// Largest `λ_max(Σh)` of the elements below.
+    pub lambda_h: f32,
+    /// Box of the exact s-extents `s_i ± E_k` (any footprint).
+    pub s_min: [f32; 2],
+    pub s_max: [f32; 2],
+    /// Box of `s_i ± R_S r_k` and the largest `R_U g_k` below: with `β` from the query the
+    /// s-extents are at most `s_i ± (R_S r_k + √β R_U g_k)`.
+    pub r_min: [f32; 2],
+    pub r_max: [f32; 2],
+    pub g: [f32; 2],
+    pub first: u32,
+    pub count: u32,
+}
+
+impl QNode {
+    const EMPTY: QNode = QNode {
+        u_min: [f32::MAX; 2],
+        u_max: [f32::MIN; 2],
+        c_min: [f32::MAX; 2],
+        c_max: [f32::MIN; 2],
+        lambda_h: 0.0,
+        s_min: [f32::MAX; 2],
+        s_max: [f32::MIN; 2],
+        r_min: [f32::MAX; 2],
+        r_max: [f32::MIN; 2],
+        g: [0.0; 2],
+        first: 0,
+        count: 0,
+    };
+
+    fn union(&mut self, o: &QNode) {
+        for a in 0..2 {
+            self.u_min[a] = self.u_min[a].min(o.u_min[a]);
+            self.u_max[a] = self.u_max[a].max(o.u_max[a]);
+            self.c_min[a] = self.c_min[a].min(o.c_min[a]);
+            self.c_max[a] = self.c_max[a].max(o.c_max[a]);
+            self.s_min[a] = self.s_min[a].min(o.s_min[a]);
+            self.s_max[a] = self.s_max[a].max(o.s_max[a]);
+            self.r_min[a] = self.r_min[a].min(o.r_min[a]);
+            self.r_max[a] = self.r_max[a].max(o.r_max[a]);
+            self.g[a] = self.g[a].max(o.g[a]);
+        }
+        self.lambda_h = self.lambda_h.max(o.lambda_h);
+    }
+
+    /// Widens every bound by a relative 1e-5 so rounding in the element tests never escapes it.
+    fn widen(&mut self) {
+        let w = |lo: &mut [f32; 2], hi: &mut [f32; 2]| {
+            for a in 0..2 {
+                let d = 1e-5 * (hi[a] - lo[a]).abs() + 1e-7;
+                lo[a] -= d;
+                hi[a] += d;
+            }
+        };
+        w(&mut self.u_min, &mut self.u_max);
+        w(&mut self.c_min, &mut self.c_max);
+        w(&mut self.s_min, &mut self.s_max);
+        w(&mut self.r_min, &mut self.r_max);
+        self.g = self.g.map(|g| g * (1.0 + 1e-5));
+        self.lambda_h *= 1.0 + 1e-5;
+    }
+}
+
 /// One level of a [`MixtureView`]: the element slice (borrowed, e.g. from the memory map) and a
 /// copy of the BVH topology whose boxes are recomputed from the elements by the bounds of
 /// [`crate::contribution`], so that pruning never drops an element the sampler can pick.
@@ -33,7 +105,11 @@ pub struct LevelRef<'a> {
     /// Element spacing in level-0 texels.
     pub spacing: f32,
     pub(crate) elements: &'a [Element],
-    pub(crate) nodes: Vec<Node>,
+    pub(crate) nodes: Vec<QNode>,
+    /// Weighted mean of the elements' conditional s-variance `1/τ`.
+    cond_var: f64,
+    /// Smallest conditional s-variance `1/τ` of the level's elements.
+    min_var: f64,
 }
 
 impl<'a> LevelRef<'a> {
@@ -47,12 +123,13 @@ impl<'a> LevelRef<'a> {
         if nodes.is_empty() || elements.is_empty() {
             return Err(bad("no elements or no nodes".into()));
         }
-        let mut out = nodes.to_vec();
+        let mut out = vec![QNode::EMPTY; nodes.len()];
         let mut height = vec![0u32; nodes.len()];
+        let (mut wsum, mut vsum, mut min_var) = (0.0f64, 0.0f64, f64::INFINITY);
         for i in (0..nodes.len()).rev() {
             let n = nodes[i];
             let (first, count) = (n.first as usize, n.count as usize);
-            let mut b = Node { u_min: [f32::MAX; 2], u_max: [f32::MIN; 2], s_min: [f32::MAX; 2], s_max: [f32::MIN; 2], ..n };
+            let mut b = QNode { first: n.first, count: n.count, ..QNode::EMPTY };
             if count > 0 {
                 let leaf = first
                     .checked_add(count)
@@ -62,48 +139,44 @@ impl<'a> LevelRef<'a> {
                     if !e.is_well_formed() || !e.weight().is_finite() {
                         return Err(bad(format!("element {} is not well formed", first + k)));
                     }
-                    let (eu, es) = element_extent(e);
-                    for a in 0..2 {
-                        if !(eu[a].is_finite() && es[a].is_finite()) {
-                            return Err(bad(format!("element {} has a non-finite extent", first + k)));
-                        }
-                        b.u_min[a] = b.u_min[a].min(e.u[a] - eu[a]);
-                        b.u_max[a] = b.u_max[a].max(e.u[a] + eu[a]);
-                        b.s_min[a] = b.s_min[a].min(e.s[a] - es[a]);
-                        b.s_max[a] = b.s_max[a].max(e.s[a] + es[a]);
+                    let x = element_extent(e);
+                    let finite = [x.u, x.s, x.r, x.g].iter().all(|v| v.iter().all(|c| c.is_finite())) && x.lambda_h.is_finite();
+                    if !finite {
+                        return Err(bad(format!("element {} has a non-finite extent", first + k)));
                     }
+                    for a in 0..2 {
+                        b.u_min[a] = b.u_min[a].min(e.u[a] - x.u[a]);
+                        b.u_max[a] = b.u_max[a].max(e.u[a] + x.u[a]);
+                        b.c_min[a] = b.c_min[a].min(e.u[a]);
+                        b.c_max[a] = b.c_max[a].max(e.u[a]);
+                        b.s_min[a] = b.s_min[a].min(e.s[a] - x.s[a]);
+                        b.s_max[a] = b.s_max[a].max(e.s[a] + x.s[a]);
+                        b.r_min[a] = b.r_min[a].min(e.s[a] - x.r[a]);
+                        b.r_max[a] = b.r_max[a].max(e.s[a] + x.r[a]);
+                        b.g[a] = b.g[a].max(x.g[a]);
+                    }
+                    b.lambda_h = b.lambda_h.max(x.lambda_h);
+                    wsum += e.weight();
+                    vsum += e.weight() / e.s_prec as f64;
+                    min_var = min_var.min(1.0 / e.s_prec as f64);
                 }
                 height[i] = 1;
             } else {
                 if first <= i || first + 1 >= nodes.len() {
                     return Err(bad(format!("interior node {i} has children {first}, {} out of order or range", first + 1)));
                 }
-                for c in [first, first + 1] {
-                    let cb = out[c];
-                    for a in 0..2 {
-                        b.u_min[a] = b.u_min[a].min(cb.u_min[a]);
-                        b.u_max[a] = b.u_max[a].max(cb.u_max[a]);
-                        b.s_min[a] = b.s_min[a].min(cb.s_min[a]);
-                        b.s_max[a] = b.s_max[a].max(cb.s_max[a]);
-                    }
-                }
+                b.union(&out[first]);
+                b.union(&out[first + 1]);
                 height[i] = 1 + height[first].max(height[first + 1]);
                 if height[i] as usize > MAX_DEPTH {
                     return Err(bad(format!("BVH deeper than {MAX_DEPTH}")));
                 }
             }
-            // Widen by a relative 1e-5 so rounding in the element tests never escapes the box.
-            for a in 0..2 {
-                let du = 1e-5 * (b.u_max[a] - b.u_min[a]).abs() + 1e-7;
-                let ds = 1e-5 * (b.s_max[a] - b.s_min[a]).abs() + 1e-7;
-                b.u_min[a] -= du;
-                b.u_max[a] += du;
-                b.s_min[a] -= ds;
-                b.s_max[a] += ds;
-            }
+            b.widen();
             out[i] = b;
         }
-        Ok(LevelRef { level, spacing, elements, nodes: out })
+        let cond_var = if wsum > 0.0 { vsum / wsum } else { 0.0 };
+        Ok(LevelRef { level, spacing, elements, nodes: out, cond_var, min_var })
     }
 
     /// The level's elements.
@@ -111,8 +184,21 @@ impl<'a> LevelRef<'a> {
         self.elements
     }
 
+    /// The weight-averaged conditional s-variance `Σ w_i/τ_i / Σ w_i` of the level: `σr²` for
+    /// level-0 curved elements, larger for merged levels by the part of each block's normal spread
+    /// that its linear fit `J` does not explain (docs/algorithms.md §2).
+    pub fn mean_conditional_variance(&self) -> f64 {
+        self.cond_var
+    }
+
+    /// The level's excess blur `b = √(v̄ − σr²)`: the RMS normal spread its elements add to the
+    /// intrinsic roughness `σr² = sigma_r2` (0 for level 0).
+    pub fn excess_blur(&self, sigma_r2: f64) -> f64 {
+        (self.cond_var - sigma_r2).max(0.0).sqrt()
+    }
+
     /// The refit root box.
-    pub(crate) fn root(&self) -> &Node {
+    pub(crate) fn root(&self) -> &QNode {
         &self.nodes[0]
     }
 }
@@ -125,6 +211,9 @@ pub struct MixtureView<'a> {
     pub width: u32,
     pub height: u32,
     pub wrap: WrapMode,
+    /// Intrinsic roughness σr² of the mixture: the smallest conditional s-variance of any element
+    /// (level-0 elements all have exactly σr²; merged ones never less).
+    pub(crate) sigma_r2: f64,
 }
 
 impl<'a> MixtureView<'a> {
@@ -171,11 +260,17 @@ impl<'a> MixtureView<'a> {
         if levels.windows(2).any(|w| w[1].level <= w[0].level || w[1].spacing < w[0].spacing) {
             return Err(QueryError::BadMetadata("levels are not in increasing order".into()));
         }
-        Ok(MixtureView { levels, width, height, wrap })
+        let sigma_r2 = levels.iter().map(|l| l.min_var).fold(f64::INFINITY, f64::min);
+        Ok(MixtureView { levels, width, height, wrap, sigma_r2 })
     }
 
     fn from_levels(metadata: &Metadata, levels: Vec<LevelRef<'a>>) -> Result<Self, QueryError> {
         Self::from_level_refs(levels, metadata.source.width, metadata.source.height, metadata.wrap)
+    }
+
+    /// The intrinsic roughness σr (projected-normal units), as the elements hold it.
+    pub fn sigma_r(&self) -> f64 {
+        self.sigma_r2.sqrt()
     }
 
     /// The levels, finest first.

@@ -3,6 +3,7 @@
 
 mod common;
 
+use common::brute::brute_force;
 use common::integrate;
 use glam::Vec2;
 use pnd_build::generate::{Kind, generate};
@@ -39,69 +40,6 @@ fn pndf_integrates_to_one_at_every_level_including_edges() {
     }
 }
 
-/// Brute-force P-NDF `D_ref(s) = ∫ Gp(u) Gr(n(u) − s) du` on an n×n s-grid over [−r, r]²:
-/// the bilinear field is sampled every ¼ texel over ±4σ of the footprint, each sample's normal
-/// splatted (bilinearly) with weight Gp(u) du, and the histogram convolved with the Gaussian Gr.
-fn brute_force(m: &NormalMap, center: [f32; 2], sigma_tex: f32, sigma_r: f32, r: f32, n: usize) -> Vec<f64> {
-    let cell = 2.0 * r as f64 / n as f64;
-    let mut hist = vec![0.0f64; n * n];
-    let du = 0.25 / W as f64;
-    let sig = sigma_tex as f64 / W as f64;
-    let k = (4.0 * sig / du).ceil() as i64;
-    let norm = 1.0 / (2.0 * std::f64::consts::PI * sig * sig);
-    for iy in -k..=k {
-        for ix in -k..=k {
-            let (ox, oy) = (ix as f64 * du, iy as f64 * du);
-            let w = norm * (-(ox * ox + oy * oy) / (2.0 * sig * sig)).exp() * du * du;
-            let s = m.s_at([(center[0] as f64 + ox) as f32, (center[1] as f64 + oy) as f32]);
-            let x = (s[0] as f64 + r as f64) / cell - 0.5;
-            let y = (s[1] as f64 + r as f64) / cell - 0.5;
-            let (x0, y0) = (x.floor(), y.floor());
-            let (fx, fy) = (x - x0, y - y0);
-            for (dx, dy, f) in
-                [(0, 0, (1.0 - fx) * (1.0 - fy)), (1, 0, fx * (1.0 - fy)), (0, 1, (1.0 - fx) * fy), (1, 1, fx * fy)]
-            {
-                let (cx, cy) = (x0 as i64 + dx, y0 as i64 + dy);
-                if (0..n as i64).contains(&cx) && (0..n as i64).contains(&cy) {
-                    hist[cy as usize * n + cx as usize] += w * f;
-                }
-            }
-        }
-    }
-    // Separable convolution with Gr = N(0, σr² I), normalised to a density per unit s-area.
-    let sr = sigma_r as f64 / cell;
-    let kr = (4.0 * sr).ceil() as i64;
-    let kern: Vec<f64> = (-kr..=kr).map(|i| (-(i * i) as f64 / (2.0 * sr * sr)).exp()).collect();
-    let ksum: f64 = kern.iter().sum();
-    let mut tmp = vec![0.0f64; n * n];
-    for y in 0..n {
-        for x in 0..n {
-            let mut acc = 0.0;
-            for (t, kv) in kern.iter().enumerate() {
-                let xx = x as i64 + t as i64 - kr;
-                if (0..n as i64).contains(&xx) {
-                    acc += kv * hist[y * n + xx as usize];
-                }
-            }
-            tmp[y * n + x] = acc / ksum;
-        }
-    }
-    let mut out = vec![0.0f64; n * n];
-    for y in 0..n {
-        for x in 0..n {
-            let mut acc = 0.0;
-            for (t, kv) in kern.iter().enumerate() {
-                let yy = y as i64 + t as i64 - kr;
-                if (0..n as i64).contains(&yy) {
-                    acc += kv * tmp[yy as usize * n + x];
-                }
-            }
-            out[y * n + x] = acc / ksum / (cell * cell);
-        }
-    }
-    out
-}
-
 /// Relative L1 error Σ|D_P − D_ref| / Σ D_ref over the s-grid.
 fn l1_error(v: &MixtureView<'_>, level: u32, reference: &[f64], center: [f32; 2], sigma: f32, r: f32, n: usize) -> f64 {
     let fp = Footprint::isotropic_texels(Vec2::from(center), sigma, W, W);
@@ -129,7 +67,7 @@ fn level0_pndf_matches_brute_force_within_ten_percent() {
         let b = baked(&m, sigma_r, step);
         let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
         for (sigma, c) in [(2.0f32, [0.3f32, 0.6f32]), (8.0, [0.02, 0.5]), (32.0, [0.7, 0.1])] {
-            let reference = brute_force(&m, c, sigma, sigma_r, r, n);
+            let reference = brute_force(&m, W, c, sigma, sigma_r, r, n);
             let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
             let auto = v.query(&fp, &QueryOptions::default()).expect("q").level();
             let e0 = l1_error(&v, 0, &reference, c, sigma, r, n);
@@ -141,4 +79,98 @@ fn level0_pndf_matches_brute_force_within_ten_percent() {
             }
         }
     }
+}
+
+#[test]
+fn bvh_pruning_drops_no_element_contribution_at_coarse_levels() {
+    // The node disc test in u and the footprint-dependent s-test must keep every element whose
+    // truncated conditional reaches s, at every level (merged elements have full Pu and J).
+    let m = map(Kind::Scratches);
+    let b = baked(&m, 0.02, 1.0);
+    let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
+    let mut rng = common::Uniforms::new(17);
+    let mut checked = 0;
+    for level in v.levels() {
+        let opts = QueryOptions { level: LevelChoice::Forced(level.level), ..Default::default() };
+        for _ in 0..12 {
+            let c = Vec2::new(rng.next() * 1.2 - 0.1, rng.next() * 1.2 - 0.1);
+            let sx = level.spacing * (0.3 + 4.0 * rng.next());
+            let fp = Footprint::anisotropic_texels(c, sx, 0.4 * sx, 3.0 * rng.next(), W, W);
+            let q = v.query(&fp, &opts).expect("q");
+            for _ in 0..8 {
+                let Some((s, _)) = q.sample(rng.next(), rng.next(), rng.next()) else { continue };
+                let (fast, full) = (q.eval(s), q.eval_exhaustive(s));
+                assert!((fast - full).abs() <= 1e-5 * full, "level {}: BVH {fast} vs exhaustive {full}", level.level);
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 200, "{checked}");
+}
+
+/// Elements evaluated per `eval` at normals drawn by `sample`, footprints of `sigma` texels
+/// centred uniformly.
+fn elements_per_query(v: &MixtureView<'_>, w: u32, sigma: f32, level: LevelChoice) -> (u32, f64) {
+    let mut rng = common::Uniforms::new(5);
+    let mut stats = pnd_query::QueryStats::default();
+    let (mut n, mut lvl) = (0u32, 0u32);
+    while n < 300 {
+        let fp = Footprint::isotropic_texels(Vec2::new(rng.next(), rng.next()), sigma, w, w);
+        let q = v.query(&fp, &QueryOptions { level, ..Default::default() }).expect("q");
+        lvl = q.level();
+        if let Some((s, _)) = q.sample(rng.next(), rng.next(), rng.next()) {
+            q.eval_with_stats(s, &mut stats);
+            n += 1;
+        }
+    }
+    (lvl, stats.elements_evaluated as f64 / n as f64)
+}
+
+#[test]
+fn auto_level_elements_per_query_grow_at_most_4x_from_1_to_16_texels() {
+    // Issue 4's cost bound, on a 256² map (levels 0–5) at the default σr = 0.005. From S = 1
+    // (level 0, σ = 1 spacing) to S = 16 (level 3, σ = 2 spacings) the u-disc of kept elements,
+    // π R_U² (σ² + σh²)/h² in elements, grows 3.5×; node boxes that are not pruned add partial
+    // leaves at the disc's rim, about as many at every level. Before the disc and β node tests
+    // and the coarse-level BVH normalisation the 2048² map grew 4.1× to S = 16.
+    const BW: u32 = 256;
+    let g = generate(Kind::Bumps, BW, 1);
+    let m = NormalMap::from_fn(BW, BW, |c, r| g.normals[(r * BW + c) as usize]);
+    let b = bake(&m, "bumps.png", 0, &BakeParams::default(), &NoProgress).expect("bake");
+    let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
+    let (l1, e1) = elements_per_query(&v, BW, 1.0, LevelChoice::Auto);
+    let (l16, e16) = elements_per_query(&v, BW, 16.0, LevelChoice::Auto);
+    let (_, e16_l0) = elements_per_query(&v, BW, 16.0, LevelChoice::Forced(0));
+    println!("S = 1: level {l1}, {e1:.1} elements; S = 16: level {l16}, {e16:.1} (level 0: {e16_l0:.1})");
+    assert_eq!((l1, l16), (0, 3));
+    assert!(e16 <= 4.0 * e1, "elements/query grew {:.2}× from S = 1 to 16", e16 / e1);
+    assert!(e16_l0 > 4.0 * e1, "level 0 forced should grow faster: {e16_l0:.1} vs {e1:.1}");
+}
+
+#[test]
+fn blur_limited_auto_level_cuts_scratches_error_and_leaves_bumps_unchanged() {
+    // Scratches merge two-sided groove normals into one Gaussian: levels 1–4 at step 0.5 add an
+    // excess blur of 1.1, 2.0, 4.0, 5.3 σr. AutoMaxBlur(2) steps down to level 1 at σ = 8,
+    // where plain Auto reads level 3 (measured 0.059 against 0.217). Bumps' levels 1–2 add at
+    // most 0.3 σr, so the rule reads the same level as Auto there.
+    let (r, n, sigma_r) = (0.6f32, 120usize, 0.02f32);
+    let (sigma, c) = (8.0f32, [0.02f32, 0.5f32]);
+    let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
+    let blur = QueryOptions { level: LevelChoice::AutoMaxBlur(2.0), ..Default::default() };
+    let m = map(Kind::Scratches);
+    let b = baked(&m, sigma_r, 0.5);
+    let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
+    assert!((v.sigma_r() - sigma_r as f64).abs() < 1e-6, "σr {}", v.sigma_r());
+    let reference = brute_force(&m, W, c, sigma, sigma_r, r, n);
+    let auto = v.query(&fp, &QueryOptions::default()).expect("q").level();
+    let limited = v.query(&fp, &blur).expect("q").level();
+    let (ea, el) = (l1_error(&v, auto, &reference, c, sigma, r, n), l1_error(&v, limited, &reference, c, sigma, r, n));
+    println!("scratches σ = 8: auto level {auto} error {ea:.3}; blur ≤ 2σr level {limited} error {el:.3}");
+    assert!(limited < auto, "levels {limited} vs {auto}");
+    assert!(el < 0.10 && el < 0.5 * ea, "errors {el:.3} vs {ea:.3}");
+    let m = map(Kind::Bumps);
+    let b = baked(&m, sigma_r, 1.0);
+    let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
+    let auto = v.query(&fp, &QueryOptions::default()).expect("q").level();
+    assert_eq!(v.query(&fp, &blur).expect("q").level(), auto);
 }

@@ -2,6 +2,8 @@
 //! RNG, and the chi-square distribution.
 #![allow(dead_code)]
 
+pub mod brute;
+
 use pnd_format::{Element, Node, WrapMode};
 use pnd_query::{LevelRef, MixtureView};
 use rand_core::{RngCore, SeedableRng};
