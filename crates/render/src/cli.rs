@@ -10,7 +10,8 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use crate::integrator::{FrameScene, Integrator, RenderSettings, Strategy};
+use crate::integrator::{FrameScene, Integrator, PixelFilter, RenderSettings, Strategy};
+use crate::microstructure::{CacheOptions, MicroError, NdfMethod, ShadingNormal};
 use crate::sampler::PixelPattern;
 
 /// `render SCENE.ase -o OUT.png [options]` or `render info SCENE.ase [--json]`.
@@ -35,6 +36,33 @@ pub enum Command {
     },
 }
 
+/// Specular model of microstructure materials.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum NdfArg {
+    /// Footprint P-NDF from the baked mixture (glints).
+    Pndf,
+    /// The normal-map normal at each hit with a Gaussian lobe of σr.
+    Classic,
+    /// A plain Beckmann lobe of the map's overall roughness.
+    Smooth,
+}
+
+/// Normal of the cosine terms of microstructure materials.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ShadingNormalArg {
+    Mixture,
+    Geometric,
+}
+
+/// Pixel reconstruction filter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FilterArg {
+    /// Gaussian of standard deviation 0.3 pixel.
+    Gaussian,
+    /// Uniform over the pixel.
+    Box,
+}
+
 /// Sub-pixel sample placement.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum SamplerArg {
@@ -50,7 +78,7 @@ pub struct RenderArgs {
     pub scene: Option<PathBuf>,
     /// Output PNG (sRGB, tone-mapped by --exposure). With --frames, frame numbers are inserted
     /// before the extension (`out_0003.png`).
-    #[arg(short = 'o', long, required = true)]
+    #[arg(short = 'o', long, required_unless_present = "bake_only")]
     pub output: Option<PathBuf>,
     /// Also write linear float EXR here.
     #[arg(long)]
@@ -94,6 +122,25 @@ pub struct RenderArgs {
     /// Exposure in stops applied before sRGB encoding of the PNG.
     #[arg(long, default_value_t = 0.0)]
     pub exposure: f32,
+    /// Specular model of microstructure materials (bump maps whose file stem ends in `micro`).
+    #[arg(long, value_enum, default_value_t = NdfArg::Pndf)]
+    pub ndf: NdfArg,
+    /// Normal used by the cosine terms of microstructure materials.
+    #[arg(long, value_enum, default_value_t = ShadingNormalArg::Mixture)]
+    pub shading_normal: ShadingNormalArg,
+    /// Pixel filter (its spread is also the footprint of microstructure materials).
+    #[arg(long, value_enum, default_value_t = FilterArg::Gaussian)]
+    pub filter: FilterArg,
+    /// Directory for baked mixtures [default: .pnd-cache/ beside the scene].
+    #[arg(long)]
+    pub pnd_cache: Option<PathBuf>,
+    /// Octaves added to the P-NDF level choice (positive = coarser levels: faster, blurrier
+    /// glints under large footprints; 0 = pnd-query's rule).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub pndf_level_bias: f32,
+    /// Bake (or find) the mixtures of the microstructure materials, report them and exit.
+    #[arg(long)]
+    pub bake_only: bool,
 }
 
 /// Errors of the command line tool.
@@ -109,6 +156,8 @@ pub enum CliError {
     Invalid(String),
     #[error("cannot start the thread pool: {0}")]
     Threads(String),
+    #[error(transparent)]
+    Micro(#[from] MicroError),
 }
 
 /// Parses `A..B` (inclusive) or `A`.
@@ -169,6 +218,20 @@ impl RenderArgs {
             clamp: self.clamp,
             seed: self.seed,
             tile_size: 16,
+            filter: match self.filter {
+                FilterArg::Gaussian => PixelFilter::Gaussian { sigma: 0.3 },
+                FilterArg::Box => PixelFilter::Box,
+            },
+            ndf: match self.ndf {
+                NdfArg::Pndf => NdfMethod::Pndf,
+                NdfArg::Classic => NdfMethod::Classic,
+                NdfArg::Smooth => NdfMethod::Smooth,
+            },
+            shading_normal: match self.shading_normal {
+                ShadingNormalArg::Mixture => ShadingNormal::Mixture,
+                ShadingNormalArg::Geometric => ShadingNormal::Geometric,
+            },
+            pndf_level_bias: self.pndf_level_bias,
         })
     }
 }
@@ -196,8 +259,13 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 /// Loads the scene and renders the requested frames.
 pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
     let settings = args.settings()?;
-    let (Some(scene_path), Some(output)) = (&args.scene, &args.output) else {
-        return Err(CliError::Invalid("a scene and -o OUT.png are required".into()));
+    let Some(scene_path) = &args.scene else {
+        return Err(CliError::Invalid("a scene is required".into()));
+    };
+    let output = match &args.output {
+        Some(o) => o.clone(),
+        None if args.bake_only => PathBuf::new(),
+        None => return Err(CliError::Invalid("-o OUT.png is required".into())),
     };
     let scene = crate::ase::load(scene_path)?;
     for w in &scene.warnings {
@@ -219,9 +287,30 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
     for w in &texture_warnings {
         eprintln!("warning: {w}");
     }
+    // Microstructure materials: footprints estimated at the first rendered frame, mixtures found
+    // or baked before any rendering.
+    let mut micro = Vec::new();
+    if scene.materials.iter().any(|m| m.bump_map.as_ref().is_some_and(crate::microstructure::is_microstructure_map)) {
+        let start = Instant::now();
+        let fs = FrameScene::with_materials(&scene, first, &settings, materials.clone());
+        let mut opts = CacheOptions::for_scene(scene_path);
+        if let Some(dir) = &args.pnd_cache {
+            opts.dir = dir.clone();
+        }
+        let (m, notes) = pool.install(|| crate::microstructure::prepare(&scene, &fs, &settings, &opts))?;
+        for n in &notes {
+            eprintln!("{n}");
+        }
+        eprintln!("microstructure ready in {:.2} s", start.elapsed().as_secs_f64());
+        micro = m;
+    }
+    if args.bake_only {
+        return Ok(());
+    }
     for frame in first..=last {
         let start = Instant::now();
-        let fs = FrameScene::with_materials(&scene, frame, &settings, materials.clone());
+        let mut fs = FrameScene::with_materials(&scene, frame, &settings, materials.clone());
+        fs.microstructure = micro.clone();
         for w in &fs.warnings {
             eprintln!("warning: {w}");
         }
@@ -248,7 +337,7 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         if let Some(b) = &bar {
             b.finish_and_clear();
         }
-        let png = if numbered_out { numbered(output, frame) } else { output.clone() };
+        let png = if numbered_out { numbered(&output, frame) } else { output.clone() };
         film.write_png(&png, args.exposure)?;
         if let Some(exr) = &args.exr {
             film.write_exr(&if numbered_out { numbered(exr, frame) } else { exr.clone() })?;

@@ -18,6 +18,7 @@ use crate::film::Film;
 use crate::geometry::{Ray, offset_origin, power_heuristic};
 use crate::light::{LightSet, SphereLight};
 use crate::material::SceneMaterial;
+use crate::microstructure::{Microstructure, NdfMethod, ShadingNormal};
 use crate::sampler::{PixelPattern, SampleStream, pixel_offset};
 use crate::scene::{Material, Mesh, Scene};
 use crate::texture::TextureCache;
@@ -56,6 +57,88 @@ pub struct RenderSettings {
     pub seed: u64,
     /// Side of the square image tiles scheduled on the thread pool.
     pub tile_size: u32,
+    /// Reconstruction filter of the camera samples (and the pixel footprint of microstructure
+    /// materials).
+    pub filter: PixelFilter,
+    /// Specular model of microstructure materials (`--ndf`).
+    pub ndf: NdfMethod,
+    /// Normal of the cosine terms of microstructure materials (`--shading-normal`).
+    pub shading_normal: ShadingNormal,
+    /// Octaves added to pnd-query's level choice for P-NDF queries (`--pndf-level-bias`;
+    /// positive = coarser levels, fewer elements per query).
+    pub pndf_level_bias: f32,
+}
+
+/// How camera samples are spread around the pixel centre; their distribution is the pixel
+/// filter, and its covariance (in pixels²) times the ray differentials' outer products is the
+/// pixel footprint that microstructure materials integrate over (docs/glints.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PixelFilter {
+    /// Uniform over the pixel square (standard deviation 1/√12 per axis).
+    Box,
+    /// Gaussian of standard deviation `sigma` pixels per axis (the offsets of the pixel pattern
+    /// mapped through the inverse normal CDF, so stratification carries over).
+    Gaussian { sigma: f32 },
+}
+
+impl PixelFilter {
+    /// The filter's standard deviation per axis, in pixels.
+    pub fn sigma(&self) -> f32 {
+        match self {
+            PixelFilter::Box => (1.0f32 / 12.0).sqrt(),
+            PixelFilter::Gaussian { sigma } => *sigma,
+        }
+    }
+
+    /// The offset from the pixel centre of a sample whose pattern position is `u` ∈ [0, 1)².
+    pub fn offset(&self, u: Vec2) -> Vec2 {
+        match self {
+            PixelFilter::Box => u - Vec2::splat(0.5),
+            PixelFilter::Gaussian { sigma } => Vec2::new(inverse_normal_cdf(u.x), inverse_normal_cdf(u.y)) * *sigma,
+        }
+    }
+}
+
+/// Φ⁻¹(p) for p clamped to [10⁻⁶, 1 − 10⁻⁶] (so |result| ≤ 4.75): Acklam's rational
+/// approximation (relative error below 1.15·10⁻⁹ in f64), evaluated in f64. The coefficients
+/// are quoted as published.
+#[allow(clippy::excessive_precision)]
+pub fn inverse_normal_cdf(p: f32) -> f32 {
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] =
+        [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let p = if p.is_finite() { (p as f64).clamp(1e-6, 1.0 - 1e-6) } else { 0.5 };
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    let x = if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    };
+    x as f32
 }
 
 impl Default for RenderSettings {
@@ -73,6 +156,10 @@ impl Default for RenderSettings {
             clamp: None,
             seed: 0,
             tile_size: 16,
+            filter: PixelFilter::Box,
+            ndf: NdfMethod::Pndf,
+            shading_normal: ShadingNormal::Mixture,
+            pndf_level_bias: 0.0,
         }
     }
 }
@@ -98,6 +185,10 @@ pub struct FrameScene {
     pub frame: u32,
     /// Notes about defaults that were applied (no camera, no lights).
     pub warnings: Vec<String>,
+    /// Per material: its microstructure (baked mixture and normal map) when it is a
+    /// microstructure material ([`crate::microstructure::prepare`]); empty or `None` entries
+    /// render as plain materials.
+    pub microstructure: Vec<Option<Arc<Microstructure>>>,
 }
 
 fn transform_mesh(mesh: &Mesh, xf: Affine3A) -> Mesh {
@@ -174,7 +265,19 @@ impl FrameScene {
                 PinholeCamera::default_for_bounds(lo, hi, settings.width, settings.height)
             }
         };
-        FrameScene { meshes, materials, accel, lights, camera, frame, warnings }
+        FrameScene { meshes, materials, accel, lights, camera, frame, warnings, microstructure: Vec::new() }
+    }
+}
+
+/// The cosine factor multiplying f(ωo, ωi) in the rendering equation: |ωi·n| for the BSDF's own
+/// normal `n`; with a separate cosine normal `m` (a microstructure's mixture normal) the
+/// BSDF's cosines |ωo·n||ωi·n| in its denominator are exchanged for |ωo·m||ωi·m|, giving
+/// |ωo·n||ωi·n|/|ωo·m|. When ωo is (nearly) tangent to `m` the BSDF's own normal is used.
+fn cosine_weight(n: Vec3, m: Option<Vec3>, wo: Vec3, wi: Vec3) -> f32 {
+    let own = wi.dot(n).abs();
+    match m {
+        Some(m) if wo.dot(m).abs() > 1e-3 => wo.dot(n).abs() * own / wo.dot(m).abs(),
+        _ => own,
     }
 }
 
@@ -220,8 +323,9 @@ impl<'a> Integrator<'a> {
         self.scene.accel.occluded(&Ray::new(o, w), tmax)
     }
 
-    /// Radiance arriving along the camera ray `ray` (one path sample).
-    fn li(&self, mut ray: Ray, stream: &mut SampleStream, c: &mut Counters) -> Vec3 {
+    /// Radiance arriving along the camera ray `ray` (one path sample), whose film position is
+    /// `film_offset` pixels from its pixel's centre.
+    fn li(&self, mut ray: Ray, film_offset: Vec2, stream: &mut SampleStream, c: &mut Counters) -> Vec3 {
         let strategy = self.settings.strategy;
         let lights = &self.scene.lights;
         let env_index = lights.spheres.len();
@@ -264,9 +368,18 @@ impl<'a> Integrator<'a> {
             }
             let Some(hit) = hit else { break };
             let si = self.scene.accel.interaction(&self.scene.meshes, &ray, &hit);
+            if depth == self.max_depth() {
+                break;
+            }
             let material = self.scene.materials.get(si.material as usize).unwrap_or(&self.default_material);
-            let bsdf = Bsdf::at(material, &si, &self.ctx);
-            if depth == self.max_depth() || bsdf.is_black() {
+            let micro = self.scene.microstructure.get(si.material as usize).and_then(|m| m.as_ref());
+            // Microstructure materials: the camera vertex's footprint is centred on the pixel
+            // centre; later vertices use their (widened) differentials as they are.
+            let (bsdf, cos_normal) = match micro {
+                Some(m) => m.bsdf(material, &si, self.settings, (depth == 0).then_some(film_offset), &self.ctx),
+                None => (Bsdf::at(material, &si, &self.ctx), None),
+            };
+            if bsdf.is_black() {
                 break;
             }
             depth += 1;
@@ -282,7 +395,7 @@ impl<'a> Integrator<'a> {
                 let ls =
                     if i == env_index { Some(lights.sample_environment(u_ls)) } else { lights.spheres[i].sample(si.p, u_ls) };
                 if let Some(ls) = ls {
-                    let f = bsdf.f(wo, ls.wi) * ls.wi.dot(bsdf.frame.n).abs();
+                    let f = bsdf.f(wo, ls.wi) * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
                     if f != Vec3::ZERO && ls.pdf > 0.0 {
                         let o = offset_origin(si.p, si.n_geometric, ls.wi);
                         let target = (i != env_index).then_some(i);
@@ -299,7 +412,7 @@ impl<'a> Integrator<'a> {
             let uc = stream.next_1d();
             let u = stream.next_3d();
             let Some(bs) = bsdf.sample_f(wo, uc, u) else { break };
-            beta *= bs.f * (bs.wi.dot(bsdf.frame.n).abs() / bs.pdf);
+            beta *= bs.f * (cosine_weight(bsdf.frame.n, cos_normal, wo, bs.wi) / bs.pdf);
             prev_pdf = bs.pdf;
             prev_p = si.p;
             let spread = match bs.lobe {
@@ -331,10 +444,11 @@ impl<'a> Integrator<'a> {
         let s = self.settings;
         let mut sum = Vec3::ZERO;
         for i in 0..s.spp {
-            let off = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
+            let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
+            let off = s.filter.offset(u);
             let mut stream = SampleStream::new(s.seed, self.scene.frame, (x, y), i);
-            let ray = self.scene.camera.generate_ray(Vec2::new(x as f32, y as f32) + off);
-            let mut li = self.li(ray, &mut stream, c);
+            let ray = self.scene.camera.generate_ray(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off);
+            let mut li = self.li(ray, off, &mut stream, c);
             if !li.is_finite() {
                 c.nonfinite += 1;
                 li = Vec3::ZERO;

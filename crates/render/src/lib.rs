@@ -26,6 +26,7 @@ pub mod geometry;
 pub mod integrator;
 pub mod light;
 pub mod material;
+pub mod microstructure;
 pub mod ndf;
 pub mod sampler;
 pub mod scene;

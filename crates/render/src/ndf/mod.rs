@@ -13,8 +13,12 @@
 //! enum keeps dispatch static in the integrator's hot loop.
 
 mod beckmann;
+mod classic;
+mod pndf;
 
 pub use beckmann::{Beckmann, erf};
+pub use classic::NormalMapped;
+pub use pndf::Pndf;
 
 use glam::Vec3;
 
@@ -22,6 +26,10 @@ use glam::Vec3;
 #[derive(Clone, Debug, PartialEq)]
 pub enum Ndf {
     Beckmann(Beckmann),
+    /// The footprint P-NDF of a microstructure material (docs/glints.md).
+    Pndf(Pndf),
+    /// The classic method: a Gaussian of σr around the normal map's normal at the hit.
+    Classic(NormalMapped),
 }
 
 impl Ndf {
@@ -30,6 +38,8 @@ impl Ndf {
     pub fn d(&self, h: Vec3) -> f32 {
         match self {
             Ndf::Beckmann(b) => b.d(h),
+            Ndf::Pndf(p) => p.d(h),
+            Ndf::Classic(c) => c.d(h),
         }
     }
 
@@ -39,6 +49,8 @@ impl Ndf {
     pub fn sample(&self, wo: Vec3, u: [f32; 3]) -> Option<(Vec3, f32)> {
         match self {
             Ndf::Beckmann(b) => b.sample(wo, u),
+            Ndf::Pndf(p) => p.sample(wo, u),
+            Ndf::Classic(c) => c.sample(wo, u),
         }
     }
 
@@ -47,6 +59,8 @@ impl Ndf {
     pub fn pdf(&self, wo: Vec3, h: Vec3) -> f32 {
         match self {
             Ndf::Beckmann(b) => b.pdf(wo, h),
+            Ndf::Pndf(p) => p.pdf(wo, h),
+            Ndf::Classic(c) => c.pdf(wo, h),
         }
     }
 
@@ -55,6 +69,8 @@ impl Ndf {
     pub fn g1(&self, w: Vec3, h: Vec3) -> f32 {
         match self {
             Ndf::Beckmann(b) => b.g1(w, h),
+            Ndf::Pndf(p) => p.g1(w, h),
+            Ndf::Classic(c) => c.g1(w, h),
         }
     }
 
@@ -63,6 +79,8 @@ impl Ndf {
     pub fn g(&self, wo: Vec3, wi: Vec3, h: Vec3) -> f32 {
         match self {
             Ndf::Beckmann(b) => b.g(wo, wi, h),
+            Ndf::Pndf(p) => p.g(wo, wi, h),
+            Ndf::Classic(c) => c.g(wo, wi, h),
         }
     }
 
@@ -70,6 +88,8 @@ impl Ndf {
     pub fn roughness(&self) -> f32 {
         match self {
             Ndf::Beckmann(b) => b.alpha,
+            Ndf::Pndf(p) => p.masking.alpha,
+            Ndf::Classic(c) => c.masking.alpha,
         }
     }
 }

@@ -1,0 +1,598 @@
+//! Microstructure materials: glinty specular surfaces described by a normal map and rendered
+//! from its baked position-normal mixture (Yan et al. 2016), with the classic normal-mapped and
+//! smooth methods beside it (docs/glints.md).
+//!
+//! Convention: a material whose `*MAP_BUMP` bitmap has a file stem ending in `micro`
+//! (case-insensitive, e.g. `scratches_micro.png`) is a microstructure material; its bump bitmap is
+//! read as a tangent-space normal map (red = +u, green = +v up the image, OpenGL), not as a height
+//! map. Its mixture is `<stem>.pnd` beside the texture when that file's `source.hash` is the
+//! xxh3-64 of the texture's bytes; otherwise one is baked into the cache directory, holding only
+//! the levels the scene's footprints need ([`estimate_footprints`], [`level_for_sigma`]).
+//!
+//! Texture space: ASE coordinates pass through the map's [`UvTransform`] to `t`, and the mixture's
+//! coordinates are `u = (t.x, 1 − t.y)` (its rows run down the image while ASE's v runs up). The
+//! shading frame's x axis is the surface tangent along +t.x and its y axis the tangent along +t.y,
+//! so that the mixture's `s = (n.x, n.y)` (green = up = +t.y) is `(h.x, h.y)` in that frame.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use glam::{Mat2, Vec2, Vec3};
+use pnd_build::{BakeParams, LevelSelection, NoProgress, NormalMap};
+use pnd_format::{Mixture, WriteOptions};
+use pnd_query::{Footprint, LEVEL_C, MixtureView, QueryOptions};
+
+use crate::bsdf::{Bsdf, ShadingContext};
+use crate::film::Film;
+use crate::geometry::{Frame, SurfaceInteraction};
+use crate::integrator::{FrameScene, Integrator, RenderSettings, RenderStats};
+use crate::material::SceneMaterial;
+use crate::ndf::{Beckmann, Ndf, NormalMapped, Pndf};
+use crate::scene::{Scene, TextureMap, UvTransform};
+
+/// Which specular model a microstructure material uses (`--ndf`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum NdfMethod {
+    /// The footprint P-NDF from the baked mixture.
+    #[default]
+    Pndf,
+    /// Per camera sample: the bilinear normal-map normal at the hit and a Gaussian lobe of σr.
+    Classic,
+    /// A plain Beckmann lobe of the microstructure's overall roughness (no glints).
+    Smooth,
+}
+
+/// Which normal the cosine terms of a microstructure BSDF use (`--shading-normal`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ShadingNormal {
+    /// The footprint's contribution-weighted mean normal (P-NDF), the map normal (classic).
+    #[default]
+    Mixture,
+    /// The interpolated geometric (macro) normal.
+    Geometric,
+}
+
+/// Why a microstructure material could not be prepared. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum MicroError {
+    #[error("{}: {reason}", path.display())]
+    File { path: PathBuf, reason: String },
+    #[error(transparent)]
+    Bake(#[from] pnd_build::BakeError),
+}
+
+fn file_err(path: &Path, reason: impl Into<String>) -> MicroError {
+    MicroError::File { path: path.to_path_buf(), reason: reason.into() }
+}
+
+/// Whether `map` names a microstructure normal map (file stem ending in `micro`).
+pub fn is_microstructure_map(map: &TextureMap) -> bool {
+    let stem = Path::new(&map.bitmap.replace('\\', "/")).file_stem().map(|s| s.to_string_lossy().to_lowercase());
+    stem.is_some_and(|s| s.ends_with("micro"))
+}
+
+/// Parameters of the bakes the renderer does itself.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CacheOptions {
+    /// Where baked mixtures go (`--pnd-cache`, default `.pnd-cache/` beside the scene).
+    pub dir: PathBuf,
+    /// Intrinsic roughness σr (projected-normal units).
+    pub sigma_r: f32,
+    /// Level-0 element step in texels.
+    pub step: f32,
+    /// Extra finer levels below the finest the footprint estimate asks for.
+    pub margin_levels: u32,
+}
+
+impl CacheOptions {
+    /// The defaults for `scene`: cache beside it, σr = 0.005, step 1, one level of margin.
+    pub fn for_scene(scene: &Path) -> Self {
+        let dir = scene.parent().map_or_else(|| PathBuf::from(".pnd-cache"), |d| d.join(".pnd-cache"));
+        CacheOptions { dir, sigma_r: BakeParams::default().sigma_r, step: 1.0, margin_levels: 1 }
+    }
+}
+
+/// What was done to get a material's mixture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MixtureSource {
+    pub path: PathBuf,
+    /// Whether it was baked by this run (else it was found beside the texture or in the cache).
+    pub baked: bool,
+    /// Stored levels.
+    pub levels: Vec<u32>,
+    /// File size in bytes.
+    pub bytes: u64,
+    /// Seconds spent baking and writing (0 when reused).
+    pub seconds: f64,
+}
+
+/// A microstructure material ready to shade.
+#[derive(Debug)]
+pub struct Microstructure {
+    pub material: u32,
+    pub texture: PathBuf,
+    /// The mixture, mapped for the life of the process (shared by all render threads).
+    pub view: &'static MixtureView<'static>,
+    /// The normal map itself, for the classic method.
+    pub normals: NormalMap,
+    pub uv: UvTransform,
+    pub sigma_r: f32,
+    /// Overall roughness: Beckmann α with α² = E|s|² over the whole map (element means,
+    /// σr and curvature spread), used for masking and by the smooth method.
+    pub alpha: f32,
+    pub source: MixtureSource,
+}
+
+/// The texture-space geometry at a hit: the shading frame aligned with the texture's axes and the
+/// map from ASE-UV differentials to the mixture's `u` differentials.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TextureFrame {
+    pub frame: Frame,
+    /// True when the frame's y axis points along the texture's −v (mirrored mapping).
+    pub flip_y: bool,
+    /// Mixture coordinates of the hit.
+    pub u: Vec2,
+    /// `du_mixture = A · duv_ase`.
+    pub a: Mat2,
+}
+
+/// `M` with `dt = M duv` for a 3ds Max UV transform: tiling times rotation by the angle
+/// (the linear part of [`UvTransform::apply`]).
+fn uv_linear(uv: &UvTransform) -> Mat2 {
+    let (s, c) = uv.angle.sin_cos();
+    Mat2::from_cols(Vec2::new(c * uv.tiling.x, s * uv.tiling.y), Vec2::new(-s * uv.tiling.x, c * uv.tiling.y))
+}
+
+impl Microstructure {
+    /// Mixture size in texels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.view.width, self.view.height)
+    }
+
+    /// The texture-aligned frame and coordinates at `si`.
+    pub fn texture_frame(&self, si: &SurfaceInteraction) -> TextureFrame {
+        texture_frame(&self.uv, si)
+    }
+
+    /// The pixel footprint at `si` in mixture coordinates: `N(u_c, σf² (a aᵀ + b bᵀ))` with
+    /// `a, b` the mixture-space images of the ray's one-pixel differentials and σf the pixel
+    /// filter's standard deviation in pixels. For a camera ray, `film_offset` (the sample's
+    /// offset from the pixel centre, pixels) moves the centre back to the pixel centre's
+    /// texture position `u_c = u − a·ox − b·oy`, so that every camera sample of a pixel sees the
+    /// same footprint: the one whose average the classic method estimates by its samples. A ray
+    /// without a usable footprint sees the whole texture (its footprint is unbounded).
+    pub fn footprint(&self, tf: &TextureFrame, si: &SurfaceInteraction, film_offset: Option<Vec2>, sigma_f: f32) -> Footprint {
+        let whole = Footprint { center: tf.u, cov: [4.0, 0.0, 4.0] };
+        if !si.has_differentials {
+            return whole;
+        }
+        let (a, b) = (tf.a * si.duvdx, tf.a * si.duvdy);
+        let center = match film_offset {
+            Some(o) => tf.u - a * o.x - b * o.y,
+            None => tf.u,
+        };
+        let fp = Footprint::from_axes(center, a * sigma_f, b * sigma_f);
+        if !fp.is_valid() {
+            return whole;
+        }
+        let (w, h) = (self.view.width as f32, self.view.height as f32);
+        let [xx, xy, yy] = fp.cov;
+        let t = bound_anisotropy([xx * w * w, xy * w * h, yy * h * h], MAX_ANISOTROPY);
+        Footprint { center, cov: [t[0] / (w * w), t[1] / (w * h), t[2] / (h * h)] }
+    }
+
+    /// The BSDF of `material` at `si` with the specular lobe replaced by `method`'s distribution.
+    /// Returns the BSDF and, for [`ShadingNormal::Mixture`], the world-space normal the cosine
+    /// terms use.
+    /// The method, cosine normal, pixel filter and level bias come from `settings`.
+    pub fn bsdf(
+        &self,
+        material: &SceneMaterial,
+        si: &SurfaceInteraction,
+        settings: &RenderSettings,
+        film_offset: Option<Vec2>,
+        ctx: &ShadingContext,
+    ) -> (Bsdf, Option<Vec3>) {
+        let (method, shading_normal, sigma_f) = (settings.ndf, settings.shading_normal, settings.filter.sigma());
+        let options = QueryOptions { level_bias: settings.pndf_level_bias, ..QueryOptions::default() };
+        let tf = self.texture_frame(si);
+        let params = if material.diffuse_map.is_some() {
+            crate::scene::Material { diffuse: material.diffuse_at(si.uv), ..material.params.clone() }
+        } else {
+            material.params.clone()
+        };
+        let mut bsdf = Bsdf::from_parameters(&params, tf.frame, ctx);
+        let masking = Beckmann::new(self.alpha);
+        let mut cos_normal = None;
+        let flip = |s: Vec2| Vec3::new(s.x, if tf.flip_y { -s.y } else { s.y }, (1.0 - s.length_squared()).max(0.0).sqrt());
+        let ndf = match method {
+            NdfMethod::Smooth => Ndf::Beckmann(masking),
+            NdfMethod::Classic => {
+                let s = self.normals.s_at([tf.u.x, tf.u.y]);
+                let s0 = Vec2::new(s[0], s[1]);
+                if shading_normal == ShadingNormal::Mixture {
+                    cos_normal = Some(tf.frame.to_world(flip(s0)).normalize_or(tf.frame.n));
+                }
+                Ndf::Classic(NormalMapped::new(s0, self.sigma_r, tf.flip_y, masking))
+            }
+            NdfMethod::Pndf => {
+                let fp = self.footprint(&tf, si, film_offset, sigma_f);
+                let q = self
+                    .view
+                    .query(&fp, &options)
+                    .or_else(|_| self.view.query(&Footprint { center: Vec2::ZERO, cov: [4.0, 0.0, 4.0] }, &options));
+                match q {
+                    Ok(q) => {
+                        if shading_normal == ShadingNormal::Mixture {
+                            let m = q.mean_normal();
+                            cos_normal = Some(tf.frame.to_world(flip(Vec2::new(m.x, m.y))).normalize_or(tf.frame.n));
+                        }
+                        Ndf::Pndf(Pndf::new(q, tf.flip_y, masking))
+                    }
+                    Err(_) => Ndf::Beckmann(masking),
+                }
+            }
+        };
+        if let Some(s) = &mut bsdf.specular {
+            s.ndf = ndf;
+        }
+        (bsdf, cos_normal.filter(|n| n.is_finite()))
+    }
+}
+
+/// Largest ratio of a footprint's standard deviations (major over minor axis). The query reads
+/// the level of the minor axis, so a footprint of anisotropy `r` sums `O(r)` times more elements
+/// than an isotropic one; at grazing angles `r` is unbounded. As in anisotropic texture filtering
+/// (EWA's maximum eccentricity), the minor axis is widened to `major / MAX_ANISOTROPY`; the major
+/// axis, and hence the footprint's extent, is never reduced.
+pub const MAX_ANISOTROPY: f32 = 8.0;
+
+/// Raises the smaller eigenvalue of the symmetric 2×2 covariance `m` to at least `λ_max / r²`,
+/// keeping the eigenvectors: `m + (floor − λ_min) v vᵀ` with `v` the unit eigenvector of `λ_min`.
+fn bound_anisotropy(m: [f32; 3], r: f32) -> [f32; 3] {
+    let [xx, xy, yy] = m;
+    let mean = 0.5 * (xx + yy);
+    let d = (0.25 * (xx - yy) * (xx - yy) + xy * xy).sqrt();
+    let (lmin, lmax) = (mean - d, mean + d);
+    let floor = lmax / (r * r);
+    if lmin.is_nan() || lmin >= floor || lmax.is_nan() || lmax <= 0.0 {
+        return m;
+    }
+    let (vx, vy) = if (lmin - xx).abs() > (lmin - yy).abs() { (xy, lmin - xx) } else { (lmin - yy, xy) };
+    let n2 = vx * vx + vy * vy;
+    if n2.is_nan() || n2 <= 0.0 {
+        return [xx.max(floor), xy, yy.max(floor)];
+    }
+    let k = (floor - lmin) / n2;
+    [xx + k * vx * vx, xy + k * vx * vy, yy + k * vy * vy]
+}
+
+/// [`Microstructure::texture_frame`] for a UV transform.
+pub fn texture_frame(uv: &UvTransform, si: &SurfaceInteraction) -> TextureFrame {
+    let m = uv_linear(uv);
+    let flip = Mat2::from_cols(Vec2::X, -Vec2::Y);
+    let a = flip * m;
+    let t = uv.apply(si.uv);
+    let u = Vec2::new(t.x, 1.0 - t.y);
+    // Tangents along +t.x and +t.y: [e_x e_y] = [dpdu dpdv] · M⁻¹.
+    let inv = if m.determinant().abs() > 1e-20 { m.inverse() } else { Mat2::IDENTITY };
+    let e_x = si.dpdu * inv.x_axis.x + si.dpdv * inv.x_axis.y;
+    let e_y = si.dpdu * inv.y_axis.x + si.dpdv * inv.y_axis.y;
+    let n = si.shading.n;
+    let frame = if e_x.is_finite() { Frame::from_normal_tangent(n, e_x) } else { Frame::from_normal(n) };
+    let flip_y = e_y.is_finite() && frame.b.dot(e_y) < 0.0;
+    TextureFrame { frame, flip_y, u, a: if a.is_finite() { a } else { Mat2::ZERO } }
+}
+
+/// The finest level the query's rule picks for a footprint of standard deviation `sigma` texels
+/// (its smaller axis): the coarsest `k` with spacing `step · 2^k ≤ σ / C` (pnd-query's
+/// [`LEVEL_C`]), or 0.
+pub fn level_for_sigma(sigma: f32, step: f32) -> u32 {
+    let r = sigma / (LEVEL_C * step);
+    if r.is_nan() || r < 2.0 {
+        return 0;
+    }
+    (r.log2().floor() as u32).min(31)
+}
+
+/// The smaller standard deviation (texels) of a footprint covariance given in mixture UV².
+fn sigma_min_texels(cov: [f32; 3], w: u32, h: u32) -> f32 {
+    let (w, h) = (w as f32, h as f32);
+    let (xx, xy, yy) = (cov[0] * w * w, cov[1] * w * h, cov[2] * h * h);
+    let mean = 0.5 * (xx + yy);
+    let r = (0.25 * (xx - yy) * (xx - yy) + xy * xy).sqrt();
+    (mean - r).max(0.0).sqrt()
+}
+
+/// Per microstructure material: the smallest and largest footprint (smaller standard deviation,
+/// texels of a `size` map) seen by a `grid` of primary rays with differentials (pixel centres of
+/// a coarse grid over the image). Materials no ray hits are absent.
+pub fn estimate_footprints(
+    fs: &FrameScene,
+    maps: &HashMap<u32, (UvTransform, (u32, u32))>,
+    sigma_f: f32,
+    grid: (u32, u32),
+) -> HashMap<u32, (f32, f32)> {
+    let mut out: HashMap<u32, (f32, f32)> = HashMap::new();
+    let (w, h) = (fs.camera.width, fs.camera.height);
+    let (gx, gy) = (grid.0.max(1), grid.1.max(1));
+    for j in 0..gy {
+        for i in 0..gx {
+            let film = Vec2::new((i as f32 + 0.5) * w as f32 / gx as f32, (j as f32 + 0.5) * h as f32 / gy as f32);
+            let ray = fs.camera.generate_ray(film);
+            let Some(hit) = fs.accel.intersect(&ray, f32::INFINITY) else { continue };
+            let si = fs.accel.interaction(&fs.meshes, &ray, &hit);
+            let Some((uv, size)) = maps.get(&si.material) else { continue };
+            if !si.has_differentials {
+                continue;
+            }
+            let tf = texture_frame(uv, &si);
+            let (a, b) = (tf.a * si.duvdx * sigma_f, tf.a * si.duvdy * sigma_f);
+            let fp = Footprint::from_axes(tf.u, a, b);
+            let s = sigma_min_texels(fp.cov, size.0, size.1);
+            if !s.is_finite() {
+                continue;
+            }
+            let e = out.entry(si.material).or_insert((s, s));
+            e.0 = e.0.min(s);
+            e.1 = e.1.max(s);
+        }
+    }
+    out
+}
+
+/// `RMS` slope of the whole map as a Beckmann α (α² = E[tan²θ] ≈ E|s|²), from the finest stored
+/// level: each element contributes its mean, σr² per axis and its curvature spread `tr(J Σh Jᵀ)`.
+fn overall_alpha(view: &MixtureView<'_>) -> f32 {
+    let Some(level) = view.levels().first() else { return 0.1 };
+    let (mut sw, mut s2) = (0.0f64, 0.0f64);
+    for e in level.elements() {
+        let w = e.weight();
+        let p = e.u_prec;
+        let det = p[0] * p[2] - p[1] * p[1];
+        if det.is_nan() || det <= 0.0 || e.s_prec.is_nan() || e.s_prec <= 0.0 || !w.is_finite() {
+            continue;
+        }
+        let (hxx, hxy, hyy) = (p[2] / det, -p[1] / det, p[0] / det);
+        let j = e.jacobian;
+        let q = |a: f32, b: f32| a * a * hxx + 2.0 * a * b * hxy + b * b * hyy;
+        let v = e.s[0] * e.s[0] + e.s[1] * e.s[1] + 2.0 / e.s_prec + q(j[0], j[1]) + q(j[2], j[3]);
+        if v.is_finite() {
+            sw += w;
+            s2 += w * v as f64;
+        }
+    }
+    if sw > 0.0 { ((s2 / sw).sqrt() as f32).clamp(1e-3, 1.0) } else { 0.1 }
+}
+
+/// The coarsest level a `cols × rows` level-0 grid allows (halving while both sides are ≥ 2).
+fn coarsest_level(cols: u32, rows: u32) -> u32 {
+    let (mut c, mut r, mut k) = (cols, rows, 0);
+    while c >= 2 && r >= 2 {
+        c = c.div_ceil(2);
+        r = r.div_ceil(2);
+        k += 1;
+    }
+    k
+}
+
+/// The stored level indices of a mapped mixture.
+fn stored_levels(m: &Mixture) -> Vec<u32> {
+    m.levels().iter().filter(|l| l.elements.count > 0).map(|l| l.level).collect()
+}
+
+/// Opens `path` as the mixture of a texture of hash `hash`, or says why it does not fit.
+fn open_matching(path: &Path, hash: u64) -> Result<Mixture, String> {
+    let m = Mixture::open(path).map_err(|e| e.to_string())?;
+    if m.metadata().source.hash != hash {
+        return Err(format!(
+            "source hash {:016x} does not match the texture's {hash:016x} (the texture changed since the bake)",
+            m.metadata().source.hash
+        ));
+    }
+    Ok(m)
+}
+
+/// The cache file name for a texture, its hash, the bake parameters and the finest stored level.
+/// Every cache file holds all levels from its finest to the coarsest, so a file with a finer or
+/// equal finest level serves any request.
+fn cache_name(stem: &str, hash: u64, opts: &CacheOptions, min_level: u32) -> String {
+    format!("{stem}-{hash:016x}-r{}-h{}-L{min_level}.pnd", opts.sigma_r, opts.step)
+}
+
+/// Finds or bakes the mixture of `texture` (hash `hash`, map `map`) holding at least levels
+/// `min_level..`: `<stem>.pnd` beside it, then a cache file, else a new bake written atomically
+/// into the cache. Returns the opened mixture, where it came from and notes for the user.
+pub fn resolve_mixture(
+    texture: &Path,
+    map: &NormalMap,
+    hash: u64,
+    min_level: u32,
+    opts: &CacheOptions,
+    notes: &mut Vec<String>,
+) -> Result<(Mixture, MixtureSource), MicroError> {
+    let stem = texture.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "texture".into());
+    let beside = texture.with_extension("pnd");
+    if beside.is_file() {
+        match open_matching(&beside, hash) {
+            Ok(m) => {
+                let source =
+                    MixtureSource { path: beside, baked: false, levels: stored_levels(&m), bytes: m.file_len(), seconds: 0.0 };
+                return Ok((m, source));
+            }
+            Err(e) => notes.push(format!("{}: not used: {e}", beside.display())),
+        }
+    }
+    let prefix = format!("{stem}-{hash:016x}-r{}-h{}-L", opts.sigma_r, opts.step);
+    if let Ok(entries) = std::fs::read_dir(&opts.dir) {
+        let mut candidates: Vec<(u32, PathBuf)> = entries
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let k: u32 = name.strip_prefix(&prefix)?.strip_suffix(".pnd")?.parse().ok()?;
+                (k <= min_level).then_some((k, e.path()))
+            })
+            .collect();
+        // The coarsest suitable file is the smallest.
+        candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
+        for (_, path) in candidates {
+            match open_matching(&path, hash) {
+                Ok(m) => {
+                    let source =
+                        MixtureSource { path, baked: false, levels: stored_levels(&m), bytes: m.file_len(), seconds: 0.0 };
+                    return Ok((m, source));
+                }
+                Err(e) => notes.push(format!("{}: not used: {e}", path.display())),
+            }
+        }
+    }
+    std::fs::create_dir_all(&opts.dir).map_err(|e| file_err(&opts.dir, format!("cannot create the cache directory: {e}")))?;
+    let start = Instant::now();
+    let cols = ((map.width as f64 / opts.step as f64).round() as u32).max(1);
+    let rows = ((map.height as f64 / opts.step as f64).round() as u32).max(1);
+    let min = min_level.min(coarsest_level(cols, rows));
+    let params = BakeParams {
+        step: opts.step,
+        sigma_r: opts.sigma_r,
+        levels: LevelSelection::Range { min, max: u32::MAX },
+        ..BakeParams::default()
+    };
+    let name = texture.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let baked =
+        pnd_build::bake(map, &name, hash, &params, &NoProgress).map_err(|e| file_err(texture, format!("cannot bake: {e}")))?;
+    let path = opts.dir.join(cache_name(&stem, hash, opts, min));
+    let bytes = pnd_format::write_mixture(&path, &baked.metadata, &baked.elements, &baked.nodes, &WriteOptions::default())
+        .map_err(|e| file_err(&path, format!("cannot write the mixture: {e}")))?;
+    drop(baked);
+    let m = Mixture::open(&path).map_err(|e| file_err(&path, format!("cannot reopen the baked mixture: {e}")))?;
+    let source = MixtureSource { path, baked: true, levels: stored_levels(&m), bytes, seconds: start.elapsed().as_secs_f64() };
+    Ok((m, source))
+}
+
+/// Per material its microstructure (`None` for ordinary materials), and notes for the user.
+pub type Prepared = (Vec<Option<Arc<Microstructure>>>, Vec<String>);
+
+/// Loads (or bakes) every microstructure material of `scene` for the footprints of `fs` (its
+/// first posed frame) with pixel-filter standard deviation `sigma_f`. Returns one entry per
+/// material (`None` for ordinary materials and for microstructure materials whose texture is
+/// missing, which then render as their plain material, with a note) and notes for the user.
+pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: &CacheOptions) -> Result<Prepared, MicroError> {
+    let sigma_f = settings.filter.sigma();
+    let bias = if settings.pndf_level_bias.is_finite() { settings.pndf_level_bias.clamp(-8.0, 8.0) } else { 0.0 };
+    let mut notes = Vec::new();
+    let mut loaded: HashMap<u32, (PathBuf, NormalMap, u64, UvTransform)> = HashMap::new();
+    for (i, m) in scene.materials.iter().enumerate() {
+        let Some(map) = m.bump_map.as_ref().filter(|b| is_microstructure_map(b)) else { continue };
+        let Some(path) = map.path.clone() else {
+            notes.push(format!("material {:?}: microstructure map {:?} not found; rendered without it", m.name, map.bitmap));
+            continue;
+        };
+        let (normals, report) = NormalMap::load(&path, &pnd_build::LoadOptions::default())?;
+        loaded.insert(i as u32, (path, normals, report.hash, map.uv));
+    }
+    let dims: HashMap<u32, (UvTransform, (u32, u32))> =
+        loaded.iter().map(|(k, (_, n, _, uv))| (*k, (*uv, (n.width, n.height)))).collect();
+    let sizes = estimate_footprints(fs, &dims, sigma_f, (48, 36));
+    let mut out: Vec<Option<Arc<Microstructure>>> = (0..scene.materials.len()).map(|_| None).collect();
+    let mut keys: Vec<u32> = loaded.keys().copied().collect();
+    keys.sort_unstable();
+    for k in keys {
+        let Some((path, normals, hash, uv)) = loaded.remove(&k) else { continue };
+        let min_level = match sizes.get(&k) {
+            Some(&(lo, _)) => level_for_sigma(lo * bias.exp2(), opts.step).saturating_sub(opts.margin_levels),
+            None => 0,
+        };
+        let (mixture, source) = resolve_mixture(&path, &normals, hash, min_level, opts, &mut notes)?;
+        let mixture: &'static Mixture = Box::leak(Box::new(mixture));
+        let view =
+            MixtureView::from_mixture(mixture).map_err(|e| file_err(&source.path, format!("cannot use the mixture: {e}")))?;
+        let view: &'static MixtureView<'static> = Box::leak(Box::new(view));
+        let alpha = overall_alpha(view);
+        let name = &scene.materials[k as usize].name;
+        let range = sizes.get(&k).map_or("not seen by the camera".to_string(), |(lo, hi)| format!("{lo:.2}–{hi:.2} texels"));
+        notes.push(format!(
+            "material {name:?}: {} {} (levels {:?}, {} bytes{}); primary footprints σ {range}; overall roughness α = {alpha:.3}",
+            if source.baked { "baked" } else { "using" },
+            source.path.display(),
+            source.levels,
+            source.bytes,
+            if source.baked { format!(", {:.2} s", source.seconds) } else { String::new() },
+        ));
+        out[k as usize] = Some(Arc::new(Microstructure {
+            material: k,
+            texture: path,
+            view,
+            normals,
+            uv,
+            sigma_r: mixture.metadata().sigma_r,
+            alpha,
+            source,
+        }));
+    }
+    Ok((out, notes))
+}
+
+/// Prepares the microstructure materials of `scene` for `settings` (footprints estimated at the
+/// scene's first frame): [`prepare`] on a freshly posed frame.
+pub fn prepare_scene(scene: &Scene, settings: &RenderSettings, opts: &CacheOptions) -> Result<Prepared, MicroError> {
+    let fs = FrameScene::new(scene, scene.frames.first, settings);
+    prepare(scene, &fs, settings, opts)
+}
+
+/// Poses `scene` at `frame`, prepares its microstructure materials (baking into `opts.dir` when
+/// needed) and renders it. Returns the film, the counters and the preparation notes.
+pub fn render_frame(
+    scene: &Scene,
+    frame: u32,
+    settings: &RenderSettings,
+    opts: &CacheOptions,
+) -> Result<(Film, RenderStats, Vec<String>), MicroError> {
+    let mut fs = FrameScene::new(scene, frame, settings);
+    let (micro, notes) = prepare(scene, &fs, settings, opts)?;
+    fs.microstructure = micro;
+    let (film, stats) = Integrator::new(&fs, settings).render(&|_| {});
+    Ok((film, stats, notes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn micro_stems_are_recognised_case_insensitively() {
+        let map = |b: &str| TextureMap { bitmap: b.into(), path: None, amount: 1.0, uv: UvTransform::default() };
+        assert!(is_microstructure_map(&map("maps\\Scratches_MICRO.png")));
+        assert!(is_microstructure_map(&map("brushed_micro.png")));
+        assert!(!is_microstructure_map(&map("micro_scratches.png")));
+        assert!(!is_microstructure_map(&map("bump.png")));
+    }
+
+    #[test]
+    fn anisotropy_bound_widens_only_the_minor_axis() {
+        // Axes 100 and 1 rotated by 0.3 rad, bound 16: the minor becomes 100/16, the major stays.
+        let (s, c) = 0.3f32.sin_cos();
+        let (l1, l2) = (100.0f32 * 100.0, 1.0f32);
+        let m = [c * c * l1 + s * s * l2, c * s * (l1 - l2), s * s * l1 + c * c * l2];
+        let b = bound_anisotropy(m, 16.0);
+        let mean = 0.5 * (b[0] + b[2]);
+        let d = (0.25 * (b[0] - b[2]).powi(2) + b[1] * b[1]).sqrt();
+        assert!(((mean + d) / l1 - 1.0).abs() < 1e-3, "{b:?}");
+        assert!(((mean - d) / (l1 / 256.0) - 1.0).abs() < 1e-3, "{b:?}");
+        let iso = [4.0, 0.0, 4.0];
+        assert_eq!(bound_anisotropy(iso, 16.0), iso);
+    }
+
+    #[test]
+    fn level_rule_matches_the_query_choice() {
+        // Level k is chosen when step·2^k ≤ σ/C < step·2^(k+1).
+        assert_eq!(level_for_sigma(0.5, 1.0), 0);
+        assert_eq!(level_for_sigma(LEVEL_C * 2.0, 1.0), 1);
+        assert_eq!(level_for_sigma(LEVEL_C * 7.9, 1.0), 2);
+        assert_eq!(level_for_sigma(LEVEL_C * 8.0, 1.0), 3);
+        assert_eq!(level_for_sigma(f32::NAN, 1.0), 0);
+        assert_eq!(coarsest_level(512, 512), 9);
+        assert_eq!(coarsest_level(2, 7), 1);
+    }
+}

@@ -1,0 +1,281 @@
+//! Microstructure rendering end to end: stability of the P-NDF, classic and smooth methods on
+//! the demo and on adversarial setups, fireflies, agreement of P-NDF and classic, and
+//! independence of the normal map's resolution. Tiny images (32×24) and 128² maps keep every
+//! test to seconds.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Vec2, Vec3};
+use pnd_build::generate::{Kind, generate, to_rgb16};
+use render::film::Film;
+use render::integrator::{PixelFilter, RenderSettings};
+use render::microstructure::{CacheOptions, NdfMethod, ShadingNormal, render_frame};
+use render::scene::{Material, Mesh, OmniLight, Scene, TextureMap, Triangle, UvTransform};
+use render::testing::{look_at_camera, quad, uv_sphere};
+
+fn write_map(dir: &Path, name: &str, kind: Kind, size: u32, seed: u64) -> PathBuf {
+    let path = dir.join(name);
+    to_rgb16(&generate(kind, size, seed)).save(&path).expect("write test map");
+    path
+}
+
+fn micro_material(map: &Path, tiling: f32) -> Material {
+    Material {
+        name: "steel".into(),
+        diffuse: Vec3::splat(0.02),
+        specular: Vec3::splat(0.9),
+        shine: 0.9,
+        shine_strength: 1.0,
+        bump_map: Some(TextureMap {
+            bitmap: map.file_name().unwrap().to_string_lossy().into_owned(),
+            path: Some(map.to_path_buf()),
+            amount: 1.0,
+            uv: UvTransform { tiling: Vec2::splat(tiling), ..UvTransform::default() },
+        }),
+        ..Material::default()
+    }
+}
+
+/// A 4×4 microstructure plate at z = 0 (material 0), a matte wall behind it (material 1), one
+/// omni light.
+fn plate_scene(map: &Path, tiling: f32, eye: Vec3, target: Vec3, fov: f32, light: Vec3) -> Scene {
+    Scene {
+        background: Vec3::splat(0.02),
+        materials: vec![micro_material(map, tiling), Material { name: "wall".into(), ..Material::default() }],
+        meshes: vec![
+            quad(Vec3::new(-2.0, -2.0, 0.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0), 0),
+            quad(Vec3::new(-4.0, 3.0, 0.0), Vec3::new(8.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 4.0), 1),
+        ],
+        lights: vec![OmniLight { name: "omni".into(), position: light, color: Vec3::ONE, intensity: 20.0, motion: None }],
+        camera: Some(look_at_camera(eye, target, fov)),
+        ..Scene::default()
+    }
+}
+
+fn settings(ndf: NdfMethod, spp: u32, seed: u64) -> RenderSettings {
+    RenderSettings {
+        width: 32,
+        height: 24,
+        spp,
+        max_depth: 3,
+        seed,
+        ndf,
+        shading_normal: ShadingNormal::Geometric,
+        filter: PixelFilter::Gaussian { sigma: 0.3 },
+        light_radius: Some(0.15),
+        ..RenderSettings::default()
+    }
+}
+
+fn cache(dir: &Path) -> CacheOptions {
+    CacheOptions { dir: dir.join("cache"), ..CacheOptions::for_scene(&dir.join("scene.ase")) }
+}
+
+fn luminance(c: Vec3) -> f32 {
+    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
+}
+
+/// Pixels brighter than 10× the median luminance of their 5×5 neighbourhood (and not black).
+fn fireflies(film: &Film) -> usize {
+    let (w, h) = (film.width as i64, film.height as i64);
+    let lum: Vec<f32> = film.pixels.iter().map(|&c| luminance(c)).collect();
+    let mut count = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let mut n: Vec<f32> = Vec::with_capacity(25);
+            for dy in -2..=2 {
+                for dx in -2..=2 {
+                    let (xx, yy) = (x + dx, y + dy);
+                    if (0..w).contains(&xx) && (0..h).contains(&yy) {
+                        n.push(lum[(yy * w + xx) as usize]);
+                    }
+                }
+            }
+            n.sort_by(f32::total_cmp);
+            let median = n[n.len() / 2];
+            let v = lum[(y * w + x) as usize];
+            if v > 0.0 && v > 10.0 * median {
+                count += 1;
+            }
+        }
+    }
+    count
+}
+
+fn assert_finite(label: &str, scene: &Scene, dir: &Path) {
+    for ndf in [NdfMethod::Pndf, NdfMethod::Classic, NdfMethod::Smooth] {
+        for seed in 0..3 {
+            let s = settings(ndf, 4, seed);
+            let (film, stats, _) = render_frame(scene, 0, &s, &cache(dir)).expect("render");
+            assert_eq!(stats.nonfinite_samples, 0, "{label}, {ndf:?}, seed {seed}: non-finite samples");
+            assert!(film.pixels.iter().all(|p| p.is_finite() && p.min_element() >= 0.0), "{label}, {ndf:?}, seed {seed}");
+        }
+    }
+}
+
+#[test]
+fn demo_scene_renders_finite_pixels_for_every_method_and_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/demo/demo.ase");
+    let scene = render::ase::load(&demo).expect("demo scene loads");
+    assert!(scene.materials.iter().filter(|m| m.bump_map.as_ref().is_some_and(|b| b.path.is_some())).count() >= 2);
+    assert_finite("demo", &scene, dir.path());
+}
+
+#[test]
+fn adversarial_setups_render_finite_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), "scratch_micro.png", Kind::Scratches, 128, 3);
+    let light = Vec3::new(0.0, 1.0, 2.0);
+    // Grazing: the camera 2 mm above the plate, looking along it.
+    let grazing = plate_scene(&map, 2.0, Vec3::new(0.0, -2.5, 0.002), Vec3::new(0.0, 2.0, 0.0), 0.8, light);
+    assert_finite("grazing camera", &grazing, dir.path());
+    // Far below a texel: 5 cm above the plate, 0.1 rad field of view (≈ 0.005 texel per pixel).
+    let tiny = plate_scene(&map, 1.0, Vec3::new(0.1, 0.0, 0.05), Vec3::new(0.1, 0.0001, 0.0), 0.1, light);
+    assert_finite("sub-texel footprint", &tiny, dir.path());
+    // The texture repeats 2000 times across the plate: each footprint covers many periods.
+    let whole = plate_scene(&map, 2000.0, Vec3::new(0.0, -5.0, 2.0), Vec3::ZERO, 0.8, light);
+    assert_finite("footprint over the whole texture", &whole, dir.path());
+    // The light inside a closed microstructure sphere.
+    let mut inside = plate_scene(&map, 1.0, Vec3::new(0.0, -5.0, 2.0), Vec3::ZERO, 0.8, Vec3::new(0.0, 0.0, 1.0));
+    inside.meshes.push(uv_sphere(Vec3::new(0.0, 0.0, 1.0), 0.5, 8, 16, 0));
+    assert_finite("light inside an object", &inside, dir.path());
+    // Every UV of the plate equal: zero-area mapping, no tangents, no footprint.
+    let mut flat = plate_scene(&map, 1.0, Vec3::new(0.0, -5.0, 2.0), Vec3::ZERO, 0.8, light);
+    flat.meshes[0].uvs = vec![Vec2::splat(0.3); 4];
+    assert_finite("degenerate UV mapping", &flat, dir.path());
+    // No UVs at all on a triangle.
+    let mut none = plate_scene(&map, 1.0, Vec3::new(0.0, -5.0, 2.0), Vec3::ZERO, 0.8, light);
+    none.meshes.push(Mesh {
+        name: "bare".into(),
+        positions: vec![Vec3::new(-1.0, 0.0, 0.5), Vec3::new(1.0, 0.0, 0.5), Vec3::new(0.0, 0.5, 1.5)],
+        uvs: Vec::new(),
+        triangles: vec![Triangle { v: [0, 1, 2], uv: None, material: 0 }],
+        normals: Vec::new(),
+        motion: None,
+    });
+    assert_finite("triangle without UVs", &none, dir.path());
+}
+
+/// The small glint test scene: a 128² map tiled 8 times over a 4×4 plate seen from 18 units
+/// through a 0.1 rad field of view (about 15 texels per pixel, footprint σ ≈ 4.4 texels), lit by
+/// a small sphere light in the mirror direction. The narrow field of view keeps the change of
+/// the half vector across one footprint (≈ 0.0005) far below σr = 0.005: the P-NDF treats the
+/// half vector as constant over a footprint, and at 32×24 pixels with a wide view it is not
+/// (docs/glints.md, "Footprints").
+fn glint_scene(map: &Path) -> Scene {
+    let mut s = plate_scene(map, 3.0, Vec3::new(0.0, -13.0, 13.0), Vec3::ZERO, 0.1, Vec3::new(0.0, 13.0, 13.0));
+    s.lights[0].intensity = 700.0;
+    s
+}
+
+/// Per-pixel mean and variance of the mean over `runs` independent renders (different seeds).
+fn mean_and_variance(scene: &Scene, dir: &Path, ndf: NdfMethod, spp: u32, runs: u64) -> (Vec<Vec3>, Vec<f32>) {
+    let mut films = Vec::new();
+    for seed in 0..runs {
+        let mut s = settings(ndf, spp, 1000 + seed);
+        s.max_depth = 1;
+        films.push(render_frame(scene, 0, &s, &cache(dir)).expect("render").0);
+    }
+    let n = films[0].pixels.len();
+    let k = runs as f32;
+    let mean: Vec<Vec3> = (0..n).map(|i| films.iter().map(|f| f.pixels[i]).sum::<Vec3>() / k).collect();
+    let var: Vec<f32> = (0..n)
+        .map(|i| {
+            let m = luminance(mean[i]);
+            films.iter().map(|f| (luminance(f.pixels[i]) - m).powi(2)).sum::<f32>() / (k - 1.0) / k
+        })
+        .collect();
+    (mean, var)
+}
+
+/// Compares two estimates pixel by pixel. For unbiased independent estimates the squared
+/// difference of pixel p has expectation `var_a,p + var_b,p` (the variances of the two means,
+/// estimated from the runs), so the per-pixel MSE between them has expectation
+/// `E = mean_p(var_a,p + var_b,p)`: the noise bound. The MSE may exceed E by at most 4 standard
+/// errors of the mean of `e_p = d_p² − (var_a,p + var_b,p)` (from the e_p themselves).
+/// Returns (RMSE, noise bound on the RMSE, relative difference of the means).
+fn compare(a: &(Vec<Vec3>, Vec<f32>), b: &(Vec<Vec3>, Vec<f32>)) -> (f64, f64, f64) {
+    let n = a.0.len() as f64;
+    let d2: Vec<f64> = (0..a.0.len()).map(|i| ((luminance(a.0[i]) - luminance(b.0[i])) as f64).powi(2)).collect();
+    let v: Vec<f64> = (0..a.0.len()).map(|i| (a.1[i] + b.1[i]) as f64).collect();
+    let mse = d2.iter().sum::<f64>() / n;
+    let expected = v.iter().sum::<f64>() / n;
+    let e: Vec<f64> = d2.iter().zip(&v).map(|(d, v)| d - v).collect();
+    let me = e.iter().sum::<f64>() / n;
+    let se = (e.iter().map(|x| (x - me).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() / n.sqrt();
+    let la: f64 = a.0.iter().map(|&c| luminance(c) as f64).sum();
+    let lb: f64 = b.0.iter().map(|&c| luminance(c) as f64).sum();
+    (mse.sqrt(), (expected + 4.0 * se).sqrt(), (la - lb).abs() / lb)
+}
+
+#[test]
+fn pndf_and_classic_converge_to_the_same_image() {
+    let dir = tempfile::tempdir().unwrap();
+    // Bumps: a smooth height field, so the bilinear normal field of the classic method and the
+    // P-NDF's curved elements describe the same surface (flakes' discontinuous normals are
+    // represented differently by the two at cell borders).
+    let map = write_map(dir.path(), "bumps_micro.png", Kind::Bumps, 128, 5);
+    let scene = glint_scene(&map);
+    let classic = mean_and_variance(&scene, dir.path(), NdfMethod::Classic, 512, 8);
+    let pndf = mean_and_variance(&scene, dir.path(), NdfMethod::Pndf, 64, 8);
+    let mean_classic: f32 = classic.0.iter().map(|&c| luminance(c)).sum::<f32>() / classic.0.len() as f32;
+    assert!(mean_classic > 1e-3, "the test scene must not be black ({mean_classic})");
+    let (rmse, bound, rel) = compare(&pndf, &classic);
+    eprintln!("pndf vs classic: per-pixel RMSE {rmse:.5} (noise bound {bound:.5}), relative difference of the mean {rel:.4}");
+    assert!(rel < 0.02, "means differ by {rel}");
+    assert!(rmse <= bound, "per-pixel differences exceed the noise: RMSE {rmse} > {bound}");
+}
+
+#[test]
+fn doubling_the_normal_map_resolution_renders_the_same_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), "bumps_micro.png", Kind::Bumps, 128, 5);
+    let img = image::open(&map).unwrap().into_rgb16();
+    let up = image::imageops::resize(&img, 256, 256, image::imageops::FilterType::Triangle);
+    let map2 = dir.path().join("bumps2_micro.png");
+    up.save(&map2).unwrap();
+    let a = mean_and_variance(&glint_scene(&map), dir.path(), NdfMethod::Pndf, 16, 8);
+    let b = mean_and_variance(&glint_scene(&map2), dir.path(), NdfMethod::Pndf, 16, 8);
+    let (rmse, bound, rel) = compare(&a, &b);
+    eprintln!("128² vs 256²: per-pixel RMSE {rmse:.5} (noise bound {bound:.5}), relative difference of the mean {rel:.4}");
+    assert!(rel < 0.02, "means differ by {rel}");
+    assert!(rmse <= bound, "per-pixel differences exceed the noise: RMSE {rmse} > {bound}");
+}
+
+#[test]
+fn pndf_has_no_more_fireflies_than_classic_at_equal_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/demo/demo.ase");
+    let scene = render::ase::load(&demo).expect("demo scene loads");
+    // Equal time: classic gets EQUAL_TIME_SPP_RATIO × the samples of the P-NDF, the cost ratio
+    // of one P-NDF sample over one classic sample on the demo (≈ 30× at 160×120, measured by
+    // glint_bench, docs/glints.md "Measurements"), rounded up so that classic is not starved.
+    const EQUAL_TIME_SPP_RATIO: u32 = 32;
+    let (mut fp, mut fc) = (0, 0);
+    for seed in 0..3 {
+        fp += fireflies(&render_frame(&scene, 0, &settings(NdfMethod::Pndf, 2, seed), &cache(dir.path())).unwrap().0);
+        let s = settings(NdfMethod::Classic, 2 * EQUAL_TIME_SPP_RATIO, seed);
+        fc += fireflies(&render_frame(&scene, 0, &s, &cache(dir.path())).unwrap().0);
+    }
+    eprintln!("fireflies over 3 seeds: pndf {fp}, classic {fc}");
+    assert!(fp <= fc, "P-NDF {fp} fireflies, classic {fc}");
+}
+
+#[test]
+fn bakes_once_into_the_cache_and_reuses_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), "scratch_micro.png", Kind::Scratches, 128, 3);
+    let scene = glint_scene(&map);
+    let s = settings(NdfMethod::Pndf, 1, 0);
+    let (_, _, notes) = render_frame(&scene, 0, &s, &cache(dir.path())).unwrap();
+    assert!(notes.iter().any(|n| n.contains("baked")), "{notes:?}");
+    let files: Vec<_> = std::fs::read_dir(dir.path().join("cache")).unwrap().flatten().collect();
+    assert_eq!(files.len(), 1, "exactly one cache file and no temporary left behind");
+    let (_, _, notes) = render_frame(&scene, 0, &s, &cache(dir.path())).unwrap();
+    assert!(notes.iter().any(|n| n.contains("using")) && !notes.iter().any(|n| n.contains("baked")), "{notes:?}");
+    // A changed texture does not match the cached hash: a new bake.
+    write_map(dir.path(), "scratch_micro.png", Kind::Scratches, 128, 4);
+    let (_, _, notes) = render_frame(&scene, 0, &s, &cache(dir.path())).unwrap();
+    assert!(notes.iter().any(|n| n.contains("baked")), "{notes:?}");
+}
