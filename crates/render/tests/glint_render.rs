@@ -164,7 +164,7 @@ fn adversarial_setups_render_finite_pixels() {
 /// half vector as constant over a footprint, and at 32×24 pixels with a wide view it is not
 /// (docs/glints.md, "Footprints").
 fn glint_scene(map: &Path) -> Scene {
-    let mut s = plate_scene(map, 3.0, Vec3::new(0.0, -13.0, 13.0), Vec3::ZERO, 0.1, Vec3::new(0.0, 13.0, 13.0));
+    let mut s = plate_scene(map, 8.0, Vec3::new(0.0, -13.0, 13.0), Vec3::ZERO, 0.1, Vec3::new(0.0, 13.0, 13.0));
     s.lights[0].intensity = 700.0;
     s
 }
