@@ -12,6 +12,9 @@ pub struct Config {
     pub footprints: Vec<f32>,
     /// Length of each footprint's query list (timing stops earlier once the budget is spent).
     pub max_queries: usize,
+    /// Queries (the first of each list, the same for every method) over which elements and
+    /// nodes per query are counted.
+    pub count_queries: usize,
     /// Seconds of timing per method × footprint cell.
     pub time_budget: f64,
     /// Footprints per cell whose error against `D_ref` is measured.
@@ -39,6 +42,7 @@ impl Config {
             kinds: vec![Kind::Scratches, Kind::Brushed, Kind::Flakes, Kind::Bumps],
             footprints: vec![1.0, 4.0, 16.0, 64.0, 256.0],
             max_queries: 20_000,
+            count_queries: 32,
             time_budget: 0.3,
             error_footprints: 3,
             stability_footprints: 16,
@@ -71,6 +75,7 @@ impl Config {
             map_size: 64,
             footprints: vec![1.0, 4.0, 16.0],
             max_queries: 200,
+            count_queries: 16,
             time_budget: 0.01,
             error_footprints: 1,
             stability_footprints: 2,

@@ -362,10 +362,23 @@ impl Lattice {
     /// Quadtree descent of the min-max pyramid over the index rectangle of `p`, calling `f` with
     /// the lattice index of every element whose own s-box (and every ancestor's) contains `s`.
     fn descend(&self, p: &Piece, s: [f32; 2], stats: &mut LatticeStats, mut f: impl FnMut(usize)) {
+        // Start at the finest level whose blocks are as large as the rectangle (at most 2 × 2
+        // of them cover it), as Wang et al.'s range-query table does, rather than at the root.
         let top = self.pyramid.len() - 1;
-        let mut stack: Vec<(usize, u32, u32)> = Vec::with_capacity(4 * self.pyramid.len() + 4);
-        stack.push((top, 0, 0));
-        while let Some((k, bx, by)) = stack.pop() {
+        let extent = (p.i1 - p.i0 + 1).max(p.j1 - p.j0 + 1);
+        let k0 = (extent.next_power_of_two().trailing_zeros() as usize).min(top);
+        // Depth-first: at most 4 start blocks plus 3 pending siblings per level below.
+        let mut stack = [(0usize, 0u32, 0u32); 4 + 3 * 32];
+        let mut len = 0;
+        for by in (p.j0 >> k0)..=(p.j1 >> k0) {
+            for bx in (p.i0 >> k0)..=(p.i1 >> k0) {
+                stack[len] = (k0, bx, by);
+                len += 1;
+            }
+        }
+        while len > 0 {
+            len -= 1;
+            let (k, bx, by) = stack[len];
             stats.nodes_visited += 1;
             // Block (bx, by) of level k covers lattice indices [bx·2^k, (bx+1)·2^k − 1].
             let (x0, y0) = (bx << k, by << k);
@@ -386,7 +399,8 @@ impl Lattice {
             for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
                 let (nx, ny) = (2 * bx + dx, 2 * by + dy);
                 if nx < *cc && ny < *cr {
-                    stack.push((k - 1, nx, ny));
+                    stack[len] = (k - 1, nx, ny);
+                    len += 1;
                 }
             }
         }

@@ -279,6 +279,9 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<QueryRow>, Str
             }
             for (m, t) in methods.iter().zip(best) {
                 let t = t.unwrap_or_default();
+                // Work counts over the same first queries for every method (the timed prefix
+                // differs between methods, so its counts would not compare).
+                let counted = time_method(&view, &lattice, m, &work[..cfg.count_queries.min(work.len())], f64::INFINITY)?;
                 let mut err = 0.0;
                 for (f, (_, g, d_ref)) in &refs {
                     let d = eval_on_grid(&view, &lattice, m, f, g)?;
@@ -288,10 +291,10 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<QueryRow>, Str
                     kind: kind_name(kind),
                     footprint: sigma,
                     method: m.name().to_string(),
-                    level: t.level,
+                    level: counted.level,
                     ns_per_query: t.ns_per_query,
-                    elements_per_query: t.elements_per_query,
-                    nodes_per_query: t.nodes_per_query,
+                    elements_per_query: counted.elements_per_query,
+                    nodes_per_query: counted.nodes_per_query,
                     rel_l1: err / refs.len().max(1) as f64,
                     timed_queries: t.queries,
                     error_footprints: refs.len(),

@@ -55,7 +55,7 @@ fn nonfinite_samples(
 pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<StabilityRow>, String> {
     let chosen: Vec<QueryMethod> = methods()
         .into_iter()
-        .filter(|m| matches!(m, QueryMethod::Bvh(n, _) if *n == "level 0 + BVH" || *n == "auto level bias 0"))
+        .filter(|m| matches!(m, QueryMethod::Bvh(n, _) if *n == "level 0 + BVH" || *n == "auto level bias +1"))
         .collect();
     let mut rows = Vec::new();
     for &kind in &cfg.kinds {
