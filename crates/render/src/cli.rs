@@ -87,8 +87,9 @@ pub struct RenderArgs {
     pub width: u32,
     #[arg(long, default_value_t = 480)]
     pub height: u32,
-    /// Samples per pixel.
-    #[arg(long, default_value_t = 16)]
+    /// Samples per pixel (the default keeps the bundled demo, glints included, under two
+    /// minutes on two cores).
+    #[arg(long, default_value_t = 8)]
     pub spp: u32,
     #[arg(long, value_enum, default_value_t = SamplerArg::Jitter)]
     pub sampler: SamplerArg,
