@@ -31,6 +31,14 @@ pub struct Config {
     pub grazing: Vec<f32>,
     /// Footprint across the view direction for the grazing test (texels).
     pub grazing_sigma: f32,
+    /// Scene of the image group.
+    pub scene: std::path::PathBuf,
+    /// Image size of the image group.
+    pub image_size: (u32, u32),
+    /// Samples per pixel of the timed renders.
+    pub image_spps: Vec<u32>,
+    /// Samples per pixel of the `pndf` reference.
+    pub image_ref_spp: u32,
     pub seed: u64,
 }
 
@@ -51,6 +59,10 @@ impl Config {
             subtexel: vec![0.125, 0.25, 0.5, 1.0],
             grazing: vec![0.0, 60.0, 80.0, 85.0, 89.0],
             grazing_sigma: 2.0,
+            scene: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/demo/demo.ase"),
+            image_size: (128, 96),
+            image_spps: vec![1, 4, 16, 64],
+            image_ref_spp: 128,
             seed: 7,
         }
     }
@@ -65,6 +77,9 @@ impl Config {
             stability_footprints: 8,
             s_side: 28,
             bake_sizes: vec![256, 512, 1024],
+            image_size: (96, 72),
+            image_spps: vec![1, 4, 16],
+            image_ref_spp: 64,
             ..Config::full()
         }
     }
@@ -83,6 +98,9 @@ impl Config {
             bake_sizes: vec![64, 128],
             subtexel: vec![0.25, 1.0],
             grazing: vec![0.0, 85.0],
+            image_size: (24, 18),
+            image_spps: vec![1, 2],
+            image_ref_spp: 4,
             ..Config::full()
         }
     }

@@ -20,6 +20,7 @@
 
 pub mod bakebench;
 pub mod config;
+pub mod images;
 pub mod lattice;
 pub mod plot;
 pub mod queries;

@@ -39,6 +39,8 @@ enum Cmd {
     Bake,
     /// Sub-texel and grazing-angle query error; non-finite counts.
     Stability,
+    /// RMSE vs render time (classic, pndf, smooth) on the demo scene.
+    Images,
     /// Every group.
     All,
     /// Internal: one bake in this process, reporting JSON (used by `bake`).
@@ -98,7 +100,8 @@ fn run(cli: &Cli) -> Result<(), String> {
         Cmd::Queries => vec![Group::Queries],
         Cmd::Bake => vec![Group::Bake],
         Cmd::Stability => vec![Group::Stability],
-        _ => vec![Group::Queries, Group::Bake, Group::Stability],
+        Cmd::Images => vec![Group::Images],
+        _ => vec![Group::Queries, Group::Bake, Group::Stability, Group::Images],
     };
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let start = std::time::Instant::now();
@@ -128,6 +131,9 @@ fn run(cli: &Cli) -> Result<(), String> {
         pnd_bench::queries::SIGMA_R,
     );
     let path = cli.out.join("machine.txt");
-    std::fs::write(&path, machine).map_err(|e| format!("{}: {e}", path.display()))?;
+    // One record per run, appended, so a run of one group keeps the record of the others.
+    let mut f =
+        std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::io::Write::write_all(&mut f, format!("{machine}\n").as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(())
 }

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::bakebench::{self, BakeRow};
 use crate::config::Config;
+use crate::images::{self, ImageRow};
 use crate::plot::{Panel, Series, draw};
 use crate::queries::{self, QueryRow};
 use crate::stability::{self, StabilityRow};
@@ -15,6 +16,7 @@ pub enum Group {
     Queries,
     Bake,
     Stability,
+    Images,
 }
 
 /// A table row that can be written as CSV.
@@ -55,6 +57,16 @@ impl Csv for StabilityRow {
         format!(
             "{},{},{},{},{:.6},{:.2},{},{}",
             self.kind, self.test, self.param, self.method, self.rel_l1, self.elements_per_query, self.nonfinite, self.checked
+        )
+    }
+}
+
+impl Csv for ImageRow {
+    const HEADER: &'static str = "scene,ndf,spp,seconds,rmse,nonfinite,fireflies";
+    fn fields(&self) -> String {
+        format!(
+            "{},{},{},{:.3},{:.6},{},{}",
+            self.scene, self.ndf, self.spp, self.seconds, self.rmse, self.nonfinite, self.fireflies
         )
     }
 }
@@ -190,6 +202,27 @@ fn stability_chart(out: &Path, rows: &[StabilityRow]) -> Result<(), String> {
     )
 }
 
+fn image_chart(out: &Path, rows: &[ImageRow]) -> Result<(), String> {
+    let ndfs = distinct(rows.iter().map(|r| r.ndf.clone()));
+    let panel = Panel {
+        title: format!("{} (labels: spp)", rows.first().map(|r| r.scene.as_str()).unwrap_or("")),
+        x_label: "render seconds".into(),
+        y_label: "RMSE vs pndf reference".into(),
+        series: ndfs
+            .iter()
+            .map(|n| {
+                let sel: Vec<&ImageRow> = rows.iter().filter(|r| &r.ndf == n).collect();
+                Series {
+                    name: n.clone(),
+                    points: sel.iter().map(|r| (r.seconds.max(1e-4), r.rmse.max(1e-9))).collect(),
+                    labels: sel.iter().map(|r| r.spp.to_string()).collect(),
+                }
+            })
+            .collect(),
+    };
+    draw(&out.join("images.svg"), "Images: RMSE vs render time", 1, 1, &[panel])
+}
+
 /// Runs one group, writes `<group>.csv` and its SVG charts into `out`, and returns the table to
 /// print. `exe` is the `pnd-bench` binary (the bake group runs `exe bake-child`).
 pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut dyn FnMut(&str)) -> Result<String, String> {
@@ -221,6 +254,21 @@ pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut d
             for r in &rows {
                 let _ =
                     writeln!(t, "{:>6} {:<40} {:>9.2} {:>10.1} {:>10.2}", r.size, r.variant, r.seconds, r.peak_mib, r.file_mib);
+            }
+        }
+        Group::Images => {
+            let (w, h) = cfg.image_size;
+            let rows = images::run(&cfg.scene, w, h, &cfg.image_spps, cfg.image_ref_spp, log)?;
+            write_csv(&out.join("images.csv"), &rows)?;
+            image_chart(out, &rows)?;
+            let _ =
+                writeln!(t, "{:<8} {:>5} {:>9} {:>10} {:>9} {:>9}", "ndf", "spp", "seconds", "RMSE", "nonfinite", "fireflies");
+            for r in &rows {
+                let _ = writeln!(
+                    t,
+                    "{:<8} {:>5} {:>9.2} {:>10.5} {:>9} {:>9}",
+                    r.ndf, r.spp, r.seconds, r.rmse, r.nonfinite, r.fireflies
+                );
             }
         }
         Group::Stability => {

@@ -44,7 +44,7 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
     let cfg = Config::tiny();
     let dir = tempfile::tempdir().expect("tempdir");
     let exe = Path::new(env!("CARGO_BIN_EXE_pnd-bench"));
-    for g in [Group::Queries, Group::Bake, Group::Stability] {
+    for g in [Group::Queries, Group::Bake, Group::Stability, Group::Images] {
         let table = run_group(g, &cfg, dir.path(), exe, &mut |_| {}).unwrap_or_else(|e| panic!("{g:?}: {e}"));
         assert!(table.lines().count() > 1, "{g:?} printed no rows");
     }
@@ -93,4 +93,19 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
         assert_eq!(r[col(&h, "nonfinite")], "0", "{r:?}");
     }
     assert_svg(&dir.path().join("stability.svg"), &["grazing"]);
+
+    // Images: every ndf × spp once, finite RMSE, no dropped non-finite sample.
+    let (h, rows) = read_csv(&dir.path().join("images.csv"));
+    for ndf in ["classic", "pndf", "smooth"] {
+        for spp in &cfg.image_spps {
+            let n = rows.iter().filter(|r| r[col(&h, "ndf")] == ndf && r[col(&h, "spp")] == spp.to_string()).count();
+            assert_eq!(n, 1, "{ndf} {spp} spp");
+        }
+    }
+    assert_eq!(rows.len(), 3 * cfg.image_spps.len());
+    assert_finite(&h, &rows, &["seconds", "rmse", "fireflies"]);
+    for r in &rows {
+        assert_eq!(r[col(&h, "nonfinite")], "0", "{r:?}");
+    }
+    assert_svg(&dir.path().join("images.svg"), &["pndf", "classic"]);
 }
