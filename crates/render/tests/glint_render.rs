@@ -279,3 +279,22 @@ fn bakes_once_into_the_cache_and_reuses_the_file() {
     let (_, _, notes) = render_frame(&scene, 0, &s, &cache(dir.path())).unwrap();
     assert!(notes.iter().any(|n| n.contains("baked")), "{notes:?}");
 }
+
+#[test]
+fn bake_only_fills_the_cache_without_rendering() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/demo/demo.ase");
+    let cache = dir.path().join("pnd");
+    let args = ["render", demo.to_str().unwrap(), "--bake-only", "--pnd-cache", cache.to_str().unwrap()];
+    let cli = <render::cli::Cli as clap::Parser>::try_parse_from(args).expect("--bake-only needs no -o");
+    render::cli::run(cli).expect("bake-only run");
+    let mut names: Vec<String> =
+        std::fs::read_dir(&cache).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert_eq!(names.len(), 2, "one mixture per microstructure material: {names:?}");
+    assert!(names[0].starts_with("brushed_micro-") && names[1].starts_with("scratches_micro-"), "{names:?}");
+    for n in &names {
+        let m = pnd_format::Mixture::open(cache.join(n)).expect("valid mixture");
+        assert!(!m.levels().is_empty());
+    }
+}
