@@ -513,3 +513,18 @@ pub fn render_frame(scene: &Scene, frame: u32, settings: &RenderSettings) -> (Fi
     let fs = FrameScene::new(scene, frame, settings);
     Integrator::new(&fs, settings).render(&|_| {})
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_normal_cdf_matches_tabulated_quantiles() {
+        // Φ⁻¹ at 0.5, 0.8413447 (1σ), 0.975, 0.01, 0.999 from standard normal tables.
+        for (p, x) in [(0.5f32, 0.0f32), (0.841_344_7, 1.0), (0.975, 1.959_964), (0.01, -2.326_348), (0.999, 3.090_232)] {
+            assert!((inverse_normal_cdf(p) - x).abs() < 2e-4, "Φ⁻¹({p}) = {}", inverse_normal_cdf(p));
+        }
+        assert!(inverse_normal_cdf(0.0).is_finite() && inverse_normal_cdf(1.0).is_finite());
+        assert_eq!(PixelFilter::Box.offset(Vec2::splat(0.5)), Vec2::ZERO);
+    }
+}

@@ -119,3 +119,45 @@ impl Pndf {
         self.masking.g(wo, wi, h)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pnd_build::{BakeParams, NoProgress, NormalMap, bake};
+    use pnd_query::{Footprint, MixtureView, QueryOptions};
+
+    /// On a baked 32² bumpy map: ∫ D(h) cosθh dω = Z (midpoint quadrature over the s-disk, where
+    /// dω cosθh = ds), and every sample's reported density equals `pdf` at the sampled normal.
+    #[test]
+    fn pndf_is_normalised_to_z_and_its_sampler_reports_its_density() {
+        let map = NormalMap::from_fn(32, 32, |c, r| {
+            let (x, y) = (c as f32 * 0.39, r as f32 * 0.27);
+            [0.15 * x.sin(), 0.12 * y.cos(), 1.0]
+        });
+        let baked = bake(&map, "t", 0, &BakeParams { sigma_r: 0.02, ..BakeParams::default() }, &NoProgress).unwrap();
+        let baked: &'static _ = Box::leak(Box::new(baked));
+        let view = MixtureView::from_parts(&baked.metadata, &baked.elements, &baked.nodes).unwrap();
+        let view: &'static MixtureView<'static> = Box::leak(Box::new(view));
+        let fp = Footprint::isotropic_texels(Vec2::new(0.4, 0.6), 3.0, 32, 32);
+        let p = Pndf::new(view.query(&fp, &QueryOptions::default()).unwrap(), false, Beckmann::new(0.2));
+        let n = 400;
+        let mut sum = 0.0f64;
+        for i in 0..n {
+            for j in 0..n {
+                let s = Vec2::new((i as f32 + 0.5) / n as f32 * 2.0 - 1.0, (j as f32 + 0.5) / n as f32 * 2.0 - 1.0);
+                if s.length_squared() < 1.0 {
+                    let h = Vec3::new(s.x, s.y, (1.0 - s.length_squared()).sqrt());
+                    sum += p.d(h) as f64 * (2.0 / n as f64).powi(2);
+                }
+            }
+        }
+        assert!((sum - p.z as f64).abs() < 1e-3 * p.z as f64, "∫D = {sum}, Z = {}", p.z);
+        for k in 0..200 {
+            let u = [(k as f32 * 0.618_034) % 1.0, (k as f32 * 0.414_214) % 1.0, (k as f32 + 0.5) / 200.0];
+            if let Some((h, pdf)) = p.sample(Vec3::Z, u) {
+                let fresh = Pndf::new(p.query, false, p.masking);
+                assert!((fresh.pdf(Vec3::Z, h) - pdf).abs() <= 1e-3 * pdf, "sample {k}");
+            }
+        }
+    }
+}
