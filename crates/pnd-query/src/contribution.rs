@@ -51,162 +51,48 @@ pub(crate) struct FootprintParams {
     pub whole_period: bool,
 }
 
-/// The u-stage of an element under a footprint: `Σh`, and `g = M⁻¹ e` with `q = eᵀ M⁻¹ e`
-/// already tested against `R_U` (zero in the whole-period limit). Everything else (`W`, `μ_s`,
-/// `Σ_s`) is computed from it on demand, by the same expressions in every caller, so eval,
-/// total weight, sampling and the mean normal see bit-identical values.
-#[derive(Clone, Copy, Debug)]
-struct UStage {
-    h: [f32; 3],
-    /// `1/det Pu`.
-    inv: f32,
-    g: [f32; 2],
-    q: f32,
-    /// `M` as (xx, xy, yy) and `1/det M` (unused in the whole-period limit).
-    m: [f32; 3],
-    im: f32,
-}
-
-/// The u-test of element `e` under footprint `f`: `None` when the element lies beyond the
+/// The posterior of element `e` under footprint `f`, or `None` when the element lies beyond the
 /// u-pruning radius `R_U` (Mahalanobis distance in `M`).
 #[inline(always)]
-fn u_stage(e: &Element, f: &FootprintParams) -> Option<UStage> {
+pub(crate) fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
     let p = e.u_prec;
     let det_pu = p[0] * p[2] - p[1] * p[1];
     let inv = 1.0 / det_pu;
     // Σh = Pu⁻¹ by the adjugate.
     let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
-    if f.whole_period {
-        return Some(UStage { h: [hxx, hxy, hyy], inv, g: [0.0; 2], q: 0.0, m: [0.0; 3], im: 0.0 });
-    }
-    let (mxx, mxy, myy) = (f.cov[0] + hxx, f.cov[1] + hxy, f.cov[2] + hyy);
-    let det_m = mxx * myy - mxy * mxy;
-    let im = 1.0 / det_m;
-    let ex = f.center[0] - e.u[0];
-    let ey = f.center[1] - e.u[1];
-    // g = M⁻¹ e, q = eᵀ M⁻¹ e.
-    let gx = (myy * ex - mxy * ey) * im;
-    let gy = (mxx * ey - mxy * ex) * im;
-    let q = ex * gx + ey * gy;
-    if q.is_nan() || q > R_U * R_U {
-        return None;
-    }
-    Some(UStage { h: [hxx, hxy, hyy], inv, g: [gx, gy], q, m: [mxx, mxy, myy], im })
-}
-
-/// `W = w · N(u_p; u_i, M)` (`w` in the whole-period limit).
-#[inline(always)]
-fn stage_weight(e: &Element, f: &FootprintParams, st: &UStage) -> f32 {
-    let w = FOUR_PI2 * e.c * st.inv.sqrt() / e.s_prec;
-    if f.whole_period { w } else { w * (-0.5 * st.q).exp() * st.im.sqrt() / TWO_PI }
-}
-
-/// `μ_s = s_i + J K e` with `K e = Σh g`.
-#[inline(always)]
-fn stage_mean(e: &Element, st: &UStage) -> [f32; 2] {
-    let [hxx, hxy, hyy] = st.h;
-    let [gx, gy] = st.g;
-    let (kex, key) = (hxx * gx + hxy * gy, hxy * gx + hyy * gy);
-    let j = e.jacobian;
-    [e.s[0] + j[0] * kex + j[1] * key, e.s[1] + j[2] * kex + j[3] * key]
-}
-
-/// `Σ_s = σr² I + J Σ_u Jᵀ` with `Σ_u = Σh − K Σh`, `K = Σh M⁻¹` (`Σ_u = Σh` in the
-/// whole-period limit).
-#[inline(always)]
-fn stage_cov(e: &Element, f: &FootprintParams, st: &UStage) -> [f32; 3] {
-    let [hxx, hxy, hyy] = st.h;
-    let (uxx, uxy, uyy) = if f.whole_period {
-        (hxx, hxy, hyy)
+    let w = FOUR_PI2 * e.c * inv.sqrt() / e.s_prec;
+    let (weight, kex, key, uxx, uxy, uyy) = if f.whole_period {
+        (w, 0.0, 0.0, hxx, hxy, hyy)
     } else {
-        let [mxx, mxy, myy] = st.m;
-        let im = st.im;
+        let (mxx, mxy, myy) = (f.cov[0] + hxx, f.cov[1] + hxy, f.cov[2] + hyy);
+        let det_m = mxx * myy - mxy * mxy;
+        let im = 1.0 / det_m;
+        let ex = f.center[0] - e.u[0];
+        let ey = f.center[1] - e.u[1];
+        // g = M⁻¹ e, q = eᵀ M⁻¹ e.
+        let gx = (myy * ex - mxy * ey) * im;
+        let gy = (mxx * ey - mxy * ex) * im;
+        let q = ex * gx + ey * gy;
+        if q.is_nan() || q > R_U * R_U {
+            return None;
+        }
+        let weight = w * (-0.5 * q).exp() * im.sqrt() / TWO_PI;
+        // K = Σh M⁻¹; mean shift K e = Σh g; Σ_u = Σh − K Σh.
         let (nxx, nxy, nyy) = (myy * im, -mxy * im, mxx * im);
         let (kxx, kxy, kyx, kyy) = (hxx * nxx + hxy * nxy, hxx * nxy + hxy * nyy, hxy * nxx + hyy * nxy, hxy * nxy + hyy * nyy);
         let uxx = hxx - (kxx * hxx + kxy * hxy);
         let uyy = hyy - (kyx * hxy + kyy * hyy);
         let uxy = hxy - 0.5 * ((kxx * hxy + kxy * hyy) + (kyx * hxx + kyy * hxy));
-        (uxx, uxy, uyy)
+        (weight, hxx * gx + hxy * gy, hxy * gx + hyy * gy, uxx, uxy, uyy)
     };
     let j = e.jacobian;
     let sr2 = 1.0 / e.s_prec;
-    // Rows a = (j0, j1), b = (j2, j3).
+    // μ_s = s_i + J K e; Σ_s = σr² I + J Σ_u Jᵀ (rows a = (j0, j1), b = (j2, j3)).
+    let mean = [e.s[0] + j[0] * kex + j[1] * key, e.s[1] + j[2] * kex + j[3] * key];
     let (ax, ay) = (uxx * j[0] + uxy * j[1], uxy * j[0] + uyy * j[1]);
     let (bx, by) = (uxx * j[2] + uxy * j[3], uxy * j[2] + uyy * j[3]);
-    [sr2 + j[0] * ax + j[1] * ay, j[2] * ax + j[3] * ay, sr2 + j[2] * bx + j[3] * by]
-}
-
-/// The posterior of element `e` under footprint `f`, or `None` when the element lies beyond the
-/// u-pruning radius `R_U` (Mahalanobis distance in `M`).
-#[inline(always)]
-pub(crate) fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
-    let st = u_stage(e, f)?;
-    Some(Posterior { weight: stage_weight(e, f, &st), mean: stage_mean(e, &st), cov: stage_cov(e, f, &st) })
-}
-
-/// `W` of [`posterior`] alone (bit-identical), or `None` beyond the u-pruning radius.
-#[inline(always)]
-pub(crate) fn posterior_weight(e: &Element, f: &FootprintParams) -> Option<f32> {
-    let st = u_stage(e, f)?;
-    Some(stage_weight(e, f, &st))
-}
-
-/// `(W, μ_s)` of [`posterior`] alone (bit-identical), or `None` beyond the u-pruning radius.
-#[inline(always)]
-pub(crate) fn posterior_weight_mean(e: &Element, f: &FootprintParams) -> Option<(f32, [f32; 2])> {
-    let st = u_stage(e, f)?;
-    Some((stage_weight(e, f, &st), stage_mean(e, &st)))
-}
-
-/// Relative slack of the per-element s test in [`density_at`]: the bound it tests is exact in
-/// real arithmetic, and f32 rounding of `Σ_s` and of the Mahalanobis form is ~1e-6 relative.
-const S_EARLY_SLACK: f32 = 1.01;
-
-/// `posterior(e, f).map_or(0, |p| p.density(s))`, bit-identical, with no data-dependent branch:
-/// every quantity is computed by the same expressions as [`posterior`] and [`Posterior::density`]
-/// and the tests (u-radius, s-truncation) only select the result, so the leaf loop does not
-/// pay a branch mispredict per element (measured ~20–30% of warm-cache eval on `gen bumps`).
-/// The extra s test is implied by the truncation test (it keeps the codegen branch-light; with
-/// it removed eval measured 2× slower) and only guards rounding: a kept `s` has
-/// `(s − μ_s)_k² ≤ S_TEST Σ_s,kk` (the quadratic form of a positive definite matrix is at least
-/// `d_k²/Σ_kk`), and `Σ_s,kk = σr² + J_k Σ_u J_kᵀ ≤ σr² + J_k Σh J_kᵀ` since `0 ≤ Σ_u ≤ Σh`;
-/// `J_k Σh J_kᵀ ≤ 2(j_k0² Σh,xx + j_k1² Σh,yy)` scales the rounding margin.
-#[inline(always)]
-pub(crate) fn density_at(e: &Element, f: &FootprintParams, s: [f32; 2]) -> f32 {
-    let p = e.u_prec;
-    let det_pu = p[0] * p[2] - p[1] * p[1];
-    let inv = 1.0 / det_pu;
-    let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
-    let (mxx, mxy, myy) = (f.cov[0] + hxx, f.cov[1] + hxy, f.cov[2] + hyy);
-    let det_m = mxx * myy - mxy * mxy;
-    let im = 1.0 / det_m;
-    let ex = f.center[0] - e.u[0];
-    let ey = f.center[1] - e.u[1];
-    let gx = (myy * ex - mxy * ey) * im;
-    let gy = (mxx * ey - mxy * ex) * im;
-    let q = ex * gx + ey * gy;
-    let st = if f.whole_period {
-        UStage { h: [hxx, hxy, hyy], inv, g: [0.0; 2], q: 0.0, m: [0.0; 3], im: 0.0 }
-    } else {
-        UStage { h: [hxx, hxy, hyy], inv, g: [gx, gy], q, m: [mxx, mxy, myy], im }
-    };
-    let keep_u = f.whole_period | (q <= R_U * R_U);
-    let mean = stage_mean(e, &st);
-    let j = e.jacobian;
-    let sr2 = 1.0 / e.s_prec;
-    let reach = |a: f32, b: f32| {
-        let diag = a * a * hxx + b * b * hyy;
-        (sr2 + (diag + 2.0 * a * b * hxy).max(0.0) + 1e-3 * diag) * (S_TEST * S_EARLY_SLACK)
-    };
-    let (dx, dy) = (s[0] - mean[0], s[1] - mean[1]);
-    let keep_s = !((dx * dx > reach(j[0], j[1])) | (dy * dy > reach(j[2], j[3])));
-    let weight = stage_weight(e, f, &st);
-    let [cxx, cxy, cyy] = stage_cov(e, f, &st);
-    let det = cxx * cyy - cxy * cxy;
-    let qs = (cyy * dx * dx - 2.0 * cxy * dx * dy + cxx * dy * dy) / det;
-    let val = weight * (-0.5 * qs).exp() / (TWO_PI * KAPPA * det.sqrt());
-    let ok = keep_u & keep_s & (qs <= S_TEST) & (det > 0.0);
-    if ok { val } else { 0.0 }
+    let cov = [sr2 + j[0] * ax + j[1] * ay, j[2] * ax + j[3] * ay, sr2 + j[2] * bx + j[3] * by];
+    Some(Posterior { weight, mean, cov })
 }
 
 impl Posterior {

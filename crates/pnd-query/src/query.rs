@@ -3,7 +3,7 @@
 use glam::{Vec2, Vec3};
 use pnd_format::{Element, WrapMode};
 
-use crate::contribution::{FootprintParams, R_U, density_at, posterior, posterior_weight, posterior_weight_mean};
+use crate::contribution::{FootprintParams, R_U, posterior};
 use crate::footprint::{Footprint, clamp_eigen, sym_eigen};
 use crate::view::{LevelRef, MAX_DEPTH, MixtureView, QNode, QueryError};
 
@@ -153,7 +153,7 @@ impl<'v, 'a> Query<'v, 'a> {
     /// Visits every (element, shifted footprint) pair that passes the node u-test, and, when `s`
     /// is given, the node s-test. The element-level tests happen in `f`.
     #[inline(always)]
-    fn traverse(&self, s: Option<[f32; 2]>, stats: &mut QueryStats, mut f: impl FnMut(&'a Element, &FootprintParams)) {
+    fn traverse(&self, s: Option<[f32; 2]>, stats: &mut QueryStats, mut f: impl FnMut(&Element, &FootprintParams)) {
         let nodes = &self.level.nodes;
         let elements = self.level.elements;
         let mut stack = [0u32; MAX_DEPTH + 1];
@@ -225,7 +225,11 @@ impl<'v, 'a> Query<'v, 'a> {
         }
         let s = [s.x, s.y];
         let mut sum = 0.0f32;
-        self.traverse(Some(s), stats, |e, p| sum += density_at(e, p, s));
+        self.traverse(Some(s), stats, |e, p| {
+            if let Some(post) = posterior(e, p) {
+                sum += post.density(s);
+            }
+        });
         sum
     }
 
@@ -257,8 +261,8 @@ impl<'v, 'a> Query<'v, 'a> {
     pub fn total_weight_with_stats(&self, stats: &mut QueryStats) -> f32 {
         let mut z = 0.0f32;
         self.traverse(None, stats, |e, p| {
-            if let Some(w) = posterior_weight(e, p) {
-                z += w;
+            if let Some(post) = posterior(e, p) {
+                z += post.weight;
             }
         });
         z
@@ -294,16 +298,15 @@ impl<'v, 'a> Query<'v, 'a> {
         let mut chosen = None;
         // Same traversal and summation order as `total_weight`, so the running sum reproduces Z.
         self.traverse(None, stats, |e, p| {
-            if chosen.is_some_and(|(_, _, done)| done) {
+            if chosen.is_some_and(|(_, done)| done) {
                 return;
             }
-            if let Some(w) = posterior_weight(e, p).filter(|&w| w > 0.0) {
-                acc += w;
-                chosen = Some((e, *p, acc > target));
+            if let Some(post) = posterior(e, p).filter(|post| post.weight > 0.0) {
+                acc += post.weight;
+                chosen = Some((post, acc > target));
             }
         });
-        let (e, p, _) = chosen?;
-        let post = posterior(e, &p)?;
+        let (post, _) = chosen?;
         let s = post.sample(u2, u3);
         let s = Vec2::new(s[0], s[1]);
         if s.is_nan() || s.length_squared() >= 1.0 {
@@ -318,10 +321,10 @@ impl<'v, 'a> Query<'v, 'a> {
         let mut z = 0.0f32;
         let mut m = [0.0f32; 2];
         self.traverse(None, &mut QueryStats::default(), |e, p| {
-            if let Some((w, mean)) = posterior_weight_mean(e, p) {
-                z += w;
-                m[0] += w * mean[0];
-                m[1] += w * mean[1];
+            if let Some(post) = posterior(e, p) {
+                z += post.weight;
+                m[0] += post.weight * post.mean[0];
+                m[1] += post.weight * post.mean[1];
             }
         });
         if z.is_nan() || z <= 0.0 {
