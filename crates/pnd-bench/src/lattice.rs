@@ -1,9 +1,9 @@
 //! The two BVH-free baselines and the exhaustive sum, over the level-0 elements rebuilt into
 //! their lattice (the `.pnd` file stores them in BVH leaf order).
 //!
-//! Every method sums the same per-element closed form as `pnd_query::contribution` (which keeps
-//! its `posterior` crate-private, so it is reproduced here term for term; the test
-//! `exhaustive_matches_pnd_query_eval_exhaustive` pins the copy to the original):
+//! Every method sums pnd-query's per-element closed form, `pnd_query::contribution::posterior`
+//! (the test `exhaustive_matches_pnd_query_eval_exhaustive` checks the sums against
+//! `Query::eval_exhaustive`):
 //!
 //! ```text
 //! D_i(s) = W_i · N_trunc(s; μ_s, Σ_s),  W_i = w_i · N(u_p; u_i, M),  M = P + Σh,
@@ -26,14 +26,9 @@
 //!   excludes `s`.
 
 use pnd_format::{Element, WrapMode};
-use pnd_query::contribution::{KAPPA, R_S, R_U};
+use pnd_query::contribution::{self, FootprintParams, Posterior, R_S, R_U, S_TEST};
 
 use crate::reference::SGrid;
-
-const TWO_PI: f32 = core::f32::consts::TAU;
-const FOUR_PI2: f32 = 4.0 * core::f32::consts::PI * core::f32::consts::PI;
-/// Same relative slack on the s-truncation as pnd-query's evaluation.
-const S_TEST: f32 = R_S * R_S * (1.0 + 1e-5);
 
 /// A footprint as the element loop sees it: centre (UV, wrapped into the period for Repeat) and
 /// the covariance pnd-query actually uses (`Query::effective_cov`, after its lower bound).
@@ -46,75 +41,17 @@ pub struct Fp {
     pub whole_period: bool,
 }
 
-/// An element's posterior: weight `W` and truncated conditional `N(μ_s, Σ_s)`.
-#[derive(Clone, Copy, Debug)]
-pub struct Posterior {
-    pub weight: f32,
-    pub mean: [f32; 2],
-    /// Σ_s as (xx, xy, yy).
-    pub cov: [f32; 3],
-}
-
 /// The posterior of `e` under footprint params `(center, cov, whole_period)`, or `None` beyond the
-/// u-pruning radius. Term-for-term the closed form of `pnd_query::contribution::posterior`.
+/// u-pruning radius: pnd-query's own closed form, so every method sums the same terms.
 #[inline(always)]
-pub fn posterior(e: &Element, center: [f32; 2], cov: [f32; 3], whole_period: bool) -> Option<Posterior> {
-    let p = e.u_prec;
-    let det_pu = p[0] * p[2] - p[1] * p[1];
-    let inv = 1.0 / det_pu;
-    let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
-    let w = FOUR_PI2 * e.c * inv.sqrt() / e.s_prec;
-    let (weight, kex, key, uxx, uxy, uyy) = if whole_period {
-        (w, 0.0, 0.0, hxx, hxy, hyy)
-    } else {
-        let (mxx, mxy, myy) = (cov[0] + hxx, cov[1] + hxy, cov[2] + hyy);
-        let det_m = mxx * myy - mxy * mxy;
-        let im = 1.0 / det_m;
-        let ex = center[0] - e.u[0];
-        let ey = center[1] - e.u[1];
-        let gx = (myy * ex - mxy * ey) * im;
-        let gy = (mxx * ey - mxy * ex) * im;
-        let q = ex * gx + ey * gy;
-        if !(q <= R_U * R_U) {
-            return None;
-        }
-        let weight = w * (-0.5 * q).exp() * im.sqrt() / TWO_PI;
-        let (nxx, nxy, nyy) = (myy * im, -mxy * im, mxx * im);
-        let (kxx, kxy, kyx, kyy) = (hxx * nxx + hxy * nxy, hxx * nxy + hxy * nyy, hxy * nxx + hyy * nxy, hxy * nxy + hyy * nyy);
-        let uxx = hxx - (kxx * hxx + kxy * hxy);
-        let uyy = hyy - (kyx * hxy + kyy * hyy);
-        let uxy = hxy - 0.5 * ((kxx * hxy + kxy * hyy) + (kyx * hxx + kyy * hxy));
-        (weight, hxx * gx + hxy * gy, hxy * gx + hyy * gy, uxx, uxy, uyy)
-    };
-    let j = e.jacobian;
-    let sr2 = 1.0 / e.s_prec;
-    let mean = [e.s[0] + j[0] * kex + j[1] * key, e.s[1] + j[2] * kex + j[3] * key];
-    let (ax, ay) = (uxx * j[0] + uxy * j[1], uxy * j[0] + uyy * j[1]);
-    let (bx, by) = (uxx * j[2] + uxy * j[3], uxy * j[2] + uyy * j[3]);
-    let cov = [sr2 + j[0] * ax + j[1] * ay, j[2] * ax + j[3] * ay, sr2 + j[2] * bx + j[3] * by];
-    Some(Posterior { weight, mean, cov })
+fn posterior(e: &Element, center: [f32; 2], cov: [f32; 3], whole_period: bool) -> Option<Posterior> {
+    contribution::posterior(e, &FootprintParams { center, cov, whole_period })
 }
 
-impl Posterior {
-    /// `W · N_trunc(s; μ_s, Σ_s)`, truncated at `R_S` and renormalised by `KAPPA`.
-    #[inline(always)]
-    pub fn density(&self, s: [f32; 2]) -> f32 {
-        let [cxx, cxy, cyy] = self.cov;
-        let det = cxx * cyy - cxy * cxy;
-        let dx = s[0] - self.mean[0];
-        let dy = s[1] - self.mean[1];
-        let q = (cyy * dx * dx - 2.0 * cxy * dx * dy + cxx * dy * dy) / det;
-        if !(q <= S_TEST) || !(det > 0.0) {
-            return 0.0;
-        }
-        self.weight * (-0.5 * q).exp() / (TWO_PI * KAPPA * det.sqrt())
-    }
-
-    /// Per-axis half-widths of the truncation ellipse's bounding box.
-    fn half_box(&self) -> [f32; 2] {
-        let r = S_TEST.sqrt();
-        [r * self.cov[0].max(0.0).sqrt(), r * self.cov[2].max(0.0).sqrt()]
-    }
+/// Per-axis half-widths of the bounding box of a posterior's truncation ellipse.
+fn half_box(post: &Posterior) -> [f32; 2] {
+    let r = S_TEST.sqrt();
+    [r * post.cov[0].max(0.0).sqrt(), r * post.cov[2].max(0.0).sqrt()]
 }
 
 /// An s-box `(min_x, min_y, max_x, max_y)`.
@@ -419,7 +356,7 @@ impl Lattice {
                     let Some(post) = posterior(&self.elements[k], center, fp.cov, fp.whole_period) else {
                         continue;
                     };
-                    let hb = post.half_box();
+                    let hb = half_box(&post);
                     let mut b = [post.mean[0] - hb[0], post.mean[1] - hb[1], post.mean[0] + hb[0], post.mean[1] + hb[1]];
                     let clip = match method {
                         Method::Exhaustive => None,

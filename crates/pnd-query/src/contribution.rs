@@ -29,13 +29,13 @@ pub const R_S: f32 = 4.0;
 pub const KAPPA: f32 = 0.999_664_55;
 /// Relative slack on the s-truncation test in evaluation, so that rounding in the sampler (which
 /// draws radii ≤ R_S exactly) can never place a sample where evaluation reads zero.
-pub(crate) const S_TEST: f32 = R_S * R_S * (1.0 + 1e-5);
+pub const S_TEST: f32 = R_S * R_S * (1.0 + 1e-5);
 const TWO_PI: f32 = core::f32::consts::TAU;
 const FOUR_PI2: f32 = 4.0 * core::f32::consts::PI * core::f32::consts::PI;
 
 /// An element's posterior given the footprint: weight `W` and conditional `N(μ_s, Σ_s)`.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Posterior {
+pub struct Posterior {
     pub weight: f32,
     pub mean: [f32; 2],
     /// Σ_s as (xx, xy, yy).
@@ -45,7 +45,7 @@ pub(crate) struct Posterior {
 /// The query's footprint as seen by one element loop: centre (already shifted for wrap) and
 /// covariance, or the whole-period limit (`P → ∞`), where `W = w` and `Σ_u = Σh`.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct FootprintParams {
+pub struct FootprintParams {
     pub center: [f32; 2],
     pub cov: [f32; 3],
     pub whole_period: bool,
@@ -54,7 +54,7 @@ pub(crate) struct FootprintParams {
 /// The posterior of element `e` under footprint `f`, or `None` when the element lies beyond the
 /// u-pruning radius `R_U` (Mahalanobis distance in `M`).
 #[inline(always)]
-pub(crate) fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
+pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
     let p = e.u_prec;
     let det_pu = p[0] * p[2] - p[1] * p[1];
     let inv = 1.0 / det_pu;
