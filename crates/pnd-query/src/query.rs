@@ -290,6 +290,25 @@ impl<'v, 'a> Query<'v, 'a> {
 
     pub fn sample_with_stats(&self, u1: f32, u2: f32, u3: f32, stats: &mut QueryStats) -> Option<(Vec2, f32)> {
         let z = self.total_weight_with_stats(stats);
+        self.sample_given_total_with_stats(z, u1, u2, u3, stats)
+    }
+
+    /// [`Query::sample`] for a caller that already holds `z = self.total_weight()` (a BSDF that
+    /// resolves Z once per shading point): saves the traversal that computes it. Passing any
+    /// other `z` gives a different distribution.
+    pub fn sample_given_total(&self, z: f32, u1: f32, u2: f32, u3: f32) -> Option<(Vec2, f32)> {
+        self.sample_given_total_with_stats(z, u1, u2, u3, &mut QueryStats::default())
+    }
+
+    /// [`Query::sample_given_total`] counting the work in `stats`.
+    pub fn sample_given_total_with_stats(
+        &self,
+        z: f32,
+        u1: f32,
+        u2: f32,
+        u3: f32,
+        stats: &mut QueryStats,
+    ) -> Option<(Vec2, f32)> {
         if z.is_nan() || z <= 0.0 {
             return None;
         }

@@ -71,6 +71,26 @@ fn sample_reports_pdf_equal_to_pdf_of_its_sample() {
 }
 
 #[test]
+fn sample_given_total_draws_what_sample_draws() {
+    let lat = Lattice::new(W, 0.5, 0.02);
+    let v = lat.view(WrapMode::Repeat);
+    let mut rng = Uniforms::new(23);
+    let mut drawn = 0;
+    for sigma in [0.3f32, 2.0, 9.0] {
+        let fp = Footprint::isotropic_texels(Vec2::new(0.6, 0.01), sigma, W, W);
+        let q = v.query(&fp, &QueryOptions::default()).expect("query");
+        let z = q.total_weight();
+        for _ in 0..100 {
+            let u = [rng.next(), rng.next(), rng.next()];
+            let a = q.sample(u[0], u[1], u[2]);
+            assert_eq!(a, q.sample_given_total(z, u[0], u[1], u[2]));
+            drawn += usize::from(a.is_some());
+        }
+    }
+    assert!(drawn > 250);
+}
+
+#[test]
 fn sample_matches_pdf_by_chi_square() {
     // Chi-square goodness of fit (Mitsuba 3's ChiSquareTest): 40×40 cells over the lobe region,
     // expected counts from integrating pdf = eval/Z per cell (4×4 midpoints), Šidák-corrected α = 0.01.

@@ -93,7 +93,7 @@ impl Pndf {
         if self.z.is_nan() || self.z <= 0.0 {
             return None;
         }
-        let (s, pdf_s) = self.query.sample(u[2], u[0], u[1])?;
+        let (s, pdf_s) = self.query.sample_given_total(self.z, u[2], u[0], u[1])?;
         let z = (1.0 - s.length_squared()).max(0.0).sqrt();
         let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
         // The sampler evaluated D_P(s) = pdf_s · Z already.
