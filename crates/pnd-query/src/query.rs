@@ -337,6 +337,12 @@ impl<'v, 'a> Query<'v, 'a> {
 
     /// The contribution-weighted mean normal `Σ W_i μ_s,i / Z`, lifted to the hemisphere.
     pub fn mean_normal(&self) -> Vec3 {
+        self.total_weight_and_mean_normal().1
+    }
+
+    /// [`Query::total_weight`] and [`Query::mean_normal`] from one traversal; the weight is
+    /// summed in the same order, so it is bit-identical to `total_weight()`.
+    pub fn total_weight_and_mean_normal(&self) -> (f32, Vec3) {
         let mut z = 0.0f32;
         let mut m = [0.0f32; 2];
         self.traverse(None, &mut QueryStats::default(), |e, p| {
@@ -347,12 +353,12 @@ impl<'v, 'a> Query<'v, 'a> {
             }
         });
         if z.is_nan() || z <= 0.0 {
-            return Vec3::Z;
+            return (z, Vec3::Z);
         }
         let mut s = Vec2::new(m[0] / z, m[1] / z);
         if s.length_squared() > 0.999_999 {
             s = s.normalize() * 0.999_999f32.sqrt();
         }
-        Vec3::new(s.x, s.y, (1.0 - s.length_squared()).max(0.0).sqrt())
+        (z, Vec3::new(s.x, s.y, (1.0 - s.length_squared()).max(0.0).sqrt()))
     }
 }

@@ -71,7 +71,7 @@ fn sample_reports_pdf_equal_to_pdf_of_its_sample() {
 }
 
 #[test]
-fn sample_given_total_draws_what_sample_draws() {
+fn sample_given_total_and_the_fused_weight_reproduce_sample_and_total_weight() {
     let lat = Lattice::new(W, 0.5, 0.02);
     let v = lat.view(WrapMode::Repeat);
     let mut rng = Uniforms::new(23);
@@ -80,6 +80,9 @@ fn sample_given_total_draws_what_sample_draws() {
         let fp = Footprint::isotropic_texels(Vec2::new(0.6, 0.01), sigma, W, W);
         let q = v.query(&fp, &QueryOptions::default()).expect("query");
         let z = q.total_weight();
+        let (z_fused, mean) = q.total_weight_and_mean_normal();
+        assert_eq!(z.to_bits(), z_fused.to_bits());
+        assert_eq!(mean, q.mean_normal());
         for _ in 0..100 {
             let u = [rng.next(), rng.next(), rng.next()];
             let a = q.sample(u[0], u[1], u[2]);

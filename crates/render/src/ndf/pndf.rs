@@ -60,6 +60,12 @@ impl Pndf {
     /// Resolves the total weight of `query` once.
     pub fn new(query: Query<'static, 'static>, flip_y: bool, masking: Beckmann) -> Self {
         let z = query.total_weight();
+        Self::with_total(query, z, flip_y, masking)
+    }
+
+    /// As [`Pndf::new`] for a caller that already holds `z = query.total_weight()` (e.g. from
+    /// `Query::total_weight_and_mean_normal`); sampling relies on it being exactly that value.
+    pub fn with_total(query: Query<'static, 'static>, z: f32, flip_y: bool, masking: Beckmann) -> Self {
         Pndf { query, z: if z.is_finite() { z } else { 0.0 }, flip_y, masking, memo: Cell::new(None) }
     }
 
