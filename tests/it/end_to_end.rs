@@ -25,15 +25,22 @@ fn demo_renders_with_a_mixture_baked_beside_its_texture_and_one_baked_into_the_c
 
     let out = dir.path().join("demo.png");
     let cache = dir.path().join("cache");
-    let args = ["render", "demo.ase", "-o", "demo.png", "--width", "32", "--height", "24", "--spp", "2", "--pnd-cache", "cache"];
-    let abs: Vec<String> = args
-        .iter()
-        .map(|a| match *a {
-            "demo.ase" | "demo.png" | "cache" => dir.path().join(a).to_string_lossy().into_owned(),
-            other => other.to_string(),
-        })
-        .collect();
-    let cli = render::cli::Cli::try_parse_from(&abs).expect("arguments parse");
+    let scene = dir.path().join("demo.ase");
+    let args = [
+        "render".as_ref(),
+        scene.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+        "--width".as_ref(),
+        "32".as_ref(),
+        "--height".as_ref(),
+        "24".as_ref(),
+        "--spp".as_ref(),
+        "2".as_ref(),
+        "--pnd-cache".as_ref(),
+        cache.as_os_str(),
+    ];
+    let cli = render::cli::Cli::try_parse_from(args).expect("arguments parse");
     render::cli::run(cli).expect("render runs");
 
     let cached: Vec<String> = std::fs::read_dir(&cache)
