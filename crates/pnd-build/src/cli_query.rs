@@ -24,7 +24,10 @@ pub struct NdfArgs {
     /// ANGLE degrees from the texture's x axis (overrides --sigma).
     #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
     pub aniso: Option<(f32, f32, f32)>,
-    /// `auto` or an absolute level index.
+    /// Which level the query reads: `auto` (the coarsest level whose spacing is at most the
+    /// footprint's σ_min/2), `max-blur:K` (the automatic level, or the coarsest finer level whose
+    /// excess normal blur is at most K·σr; more elements, more accurate on grooved maps), or an
+    /// absolute level index.
     #[arg(long, default_value = "auto", value_parser = parse_level)]
     pub level: LevelChoice,
     /// Output image size N (N×N pixels).
@@ -61,7 +64,10 @@ pub struct BenchArgs {
     /// Number of queries.
     #[arg(long, default_value_t = 100_000)]
     pub queries: u32,
-    /// `auto` or an absolute level index.
+    /// Which level the query reads: `auto` (the coarsest level whose spacing is at most the
+    /// footprint's σ_min/2), `max-blur:K` (the automatic level, or the coarsest finer level whose
+    /// excess normal blur is at most K·σr; more elements, more accurate on grooved maps), or an
+    /// absolute level index.
     #[arg(long, default_value = "auto", value_parser = parse_level)]
     pub level: LevelChoice,
     /// How query normals are drawn.
@@ -98,12 +104,21 @@ fn parse_triple(text: &str) -> Result<(f32, f32, f32), String> {
     parse_floats::<3>(text).map(|[a, b, c]| (a, b, c))
 }
 
-/// Parses `auto` or a level index.
+/// Parses `auto`, `max-blur:K` (K ≥ 0, in units of σr) or a level index.
 pub fn parse_level(text: &str) -> Result<LevelChoice, String> {
+    let text = text.trim();
     if text.eq_ignore_ascii_case("auto") {
         return Ok(LevelChoice::Auto);
     }
-    text.parse::<u32>().map(LevelChoice::Forced).map_err(|_| format!("level must be `auto` or a level index, got {text:?}"))
+    if let Some(k) = text.strip_prefix("max-blur:") {
+        return match k.trim().parse::<f32>() {
+            Ok(k) if k.is_finite() && k >= 0.0 => Ok(LevelChoice::AutoMaxBlur(k)),
+            _ => Err(format!("max-blur needs a finite number ≥ 0 (in units of σr), got {k:?}")),
+        };
+    }
+    text.parse::<u32>()
+        .map(LevelChoice::Forced)
+        .map_err(|_| format!("level must be `auto`, `max-blur:K` or a level index, got {text:?}"))
 }
 
 fn open_view(path: &Path) -> Result<(Mixture, u32, u32), String> {
@@ -266,4 +281,21 @@ pub fn run_bench(args: &BenchArgs) -> Result<(), String> {
     let report = bench_view(&view, args.sigma, args.queries, args.level, args.s_mode, args.seed)?;
     println!("{}", serde_json::to_string(&report).map_err(|e| e.to_string())?);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn level_argument_accepts_auto_max_blur_and_indices_and_rejects_the_rest() {
+        assert_eq!(parse_level("auto"), Ok(LevelChoice::Auto));
+        assert_eq!(parse_level("AUTO"), Ok(LevelChoice::Auto));
+        assert_eq!(parse_level("3"), Ok(LevelChoice::Forced(3)));
+        assert_eq!(parse_level("max-blur:2"), Ok(LevelChoice::AutoMaxBlur(2.0)));
+        assert_eq!(parse_level("max-blur:0.5"), Ok(LevelChoice::AutoMaxBlur(0.5)));
+        for bad in ["", "-1", "max-blur:", "max-blur:-1", "max-blur:nan", "max-blur:inf", "blur:2", "1.5"] {
+            assert!(parse_level(bad).is_err(), "{bad:?} was accepted");
+        }
+    }
 }
