@@ -31,14 +31,32 @@ pub struct Config {
     pub grazing: Vec<f32>,
     /// Footprint across the view direction for the grazing test (texels).
     pub grazing_sigma: f32,
-    /// Scene of the image group.
+    /// The demo scene of the image group (rendered besides one generated quad per kind).
     pub scene: std::path::PathBuf,
-    /// Image size of the image group.
+    /// Image size of every render of the image group.
     pub image_size: (u32, u32),
+    /// Side of the normal maps of the generated image scenes.
+    pub image_map_size: u32,
+    /// Texels per pixel at the image centre of the generated scenes (across the view).
+    pub image_texels_per_pixel: f32,
+    /// View angle (degrees from the quad normal) of the generated scenes.
+    pub image_view_deg: f32,
     /// Samples per pixel of the timed renders.
     pub image_spps: Vec<u32>,
-    /// Samples per pixel of the `pndf` reference.
+    /// Samples per pixel of the `classic` reference of each scene.
     pub image_ref_spp: u32,
+    /// Kind of the quad of the image stability cases.
+    pub image_stability_kind: Kind,
+    /// View angles (degrees from the normal) of the grazing image cases.
+    pub image_grazing: Vec<f32>,
+    /// Texels per pixel of the sub-texel image case.
+    pub image_subtexel: f32,
+    /// Samples per pixel of `classic` and `pndf` in the image stability cases.
+    pub image_stability_spp: u32,
+    /// Samples per pixel of the `classic` reference of each image stability case.
+    pub image_stability_ref_spp: u32,
+    /// Where to write PNGs of each image scene's reference and longest `pndf` render (none: no PNGs).
+    pub image_png_dir: Option<std::path::PathBuf>,
     pub seed: u64,
 }
 
@@ -61,8 +79,17 @@ impl Config {
             grazing_sigma: 2.0,
             scene: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/demo/demo.ase"),
             image_size: (128, 96),
+            image_map_size: 512,
+            image_texels_per_pixel: 2.0,
+            image_view_deg: 30.0,
             image_spps: vec![1, 4, 16, 64],
-            image_ref_spp: 128,
+            image_ref_spp: 1024,
+            image_stability_kind: Kind::Bumps,
+            image_grazing: vec![80.0, 85.0, 89.0],
+            image_subtexel: 0.25,
+            image_stability_spp: 16,
+            image_stability_ref_spp: 1024,
+            image_png_dir: None,
             seed: 7,
         }
     }
@@ -77,9 +104,12 @@ impl Config {
             stability_footprints: 8,
             s_side: 28,
             bake_sizes: vec![256, 512, 1024],
-            image_size: (96, 72),
+            image_size: (64, 48),
+            image_map_size: 256,
             image_spps: vec![1, 4, 16],
-            image_ref_spp: 64,
+            image_ref_spp: 256,
+            image_stability_spp: 4,
+            image_stability_ref_spp: 256,
             ..Config::full()
         }
     }
@@ -99,8 +129,11 @@ impl Config {
             subtexel: vec![0.25, 1.0],
             grazing: vec![0.0, 85.0],
             image_size: (24, 18),
+            image_map_size: 64,
             image_spps: vec![1, 2],
-            image_ref_spp: 4,
+            image_ref_spp: 32,
+            image_stability_spp: 1,
+            image_stability_ref_spp: 16,
             ..Config::full()
         }
     }

@@ -3,9 +3,10 @@
 //! Groups ([`Group`]): `queries` (P-NDF error against brute force versus ns per query, and
 //! elements evaluated per query, for pnd-query's BVH at level 0 and at automatic levels, and the
 //! BVH-free baselines of [`lattice`]), `bake` (time, peak memory, file size against map size,
-//! [`bakebench`]) and `stability` (sub-texel and grazing footprints, non-finite counts,
-//! [`stability`]). Each writes a CSV file and an SVG chart into the output directory
-//! ([`run_group`]); sizes come from a [`Config`] (full, `--quick`, or the tiny CI inputs).
+//! [`bakebench`]), `stability` (sub-texel and grazing footprints, non-finite counts,
+//! [`stability`]) and `images` (render RMSE against a `classic` reference versus time on the demo
+//! and on one generated quad per kind of [`scenes`], and grazing and sub-texel images,
+//! [`images`]). Each writes CSV files and SVG charts into the output directory ([`run_group`]); sizes come from a [`Config`] (full, `--quick`, or the tiny CI inputs).
 //!
 //! ```no_run
 //! let cfg = pnd_bench::Config::tiny();
@@ -26,6 +27,7 @@ pub mod plot;
 pub mod queries;
 pub mod reference;
 pub mod report;
+pub mod scenes;
 pub mod stability;
 
 pub use config::Config;

@@ -29,6 +29,24 @@ struct Cli {
     /// Override the map sides of the bake group (comma separated).
     #[arg(long, global = true, value_delimiter = ',')]
     bake_sizes: Option<Vec<u32>>,
+    /// Image group: also write each scene's reference and its longest `pndf` render as PNG files
+    /// into this directory (to check the scenes by eye).
+    #[arg(long, global = true, value_name = "DIR")]
+    png: Option<PathBuf>,
+    /// Override the image size of the image group (WIDTHxHEIGHT, e.g. 128x96).
+    #[arg(long, global = true, value_name = "WxH", value_parser = parse_size)]
+    image_size: Option<(u32, u32)>,
+}
+
+/// `WIDTHxHEIGHT` with both sides positive.
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("expected WIDTHxHEIGHT with positive sides (e.g. 128x96), got {s:?}");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok((w, h))
 }
 
 #[derive(Debug, Subcommand)]
@@ -39,7 +57,12 @@ enum Cmd {
     Bake,
     /// Sub-texel and grazing-angle query error; non-finite counts.
     Stability,
-    /// RMSE vs render time (classic, pndf, smooth) on the demo scene.
+    /// Render RMSE vs time (classic, pndf, smooth) on the demo and one generated quad per `gen`
+    /// kind, against a high-spp `classic` reference; time to an RMSE threshold; pndf/smooth time
+    /// ratio; grazing-view (80°, 85°, 89°) and sub-texel images with non-finite and firefly counts.
+    /// Writes images.csv, images_summary.csv, images_stability.csv, images.svg and
+    /// images_stability.svg. Full: 128×96, 1–64 spp, reference 1024 spp (about 15 minutes on 2
+    /// cores); --quick: 64×48, 1–16 spp; --tiny: 24×18, 1–2 spp.
     Images,
     /// Every group.
     All,
@@ -95,6 +118,10 @@ fn run(cli: &Cli) -> Result<(), String> {
     }
     if let Some(b) = &cli.bake_sizes {
         cfg.bake_sizes = b.clone();
+    }
+    cfg.image_png_dir.clone_from(&cli.png);
+    if let Some(s) = cli.image_size {
+        cfg.image_size = s;
     }
     let groups = match cli.command {
         Cmd::Queries => vec![Group::Queries],

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::bakebench::{self, BakeRow};
 use crate::config::Config;
-use crate::images::{self, ImageRow};
+use crate::images::{self, ImageResults, ImageRow, ImageSummary, StabilityImageRow};
 use crate::plot::{Panel, Series, draw};
 use crate::queries::{self, QueryRow};
 use crate::stability::{self, StabilityRow};
@@ -62,11 +62,60 @@ impl Csv for StabilityRow {
 }
 
 impl Csv for ImageRow {
-    const HEADER: &'static str = "scene,ndf,spp,seconds,rmse,nonfinite,fireflies";
+    const HEADER: &'static str = "scene,ndf,spp,seconds,rmse,nonfinite,fireflies,seconds_over_smooth";
     fn fields(&self) -> String {
         format!(
-            "{},{},{},{:.3},{:.6},{},{}",
-            self.scene, self.ndf, self.spp, self.seconds, self.rmse, self.nonfinite, self.fireflies
+            "{},{},{},{:.3},{:.6},{},{},{:.2}",
+            self.scene, self.ndf, self.spp, self.seconds, self.rmse, self.nonfinite, self.fireflies, self.seconds_over_smooth
+        )
+    }
+}
+
+/// Seconds to a threshold, or `not reached`.
+fn reached(t: Option<f64>) -> String {
+    t.map_or_else(|| "not reached".to_string(), |t| format!("{t:.3}"))
+}
+
+impl Csv for ImageSummary {
+    const HEADER: &'static str = "scene,setup,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,rmse_threshold,\
+                                  classic_seconds_to_threshold,pndf_seconds_to_threshold,smooth_seconds_to_threshold,\
+                                  pndf_over_smooth_min,pndf_over_smooth_max";
+    fn fields(&self) -> String {
+        let t: Vec<String> = self.seconds_to_threshold.iter().map(|t| reached(*t)).collect();
+        format!(
+            "{},{},classic,{},{:.3},{:.6},{:.6},{},{:.2},{:.2}",
+            self.scene,
+            self.setup,
+            self.ref_spp,
+            self.ref_seconds,
+            self.ref_mean,
+            self.rmse_threshold,
+            t.join(","),
+            self.pndf_over_smooth.0,
+            self.pndf_over_smooth.1
+        )
+    }
+}
+
+impl Csv for StabilityImageRow {
+    const HEADER: &'static str = "scene,case,view_deg,texels_per_pixel,method,spp,seconds,rmse,nonfinite,fireflies,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,emitter_pixels";
+    fn fields(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{:.3},{:.6},{},{},classic,{},{:.3},{:.6},{}",
+            self.scene,
+            self.case,
+            self.view_deg,
+            self.texels_per_pixel,
+            self.method,
+            self.spp,
+            self.seconds,
+            self.rmse,
+            self.nonfinite,
+            self.fireflies,
+            self.ref_spp,
+            self.ref_seconds,
+            self.ref_mean,
+            self.emitter_pixels
         )
     }
 }
@@ -202,28 +251,127 @@ fn stability_chart(out: &Path, rows: &[StabilityRow]) -> Result<(), String> {
     )
 }
 
-fn image_chart(out: &Path, rows: &[ImageRow]) -> Result<(), String> {
+fn image_charts(out: &Path, res: &ImageResults) -> Result<(), String> {
+    let rows = &res.rows;
+    let scenes = distinct(rows.iter().map(|r| r.scene.clone()));
     let ndfs = distinct(rows.iter().map(|r| r.ndf.clone()));
-    let panel = Panel {
-        title: format!("{} (labels: spp)", rows.first().map(|r| r.scene.as_str()).unwrap_or("")),
-        x_label: "render seconds".into(),
-        y_label: "RMSE vs pndf reference".into(),
-        series: ndfs
-            .iter()
-            .map(|n| {
-                let sel: Vec<&ImageRow> = rows.iter().filter(|r| &r.ndf == n).collect();
-                Series {
-                    name: n.clone(),
-                    points: sel.iter().map(|r| (r.seconds.max(1e-4), r.rmse.max(1e-9))).collect(),
-                    labels: sel.iter().map(|r| r.spp.to_string()).collect(),
-                }
-            })
-            .collect(),
-    };
-    draw(&out.join("images.svg"), "Images: RMSE vs render time", 1, 1, &[panel])
+    let panels: Vec<Panel> = scenes
+        .iter()
+        .map(|sc| Panel {
+            title: format!("{sc} (labels: spp)"),
+            x_label: "render seconds".into(),
+            y_label: "RMSE vs classic reference".into(),
+            series: ndfs
+                .iter()
+                .map(|n| {
+                    let sel: Vec<&ImageRow> = rows.iter().filter(|r| &r.scene == sc && &r.ndf == n).collect();
+                    Series {
+                        name: n.clone(),
+                        points: sel.iter().map(|r| (r.seconds.max(1e-4), r.rmse.max(1e-9))).collect(),
+                        labels: sel.iter().map(|r| r.spp.to_string()).collect(),
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    let grid = |n: usize| if n <= 1 { (1, 1) } else { (n.div_ceil(2), 2) };
+    let (r, c) = grid(panels.len());
+    draw(&out.join("images.svg"), "Images: RMSE vs render time (log-log)", r, c, &panels)?;
+
+    let st = &res.stability;
+    let cases = distinct(st.iter().map(|r| r.scene.clone()));
+    let methods = distinct(st.iter().map(|r| r.method.clone()));
+    let panels: Vec<Panel> = cases
+        .iter()
+        .map(|sc| {
+            let first = st.iter().find(|r| &r.scene == sc);
+            Panel {
+                title: first.map_or_else(String::new, |r| {
+                    format!("{}: view {}°, {} texels/px (labels: spp)", r.case, r.view_deg, r.texels_per_pixel)
+                }),
+                x_label: "render seconds".into(),
+                y_label: "RMSE vs classic reference".into(),
+                series: methods
+                    .iter()
+                    .map(|m| {
+                        let sel: Vec<&StabilityImageRow> = st.iter().filter(|r| &r.scene == sc && &r.method == m).collect();
+                        Series {
+                            name: m.clone(),
+                            points: sel.iter().map(|r| (r.seconds.max(1e-4), r.rmse.max(1e-9))).collect(),
+                            labels: sel.iter().map(|r| r.spp.to_string()).collect(),
+                        }
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    let (r, c) = grid(panels.len());
+    draw(&out.join("images_stability.svg"), "Images at grazing views and a sub-texel footprint", r, c, &panels)
 }
 
-/// Runs one group, writes `<group>.csv` and its SVG charts into `out`, and returns the table to
+fn image_tables(t: &mut String, res: &ImageResults) {
+    let _ = writeln!(
+        t,
+        "{:<10} {:<8} {:>5} {:>9} {:>10} {:>9} {:>9} {:>9}",
+        "scene", "ndf", "spp", "seconds", "RMSE", "nonfinite", "fireflies", "/smooth"
+    );
+    for r in &res.rows {
+        let _ = writeln!(
+            t,
+            "{:<10} {:<8} {:>5} {:>9.2} {:>10.5} {:>9} {:>9} {:>9.1}",
+            r.scene, r.ndf, r.spp, r.seconds, r.rmse, r.nonfinite, r.fireflies, r.seconds_over_smooth
+        );
+    }
+    let _ = writeln!(t, "\nseconds to reach the RMSE threshold ({}× the best classic or pndf RMSE)", images::THRESHOLD_FACTOR);
+    let _ = writeln!(
+        t,
+        "{:<10} {:>8} {:>9} {:>9} {:>10} {:>12} {:>12} {:>12} {:>14}",
+        "scene", "ref spp", "ref s", "ref mean", "threshold", "classic s", "pndf s", "smooth s", "pndf/smooth"
+    );
+    for s in &res.summaries {
+        let tt: Vec<String> = s.seconds_to_threshold.iter().map(|t| reached(*t)).collect();
+        let _ = writeln!(
+            t,
+            "{:<10} {:>8} {:>9.1} {:>9.4} {:>10.5} {:>12} {:>12} {:>12} {:>6.1}–{:<6.1}",
+            s.scene,
+            s.ref_spp,
+            s.ref_seconds,
+            s.ref_mean,
+            s.rmse_threshold,
+            tt[0],
+            tt[1],
+            tt[2],
+            s.pndf_over_smooth.0,
+            s.pndf_over_smooth.1
+        );
+    }
+    let _ = writeln!(t, "\nstability images (reference: classic)");
+    let _ = writeln!(
+        t,
+        "{:<22} {:>6} {:>8} {:<19} {:>5} {:>9} {:>10} {:>9} {:>9} {:>8} {:>8}",
+        "scene", "view°", "texel/px", "method", "spp", "seconds", "RMSE", "nonfinite", "fireflies", "ref spp", "masked"
+    );
+    for r in &res.stability {
+        let _ = writeln!(
+            t,
+            "{:<22} {:>6} {:>8} {:<19} {:>5} {:>9.2} {:>10.5} {:>9} {:>9} {:>8} {:>8}",
+            r.scene,
+            r.view_deg,
+            r.texels_per_pixel,
+            r.method,
+            r.spp,
+            r.seconds,
+            r.rmse,
+            r.nonfinite,
+            r.fireflies,
+            r.ref_spp,
+            r.emitter_pixels
+        );
+    }
+}
+
+/// Runs one group, writes `<group>.csv` (the image group also `images_summary.csv` and
+/// `images_stability.csv`) and its SVG charts into `out`, and returns the table to
 /// print. `exe` is the `pnd-bench` binary (the bake group runs `exe bake-child`).
 pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut dyn FnMut(&str)) -> Result<String, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -257,19 +405,12 @@ pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut d
             }
         }
         Group::Images => {
-            let (w, h) = cfg.image_size;
-            let rows = images::run(&cfg.scene, w, h, &cfg.image_spps, cfg.image_ref_spp, log)?;
-            write_csv(&out.join("images.csv"), &rows)?;
-            image_chart(out, &rows)?;
-            let _ =
-                writeln!(t, "{:<8} {:>5} {:>9} {:>10} {:>9} {:>9}", "ndf", "spp", "seconds", "RMSE", "nonfinite", "fireflies");
-            for r in &rows {
-                let _ = writeln!(
-                    t,
-                    "{:<8} {:>5} {:>9.2} {:>10.5} {:>9} {:>9}",
-                    r.ndf, r.spp, r.seconds, r.rmse, r.nonfinite, r.fireflies
-                );
-            }
+            let res = images::run(cfg, log)?;
+            write_csv(&out.join("images.csv"), &res.rows)?;
+            write_csv(&out.join("images_summary.csv"), &res.summaries)?;
+            write_csv(&out.join("images_stability.csv"), &res.stability)?;
+            image_charts(out, &res)?;
+            image_tables(&mut t, &res);
         }
         Group::Stability => {
             let rows = stability::run(cfg, log)?;

@@ -1,10 +1,10 @@
-//! The `--tiny` pipeline end to end: every group writes a complete CSV (every cell present once,
-//! every number finite) and its SVG charts.
+//! The `--tiny` pipeline end to end: every group writes complete CSVs (every cell present once,
+//! every number finite, no non-finite sample in any render) and its SVG charts.
 
 use std::collections::BTreeSet;
 use std::path::Path;
 
-use pnd_bench::{Config, Group, bakebench, queries, run_group};
+use pnd_bench::{Config, Group, bakebench, images, queries, run_group};
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -94,18 +94,83 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
     }
     assert_svg(&dir.path().join("stability.svg"), &["grazing"]);
 
-    // Images: every ndf × spp once, finite RMSE, no dropped non-finite sample.
+    // Images: every scene × ndf × spp exactly once, finite numbers, no dropped non-finite sample.
     let (h, rows) = read_csv(&dir.path().join("images.csv"));
-    for ndf in ["classic", "pndf", "smooth"] {
-        for spp in &cfg.image_spps {
-            let n = rows.iter().filter(|r| r[col(&h, "ndf")] == ndf && r[col(&h, "spp")] == spp.to_string()).count();
-            assert_eq!(n, 1, "{ndf} {spp} spp");
+    let scene_names: Vec<String> =
+        std::iter::once("demo".to_string()).chain(images::quad_scenes(&cfg).into_iter().map(|q| q.name)).collect();
+    assert_eq!(scene_names.len(), 1 + cfg.kinds.len());
+    let mut want = BTreeSet::new();
+    for sc in &scene_names {
+        for ndf in images::NDFS {
+            for spp in &cfg.image_spps {
+                want.insert((sc.clone(), images::ndf_name(ndf).to_string(), spp.to_string()));
+            }
         }
     }
-    assert_eq!(rows.len(), 3 * cfg.image_spps.len());
-    assert_finite(&h, &rows, &["seconds", "rmse", "fireflies"]);
+    let got: Vec<_> =
+        rows.iter().map(|r| (r[col(&h, "scene")].clone(), r[col(&h, "ndf")].clone(), r[col(&h, "spp")].clone())).collect();
+    assert_eq!(got.len(), want.len(), "duplicate or missing image cells");
+    assert_eq!(got.into_iter().collect::<BTreeSet<_>>(), want);
+    assert_finite(&h, &rows, &["seconds", "rmse", "fireflies", "seconds_over_smooth"]);
     for r in &rows {
         assert_eq!(r[col(&h, "nonfinite")], "0", "{r:?}");
     }
-    assert_svg(&dir.path().join("images.svg"), &["pndf", "classic"]);
+
+    // Image summary: one row per scene, a classic reference at the configured spp, finite
+    // numbers, and a time or "not reached" per model.
+    let (h, rows) = read_csv(&dir.path().join("images_summary.csv"));
+    let got: Vec<String> = rows.iter().map(|r| r[col(&h, "scene")].clone()).collect();
+    assert_eq!(got, scene_names);
+    assert_finite(
+        &h,
+        &rows,
+        &["ref_seconds", "ref_mean_luminance", "rmse_threshold", "pndf_over_smooth_min", "pndf_over_smooth_max"],
+    );
+    for r in &rows {
+        assert_eq!(r[col(&h, "ref_ndf")], "classic");
+        assert_eq!(r[col(&h, "ref_spp")], cfg.image_ref_spp.to_string());
+        for ndf in images::NDFS {
+            let v = &r[col(&h, &format!("{}_seconds_to_threshold", images::ndf_name(ndf)))];
+            assert!(v == "not reached" || v.parse::<f64>().is_ok_and(|t| t.is_finite() && t >= 0.0), "{v:?} in {r:?}");
+        }
+        // The threshold is above the best glinty RMSE, so classic or pndf reaches it.
+        assert!(
+            r[col(&h, "classic_seconds_to_threshold")] != "not reached"
+                || r[col(&h, "pndf_seconds_to_threshold")] != "not reached"
+        );
+    }
+
+    // Image stability: every case × method exactly once, no non-finite sample.
+    let (h, rows) = read_csv(&dir.path().join("images_stability.csv"));
+    let cases = images::stability_cases(&cfg);
+    assert_eq!(cases.len(), cfg.image_grazing.len() + 1);
+    let mut want = BTreeSet::new();
+    for (_, q) in &cases {
+        for m in images::STABILITY_METHODS {
+            want.insert((q.name.clone(), m.to_string()));
+        }
+    }
+    let got: Vec<_> = rows.iter().map(|r| (r[col(&h, "scene")].clone(), r[col(&h, "method")].clone())).collect();
+    assert_eq!(got.len(), want.len(), "duplicate or missing stability image cells");
+    assert_eq!(got.into_iter().collect::<BTreeSet<_>>(), want);
+    for a in &cfg.image_grazing {
+        assert!(rows.iter().any(|r| r[col(&h, "case")] == "grazing" && r[col(&h, "view_deg")] == a.to_string()), "{a}°");
+    }
+    assert!(
+        rows.iter().any(|r| r[col(&h, "case")] == "subtexel" && r[col(&h, "texels_per_pixel")] == cfg.image_subtexel.to_string())
+    );
+    assert_finite(
+        &h,
+        &rows,
+        &["view_deg", "texels_per_pixel", "spp", "seconds", "rmse", "fireflies", "ref_seconds", "ref_mean_luminance"],
+    );
+    for r in &rows {
+        assert_eq!(r[col(&h, "nonfinite")], "0", "{r:?}");
+        assert_eq!(r[col(&h, "ref_spp")], cfg.image_stability_ref_spp.to_string());
+    }
+
+    let mut panels: Vec<&str> = scene_names.iter().map(String::as_str).collect();
+    panels.extend(["pndf", "classic", "smooth"]);
+    assert_svg(&dir.path().join("images.svg"), &panels);
+    assert_svg(&dir.path().join("images_stability.svg"), &["grazing", "subtexel", "classic-equal-time", "pndf"]);
 }
