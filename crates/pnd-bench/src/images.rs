@@ -52,6 +52,8 @@ pub struct ImageRow {
     pub fireflies: u64,
     /// `seconds` over the `smooth` render of the same scene at the same spp.
     pub seconds_over_smooth: f64,
+    /// Mean luminance over the reference's (below 1: energy lost).
+    pub mean_ratio: f64,
 }
 
 /// Per scene: the reference and the time each model needs to reach the RMSE threshold.
@@ -88,6 +90,8 @@ pub struct StabilityImageRow {
     pub rmse: f64,
     pub nonfinite: u64,
     pub fireflies: u64,
+    /// Mean luminance over the reference's (below 1: energy lost).
+    pub mean_ratio: f64,
     pub ref_spp: u32,
     pub ref_seconds: f64,
     /// Mean luminance of the reference (the scale of the RMSE).
@@ -315,6 +319,7 @@ fn sweep(
                 nonfinite: stats.nonfinite_samples,
                 fireflies: fireflies(&film),
                 seconds_over_smooth: 0.0,
+                mean_ratio: mean_luminance(&film) / mean_luminance(&reference).max(1e-12),
             });
             log(&format!("images: {name}: {} {spp} spp: {seconds:.2} s", ndf_name(ndf)));
         }
@@ -385,6 +390,7 @@ fn stability_case(
             rmse: rmse(&film, &reference),
             nonfinite: stats.nonfinite_samples,
             fireflies: fireflies(&film),
+            mean_ratio: mean_luminance(&film) / mean_luminance(&reference).max(1e-12),
             ref_spp,
             ref_seconds,
             ref_mean: mean_luminance(&reference),
@@ -405,7 +411,8 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<ImageResults, Stri
     let mut out = ImageResults::default();
     let demo = Renderer::new(&cfg.scene, cfg, &cache, None)?;
     let demo_name = cfg.scene.file_stem().map_or_else(|| "demo".to_string(), |s| s.to_string_lossy().into_owned());
-    let (rows, summary) = sweep(&demo_name, format!("{} as written", cfg.scene.display()), &demo, cfg, log)?;
+    let setup = format!("{demo_name}.ase as written (light radius: the renderer's default)");
+    let (rows, summary) = sweep(&demo_name, setup, &demo, cfg, log)?;
     out.rows.extend(rows);
     out.summaries.push(summary);
     for q in quad_scenes(cfg) {
@@ -451,5 +458,24 @@ mod tests {
         assert!((t - 8.0).abs() < 1e-9, "{t}");
         assert_eq!(time_to_rmse(&pts, 0.5), Some(1.0));
         assert_eq!(time_to_rmse(&pts, 0.05), None);
+    }
+
+    #[test]
+    fn emitter_mask_covers_the_light_in_view_at_grazing_angles_only() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let cfg = Config::tiny();
+        let (w, h) = cfg.image_size;
+        for (case, q) in stability_cases(&cfg) {
+            let path = scenes::write(dir.path(), &q).expect("write scene");
+            let scene = render::ase::load(&path).expect("load scene");
+            let n = emitter_mask(&scene, w, h, q.light_radius()).iter().filter(|&&m| m).count();
+            // At 80° and more the light in the mirror direction is within the vertical field of
+            // view (about ±11° at 4:3); at 30° it is far outside.
+            if case == "grazing" {
+                assert!(n > 0 && n < (w * h / 4) as usize, "{}: {n} pixels", q.name);
+            } else {
+                assert_eq!(n, 0, "{}", q.name);
+            }
+        }
     }
 }

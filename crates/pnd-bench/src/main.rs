@@ -57,12 +57,18 @@ enum Cmd {
     Bake,
     /// Sub-texel and grazing-angle query error; non-finite counts.
     Stability,
-    /// Render RMSE vs time (classic, pndf, smooth) on the demo and one generated quad per `gen`
-    /// kind, against a high-spp `classic` reference; time to an RMSE threshold; pndf/smooth time
-    /// ratio; grazing-view (80°, 85°, 89°) and sub-texel images with non-finite and firefly counts.
-    /// Writes images.csv, images_summary.csv, images_stability.csv, images.svg and
-    /// images_stability.svg. Full: 128×96, 1–64 spp, reference 1024 spp (about 15 minutes on 2
-    /// cores); --quick: 64×48, 1–16 spp; --tiny: 24×18, 1–2 spp.
+    /// Render RMSE vs time (classic, pndf, smooth) on the demo and one quad per `gen` kind;
+    /// grazing and sub-texel images.
+    ///
+    /// Every scene (the demo, and one generated quad per `gen` kind, see `pnd_bench::scenes`) is
+    /// rendered with classic, pndf and smooth at each spp and compared with a high-spp classic
+    /// render (another seed), which converges to the pixel footprint's P-NDF image. The summary
+    /// gives the seconds each model needs to reach 1.5× the best classic or pndf RMSE and the
+    /// pndf/smooth time ratio at equal spp. The stability cases render the bumps quad at 80°, 85°
+    /// and 89° from the normal and at 0.25 texel per pixel, classic and pndf at equal spp and
+    /// classic at about pndf's time. Writes images.csv, images_summary.csv, images_stability.csv,
+    /// images.svg and images_stability.svg. Full: 128×96, 1–64 spp, references 1024 spp; --quick:
+    /// 64×48, 1–16 spp, references 256 spp; --tiny: 24×18, 1–2 spp.
     Images,
     /// Every group.
     All,

@@ -62,11 +62,19 @@ impl Csv for StabilityRow {
 }
 
 impl Csv for ImageRow {
-    const HEADER: &'static str = "scene,ndf,spp,seconds,rmse,nonfinite,fireflies,seconds_over_smooth";
+    const HEADER: &'static str = "scene,ndf,spp,seconds,rmse,nonfinite,fireflies,seconds_over_smooth,mean_ratio";
     fn fields(&self) -> String {
         format!(
-            "{},{},{},{:.3},{:.6},{},{},{:.2}",
-            self.scene, self.ndf, self.spp, self.seconds, self.rmse, self.nonfinite, self.fireflies, self.seconds_over_smooth
+            "{},{},{},{:.3},{:.6},{},{},{:.2},{:.4}",
+            self.scene,
+            self.ndf,
+            self.spp,
+            self.seconds,
+            self.rmse,
+            self.nonfinite,
+            self.fireflies,
+            self.seconds_over_smooth,
+            self.mean_ratio
         )
     }
 }
@@ -98,10 +106,10 @@ impl Csv for ImageSummary {
 }
 
 impl Csv for StabilityImageRow {
-    const HEADER: &'static str = "scene,case,view_deg,texels_per_pixel,method,spp,seconds,rmse,nonfinite,fireflies,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,emitter_pixels";
+    const HEADER: &'static str = "scene,case,view_deg,texels_per_pixel,method,spp,seconds,rmse,nonfinite,fireflies,mean_ratio,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,emitter_pixels";
     fn fields(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{:.3},{:.6},{},{},classic,{},{:.3},{:.6},{}",
+            "{},{},{},{},{},{},{:.3},{:.6},{},{},{:.4},classic,{},{:.3},{:.6},{}",
             self.scene,
             self.case,
             self.view_deg,
@@ -112,6 +120,7 @@ impl Csv for StabilityImageRow {
             self.rmse,
             self.nonfinite,
             self.fireflies,
+            self.mean_ratio,
             self.ref_spp,
             self.ref_seconds,
             self.ref_mean,
@@ -312,14 +321,14 @@ fn image_charts(out: &Path, res: &ImageResults) -> Result<(), String> {
 fn image_tables(t: &mut String, res: &ImageResults) {
     let _ = writeln!(
         t,
-        "{:<10} {:<8} {:>5} {:>9} {:>10} {:>9} {:>9} {:>9}",
-        "scene", "ndf", "spp", "seconds", "RMSE", "nonfinite", "fireflies", "/smooth"
+        "{:<10} {:<8} {:>5} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9}",
+        "scene", "ndf", "spp", "seconds", "RMSE", "nonfinite", "fireflies", "/smooth", "mean/ref"
     );
     for r in &res.rows {
         let _ = writeln!(
             t,
-            "{:<10} {:<8} {:>5} {:>9.2} {:>10.5} {:>9} {:>9} {:>9.1}",
-            r.scene, r.ndf, r.spp, r.seconds, r.rmse, r.nonfinite, r.fireflies, r.seconds_over_smooth
+            "{:<10} {:<8} {:>5} {:>9.2} {:>10.5} {:>9} {:>9} {:>9.1} {:>9.3}",
+            r.scene, r.ndf, r.spp, r.seconds, r.rmse, r.nonfinite, r.fireflies, r.seconds_over_smooth, r.mean_ratio
         );
     }
     let _ = writeln!(t, "\nseconds to reach the RMSE threshold ({}× the best classic or pndf RMSE)", images::THRESHOLD_FACTOR);
@@ -348,13 +357,25 @@ fn image_tables(t: &mut String, res: &ImageResults) {
     let _ = writeln!(t, "\nstability images (reference: classic)");
     let _ = writeln!(
         t,
-        "{:<22} {:>6} {:>8} {:<19} {:>5} {:>9} {:>10} {:>9} {:>9} {:>8} {:>8}",
-        "scene", "view°", "texel/px", "method", "spp", "seconds", "RMSE", "nonfinite", "fireflies", "ref spp", "masked"
+        "{:<22} {:>6} {:>8} {:<19} {:>5} {:>9} {:>10} {:>9} {:>9} {:>9} {:>8} {:>9} {:>8}",
+        "scene",
+        "view°",
+        "texel/px",
+        "method",
+        "spp",
+        "seconds",
+        "RMSE",
+        "nonfinite",
+        "fireflies",
+        "mean/ref",
+        "ref spp",
+        "ref mean",
+        "masked"
     );
     for r in &res.stability {
         let _ = writeln!(
             t,
-            "{:<22} {:>6} {:>8} {:<19} {:>5} {:>9.2} {:>10.5} {:>9} {:>9} {:>8} {:>8}",
+            "{:<22} {:>6} {:>8} {:<19} {:>5} {:>9.2} {:>10.5} {:>9} {:>9} {:>9.3} {:>8} {:>9.4} {:>8}",
             r.scene,
             r.view_deg,
             r.texels_per_pixel,
@@ -364,7 +385,9 @@ fn image_tables(t: &mut String, res: &ImageResults) {
             r.rmse,
             r.nonfinite,
             r.fireflies,
+            r.mean_ratio,
             r.ref_spp,
+            r.ref_mean,
             r.emitter_pixels
         );
     }

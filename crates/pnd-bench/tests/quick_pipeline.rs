@@ -111,7 +111,7 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
         rows.iter().map(|r| (r[col(&h, "scene")].clone(), r[col(&h, "ndf")].clone(), r[col(&h, "spp")].clone())).collect();
     assert_eq!(got.len(), want.len(), "duplicate or missing image cells");
     assert_eq!(got.into_iter().collect::<BTreeSet<_>>(), want);
-    assert_finite(&h, &rows, &["seconds", "rmse", "fireflies", "seconds_over_smooth"]);
+    assert_finite(&h, &rows, &["seconds", "rmse", "fireflies", "seconds_over_smooth", "mean_ratio"]);
     for r in &rows {
         assert_eq!(r[col(&h, "nonfinite")], "0", "{r:?}");
     }
