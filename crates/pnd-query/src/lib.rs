@@ -9,6 +9,9 @@
 //! - [`Query`]: a footprint resolved against a level, with the matched
 //!   [`eval`](Query::eval) (D_P(s)), [`pdf`](Query::pdf) (D_P(s)/Z, the density of
 //!   [`sample`](Query::sample)) and [`mean_normal`](Query::mean_normal). No allocation per query.
+//! - [`FootprintNdf`]: the same P-NDF as a flat list of the footprint's candidate elements, built
+//!   by one traversal ([`Query::footprint_ndf`]), for a shading point that evaluates and samples
+//!   one footprint several times.
 //!
 //! ```no_run
 //! use glam::Vec2;
@@ -25,11 +28,13 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod candidates;
 pub mod contribution;
 mod footprint;
 mod query;
 mod view;
 
+pub use candidates::FootprintNdf;
 pub use footprint::Footprint;
 pub use query::{LEVEL_C, LOWER_BOUND, LevelChoice, Query, QueryOptions, QueryStats};
 pub use view::{LevelRef, MAX_DEPTH, MixtureView, QueryError};

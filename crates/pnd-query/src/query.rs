@@ -153,7 +153,7 @@ impl<'v, 'a> Query<'v, 'a> {
     /// Visits every (element, shifted footprint) pair that passes the node u-test, and, when `s`
     /// is given, the node s-test. The element-level tests happen in `f`.
     #[inline(always)]
-    fn traverse(&self, s: Option<[f32; 2]>, stats: &mut QueryStats, mut f: impl FnMut(&Element, &FootprintParams)) {
+    pub(crate) fn traverse(&self, s: Option<[f32; 2]>, stats: &mut QueryStats, mut f: impl FnMut(&Element, &FootprintParams)) {
         let nodes = &self.level.nodes;
         let elements = self.level.elements;
         let mut stack = [0u32; MAX_DEPTH + 1];

@@ -224,12 +224,16 @@ impl Microstructure {
                     .query(&fp, &options)
                     .or_else(|_| self.view.query(&Footprint { center: Vec2::ZERO, cov: [4.0, 0.0, 4.0] }, &options));
                 match q {
-                    Ok(q) if shading_normal == ShadingNormal::Mixture => {
-                        let (z, m) = q.total_weight_and_mean_normal();
-                        cos_normal = Some(tf.frame.to_world(flip(Vec2::new(m.x, m.y))).normalize_or(tf.frame.n));
-                        Ndf::Pndf(Pndf::with_total(q, z, tf.flip_y, masking))
+                    Ok(q) => {
+                        // One traversal gathers the candidates every eval and sample reads, with
+                        // Z and the mixture's mean normal.
+                        let p = Pndf::new(&q, tf.flip_y, masking);
+                        if shading_normal == ShadingNormal::Mixture {
+                            let m = p.ndf.mean_normal();
+                            cos_normal = Some(tf.frame.to_world(flip(Vec2::new(m.x, m.y))).normalize_or(tf.frame.n));
+                        }
+                        Ndf::Pndf(p)
                     }
-                    Ok(q) => Ndf::Pndf(Pndf::new(q, tf.flip_y, masking)),
                     Err(_) => Ndf::Beckmann(masking),
                 }
             }
