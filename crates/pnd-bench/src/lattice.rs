@@ -26,7 +26,7 @@
 //!   excludes `s`.
 
 use pnd_format::{Element, WrapMode};
-use pnd_query::contribution::{self, FootprintParams, Posterior, R_S, R_U, S_TEST};
+use pnd_query::contribution::{self, FootprintParams, Posterior, R_U, S_TEST};
 
 use crate::reference::SGrid;
 
@@ -113,17 +113,14 @@ fn sigma_h(e: &Element) -> (f32, f32, f32) {
     (p[2] * inv, -p[1] * inv, p[0] * inv)
 }
 
-/// pnd-query's exact s-extent: `R_U g_k + R_S √(σr² + g_k²)`, `g_k² = J_kᵀ Σh J_k`
-/// (`pnd_query::contribution::element_extent`; see its proof that it bounds every posterior).
+/// pnd-query's exact s-extent of the element for any footprint
+/// (`pnd_query::contribution::element_extent`, with its proof that it bounds every posterior):
+/// the bound the BVH's node boxes are refitted from, so the pyramid and the BVH prune by the
+/// same per-element reach.
 fn exact_box(e: &Element) -> SBox {
-    let (hxx, hxy, hyy) = sigma_h(e);
-    let j = e.jacobian;
-    let g2 = |a: f32, b: f32| (a * a * hxx + 2.0 * a * b * hxy + b * b * hyy).max(0.0);
-    let sr2 = 1.0 / e.s_prec;
-    let ext = |g2: f32| R_U * g2.sqrt() + R_S * (sr2 + g2).sqrt();
-    let (ex, ey) = (ext(g2(j[0], j[1])), ext(g2(j[2], j[3])));
+    let ext = contribution::element_extent(e).s;
     // Same relative widening as pnd-query's refit boxes, so rounding never escapes the box.
-    let (wx, wy) = (ex * (1.0 + 1e-5) + 1e-7, ey * (1.0 + 1e-5) + 1e-7);
+    let (wx, wy) = (ext[0] * (1.0 + 1e-5) + 1e-7, ext[1] * (1.0 + 1e-5) + 1e-7);
     [e.s[0] - wx, e.s[1] - wy, e.s[0] + wx, e.s[1] + wy]
 }
 

@@ -126,9 +126,10 @@ impl Posterior {
     }
 }
 
-/// What an element can reach, for refitting node boxes (docs/algorithms.md §4.3).
+/// What an element can reach, for refitting node boxes (docs/algorithms.md §4.3) and for the
+/// BVH-free baselines' s-boxes (pnd-bench).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Extent {
+pub struct Extent {
     /// u half-extents `R_U √Σh_kk`.
     pub u: [f32; 2],
     /// Exact s half-extents `E_k` for any footprint.
@@ -149,7 +150,7 @@ pub(crate) struct Extent {
 /// maximiser `t* = r² R_U²/(R_U² + R_S²)` is at most `g_k²`, else `R_U g_k + R_S σr` (at `t = g_k²`).
 /// Footprint-dependent form: `t ≤ β g_k²` with `β = λ_max(Σh (P + Σh)⁻¹)`, so the reach is also
 /// at most `R_S r_k + √β R_U g_k` (the `r` and `g` fields).
-pub(crate) fn element_extent(e: &Element) -> Extent {
+pub fn element_extent(e: &Element) -> Extent {
     let p = e.u_prec;
     let inv = 1.0 / (p[0] * p[2] - p[1] * p[1]);
     let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
