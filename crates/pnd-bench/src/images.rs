@@ -70,7 +70,7 @@ pub struct ImageSummary {
     pub rmse_threshold: f64,
     /// Seconds to reach the threshold per model of [`NDFS`] (log-log interpolation between the
     /// measured points; `None` = not reached).
-    pub seconds_to_threshold: Vec<Option<f64>>,
+    pub seconds_to_threshold: [Option<f64>; 3],
     /// Smallest and largest `pndf`/`smooth` time ratio over the spps.
     pub pndf_over_smooth: (f64, f64),
 }
@@ -331,13 +331,10 @@ fn sweep(
     }
     let best = rows.iter().filter(|x| x.ndf != "smooth").map(|x| x.rmse).fold(f64::INFINITY, f64::min);
     let rmse_threshold = THRESHOLD_FACTOR * best;
-    let seconds_to_threshold = NDFS
-        .iter()
-        .map(|&n| {
-            let pts: Vec<(f64, f64)> = rows.iter().filter(|x| x.ndf == ndf_name(n)).map(|x| (x.seconds, x.rmse)).collect();
-            time_to_rmse(&pts, rmse_threshold)
-        })
-        .collect();
+    let seconds_to_threshold = NDFS.map(|n| {
+        let pts: Vec<(f64, f64)> = rows.iter().filter(|x| x.ndf == ndf_name(n)).map(|x| (x.seconds, x.rmse)).collect();
+        time_to_rmse(&pts, rmse_threshold)
+    });
     let ratios = rows.iter().filter(|x| x.ndf == "pndf").map(|x| x.seconds_over_smooth);
     let pndf_over_smooth = ratios.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let summary = ImageSummary {

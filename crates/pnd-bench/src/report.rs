@@ -338,7 +338,7 @@ fn image_tables(t: &mut String, res: &ImageResults) {
         "scene", "ref spp", "ref s", "ref mean", "threshold", "classic s", "pndf s", "smooth s", "pndf/smooth"
     );
     for s in &res.summaries {
-        let tt: Vec<String> = s.seconds_to_threshold.iter().map(|t| reached(*t)).collect();
+        let [classic, pndf, smooth] = s.seconds_to_threshold.map(reached);
         let _ = writeln!(
             t,
             "{:<10} {:>8} {:>9.1} {:>9.4} {:>10.5} {:>12} {:>12} {:>12} {:>6.1}–{:<6.1}",
@@ -347,9 +347,9 @@ fn image_tables(t: &mut String, res: &ImageResults) {
             s.ref_seconds,
             s.ref_mean,
             s.rmse_threshold,
-            tt[0],
-            tt[1],
-            tt[2],
+            classic,
+            pndf,
+            smooth,
             s.pndf_over_smooth.0,
             s.pndf_over_smooth.1
         );
