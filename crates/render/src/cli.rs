@@ -126,8 +126,11 @@ pub struct RenderArgs {
     /// Specular model of microstructure materials (bump maps whose file stem ends in `micro`).
     #[arg(long, value_enum, default_value_t = NdfArg::Pndf)]
     pub ndf: NdfArg,
-    /// Normal used by the cosine terms of microstructure materials.
-    #[arg(long, value_enum, default_value_t = ShadingNormalArg::Mixture)]
+    /// Normal used by the cosine terms of microstructure materials. `geometric` (the macro normal)
+    /// is the microfacet model the P-NDF and classic methods share, and the two converge to the
+    /// same image; `mixture` (the footprint's mean normal for pndf, the map normal at the hit for
+    /// classic) makes them differ at grazing views (docs/glints.md).
+    #[arg(long, value_enum, default_value_t = ShadingNormalArg::Geometric)]
     pub shading_normal: ShadingNormalArg,
     /// Pixel filter (its spread is also the footprint of microstructure materials).
     #[arg(long, value_enum, default_value_t = FilterArg::Gaussian)]
@@ -135,6 +138,11 @@ pub struct RenderArgs {
     /// Directory for baked mixtures [default: .pnd-cache/ beside the scene].
     #[arg(long)]
     pub pnd_cache: Option<PathBuf>,
+    /// Level-0 element step, in texels, of the mixtures the renderer bakes into --pnd-cache
+    /// (0.5: four elements per texel, accurate on grooved maps; 1: a quarter of the elements and
+    /// bake memory, blurrier grooves). A `<stem>.pnd` beside the texture is used as it was baked.
+    #[arg(long, default_value_t = crate::microstructure::DEFAULT_STEP, value_parser = parse_step)]
+    pub pnd_step: f32,
     /// Octaves added to the P-NDF level choice (positive = coarser levels: faster, blurrier
     /// glints under large footprints; 0 = pnd-query's rule).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
@@ -172,6 +180,15 @@ pub fn parse_frames(s: &str) -> Result<(u32, u32), CliError> {
         }
     };
     if a > b { Err(err()) } else { Ok((a, b)) }
+}
+
+/// Parses `--pnd-step`: a number of texels in [1/8, 8] (below 1/8 level 0 alone would hold 64
+/// elements per texel).
+pub fn parse_step(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && (0.125..=8.0).contains(&v) => Ok(v),
+        _ => Err(format!("--pnd-step must be a number of texels between 0.125 and 8, got {s:?}")),
+    }
 }
 
 /// `out.png` → `out_0007.png`.
@@ -298,6 +315,7 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         if let Some(dir) = &args.pnd_cache {
             opts.dir = dir.clone();
         }
+        opts.step = args.pnd_step;
         let (m, notes) = pool.install(|| crate::microstructure::prepare(&scene, &fs, &settings, &opts))?;
         for n in &notes {
             eprintln!("{n}");
@@ -379,5 +397,17 @@ mod tests {
         let cli = Cli::try_parse_from(["render", "info", "s.ase", "--json"]).unwrap();
         assert!(matches!(cli.command, Some(Command::Info { json: true, .. })));
         assert!(Cli::try_parse_from(["render", "s.ase"]).is_err(), "-o is required");
+    }
+
+    #[test]
+    fn pnd_step_defaults_to_half_a_texel_and_rejects_out_of_range_values() {
+        let cli = Cli::try_parse_from(["render", "s.ase", "-o", "o.png"]).unwrap();
+        assert_eq!(cli.render.pnd_step, crate::microstructure::DEFAULT_STEP);
+        assert_eq!(cli.render.settings().unwrap().shading_normal, ShadingNormal::Geometric);
+        let cli = Cli::try_parse_from(["render", "s.ase", "-o", "o.png", "--pnd-step", "1"]).unwrap();
+        assert_eq!(cli.render.pnd_step, 1.0);
+        for bad in ["0", "-1", "0.1", "9", "nan", "inf", "x"] {
+            assert!(Cli::try_parse_from(["render", "s.ase", "-o", "o.png", "--pnd-step", bad]).is_err(), "{bad:?}");
+        }
     }
 }

@@ -158,7 +158,7 @@ impl Default for RenderSettings {
             tile_size: 16,
             filter: PixelFilter::Box,
             ndf: NdfMethod::Pndf,
-            shading_normal: ShadingNormal::Mixture,
+            shading_normal: ShadingNormal::Geometric,
             pndf_level_bias: 0.0,
         }
     }

@@ -47,10 +47,14 @@ pub enum NdfMethod {
 /// Which normal the cosine terms of a microstructure BSDF use (`--shading-normal`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum ShadingNormal {
-    /// The footprint's contribution-weighted mean normal (P-NDF), the map normal (classic).
-    #[default]
+    /// The footprint's contribution-weighted mean normal (P-NDF), the map normal (classic). The
+    /// classic method's map normal is correlated with the facets that reflect (n ≈ h), the
+    /// footprint mean is not, so at grazing views the two methods converge to different images
+    /// (pnd-bench: P-NDF 1.13× and 1.21× the classic image's mean at 80° and 85°).
     Mixture,
-    /// The interpolated geometric (macro) normal.
+    /// The interpolated geometric (macro) normal: the macro-surface microfacet model of the
+    /// P-NDF (Yan et al. 2016, eq. 1 with D = D_P), which the classic method converges to as well.
+    #[default]
     Geometric,
 }
 
@@ -73,6 +77,15 @@ pub fn is_microstructure_map(map: &TextureMap) -> bool {
     stem.is_some_and(|s| s.ends_with("micro"))
 }
 
+/// Level-0 element step (texels) of the renderer's own bakes (`--pnd-step`). Measured by
+/// `pnd-bench images` (docs/results.md §5): at step 1 the P-NDF image levels off above the classic
+/// method's error on grooved maps (64 spp at 128 × 96, RMSE against a 1024-spp classic reference:
+/// scratches 0.62 against classic's 0.38, brushed 0.66 against 0.31, flakes 0.84 against 0.52) and
+/// loses 6–8% of the energy on scratches, because one curved element per texel cannot follow a
+/// groove's normals; at step 0.5 those are 0.36, 0.47 and 0.59 with the energy within 1–3%, for
+/// 1.2–2.3× the P-NDF render time and 4× the level-0 elements.
+pub const DEFAULT_STEP: f32 = 0.5;
+
 /// Parameters of the bakes the renderer does itself.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CacheOptions {
@@ -87,10 +100,11 @@ pub struct CacheOptions {
 }
 
 impl CacheOptions {
-    /// The defaults for `scene`: cache beside it, σr = 0.005, step 1, one level of margin.
+    /// The defaults for `scene`: cache beside it, σr = 0.005, step [`DEFAULT_STEP`], one level
+    /// of margin.
     pub fn for_scene(scene: &Path) -> Self {
         let dir = scene.parent().map_or_else(|| PathBuf::from(".pnd-cache"), |d| d.join(".pnd-cache"));
-        CacheOptions { dir, sigma_r: BakeParams::default().sigma_r, step: 1.0, margin_levels: 1 }
+        CacheOptions { dir, sigma_r: BakeParams::default().sigma_r, step: DEFAULT_STEP, margin_levels: 1 }
     }
 }
 
