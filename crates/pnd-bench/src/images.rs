@@ -16,7 +16,7 @@ use std::time::Instant;
 use glam::Vec3;
 use render::film::Film;
 use render::integrator::{RenderSettings, RenderStats};
-use render::microstructure::{CacheOptions, NdfMethod};
+use render::microstructure::{CacheOptions, DEFAULT_STEP, NdfMethod};
 use render::scene::Scene;
 use serde::Serialize;
 
@@ -29,10 +29,26 @@ const SEED: u64 = 7;
 /// Seed of the references.
 const REF_SEED: u64 = 1_000_003;
 /// The threshold of the time-to-RMSE table is this factor times the smallest RMSE reached by
-/// `classic` or `pndf` on the scene.
+/// a glinty model (every model of [`MODELS`] but `smooth`) on the scene.
 pub const THRESHOLD_FACTOR: f64 = 1.5;
-/// The models of the error-versus-time renders.
-pub const NDFS: [NdfMethod; 3] = [NdfMethod::Classic, NdfMethod::Pndf, NdfMethod::Smooth];
+/// A specular model of the error-versus-time renders: the renderer's NDF method and the level-0
+/// step (texels) of the mixtures it bakes (which only the P-NDF reads).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Model {
+    /// The CSV name.
+    pub name: &'static str,
+    pub ndf: NdfMethod,
+    pub step: f32,
+}
+
+/// The models of the error-versus-time renders: the renderer's defaults for `classic`, `pndf` and
+/// `smooth`, and `pndf-h1`, the P-NDF from mixtures baked at step 1 (`render --pnd-step 1`).
+pub const MODELS: [Model; 4] = [
+    Model { name: "classic", ndf: NdfMethod::Classic, step: DEFAULT_STEP },
+    Model { name: "pndf", ndf: NdfMethod::Pndf, step: DEFAULT_STEP },
+    Model { name: "pndf-h1", ndf: NdfMethod::Pndf, step: 1.0 },
+    Model { name: "smooth", ndf: NdfMethod::Smooth, step: DEFAULT_STEP },
+];
 /// The methods of the stability cases: `classic` and `pndf` at equal spp, and `classic` at about
 /// the time of `pndf`.
 pub const STABILITY_METHODS: [&str; 3] = ["classic", "pndf", "classic-equal-time"];
@@ -66,11 +82,11 @@ pub struct ImageSummary {
     pub ref_seconds: f64,
     /// Mean luminance of the reference (the scale of the RMSE).
     pub ref_mean: f64,
-    /// [`THRESHOLD_FACTOR`] × the smallest RMSE of `classic` or `pndf`.
+    /// [`THRESHOLD_FACTOR`] × the smallest RMSE of a glinty model.
     pub rmse_threshold: f64,
-    /// Seconds to reach the threshold per model of [`NDFS`] (log-log interpolation between the
+    /// Seconds to reach the threshold per model of [`MODELS`] (log-log interpolation between the
     /// measured points; `None` = not reached).
-    pub seconds_to_threshold: [Option<f64>; 3],
+    pub seconds_to_threshold: [Option<f64>; 4],
     /// Smallest and largest `pndf`/`smooth` time ratio over the spps.
     pub pndf_over_smooth: (f64, f64),
 }
@@ -106,15 +122,6 @@ pub struct ImageResults {
     pub rows: Vec<ImageRow>,
     pub summaries: Vec<ImageSummary>,
     pub stability: Vec<StabilityImageRow>,
-}
-
-/// The CSV name of a model.
-pub fn ndf_name(n: NdfMethod) -> &'static str {
-    match n {
-        NdfMethod::Pndf => "pndf",
-        NdfMethod::Classic => "classic",
-        NdfMethod::Smooth => "smooth",
-    }
 }
 
 fn luminance(c: Vec3) -> f32 {
@@ -217,20 +224,32 @@ impl<'a> Renderer<'a> {
         Ok(Renderer { scene, opts: cache, base, mask })
     }
 
-    /// Renders with `ndf` at `spp` and `seed`; returns the film (pixels of [`emitter_mask`]
-    /// black), counters and seconds (including the cache lookup of the mixtures).
+    /// Renders with `ndf` at `spp` and `seed` from mixtures of the default step; returns the film
+    /// (pixels of [`emitter_mask`] black), counters and seconds (including the cache lookup of
+    /// the mixtures).
     fn render(&self, ndf: NdfMethod, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
-        let s = RenderSettings { spp, ndf, seed, ..self.base.clone() };
+        self.render_model(&Model { name: "", ndf, step: self.opts.step }, spp, seed)
+    }
+
+    /// As [`Renderer::render`] with `model`'s method and mixture step.
+    fn render_model(&self, model: &Model, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
+        let s = RenderSettings { spp, ndf: model.ndf, seed, ..self.base.clone() };
+        let opts = CacheOptions { step: model.step, ..self.opts.clone() };
         let t = Instant::now();
-        let (film, stats, _) = render::microstructure::render_frame(&self.scene, self.scene.frames.first, &s, self.opts)
+        let (film, stats, _) = render::microstructure::render_frame(&self.scene, self.scene.frames.first, &s, &opts)
             .map_err(|e| format!("{}: {e}", self.scene.source.display()))?;
         let seconds = t.elapsed().as_secs_f64();
         Ok((masked(&film, &self.mask), stats, seconds))
     }
 
-    /// Bakes (or finds) the mixtures before anything is timed: one untimed 1-spp `pndf` render.
+    /// Bakes (or finds) the mixtures of every step of [`MODELS`] before anything is timed: one
+    /// untimed 1-spp `pndf` render per step.
     fn warm_up(&self) -> Result<(), String> {
-        self.render(NdfMethod::Pndf, 1, REF_SEED + 1).map(|_| ())
+        self.render(NdfMethod::Pndf, 1, REF_SEED + 1)?;
+        for m in MODELS.iter().filter(|m| m.ndf == NdfMethod::Pndf && m.step != self.opts.step) {
+            self.render_model(m, 1, REF_SEED + 1)?;
+        }
+        Ok(())
     }
 }
 
@@ -304,15 +323,15 @@ fn sweep(
     log(&format!("images: {name}: reference ({} spp classic) in {ref_seconds:.1} s", cfg.image_ref_spp));
     write_png(cfg, &format!("{name}-reference"), &reference, log)?;
     let mut rows: Vec<ImageRow> = Vec::new();
-    for ndf in NDFS {
+    for model in &MODELS {
         for &spp in &cfg.image_spps {
-            let (film, stats, seconds) = r.render(ndf, spp, SEED)?;
-            if ndf == NdfMethod::Pndf && cfg.image_spps.last() == Some(&spp) {
-                write_png(cfg, &format!("{name}-pndf"), &film, log)?;
+            let (film, stats, seconds) = r.render_model(model, spp, SEED)?;
+            if model.ndf != NdfMethod::Smooth && cfg.image_spps.last() == Some(&spp) {
+                write_png(cfg, &format!("{name}-{}", model.name), &film, log)?;
             }
             rows.push(ImageRow {
                 scene: name.to_string(),
-                ndf: ndf_name(ndf).to_string(),
+                ndf: model.name.to_string(),
                 spp,
                 seconds,
                 rmse: rmse(&film, &reference),
@@ -321,7 +340,7 @@ fn sweep(
                 seconds_over_smooth: 0.0,
                 mean_ratio: mean_luminance(&film) / mean_luminance(&reference).max(1e-12),
             });
-            log(&format!("images: {name}: {} {spp} spp: {seconds:.2} s", ndf_name(ndf)));
+            log(&format!("images: {name}: {} {spp} spp: {seconds:.2} s", model.name));
         }
     }
     let smooth: Vec<(u32, f64)> = rows.iter().filter(|x| x.ndf == "smooth").map(|x| (x.spp, x.seconds)).collect();
@@ -331,8 +350,8 @@ fn sweep(
     }
     let best = rows.iter().filter(|x| x.ndf != "smooth").map(|x| x.rmse).fold(f64::INFINITY, f64::min);
     let rmse_threshold = THRESHOLD_FACTOR * best;
-    let seconds_to_threshold = NDFS.map(|n| {
-        let pts: Vec<(f64, f64)> = rows.iter().filter(|x| x.ndf == ndf_name(n)).map(|x| (x.seconds, x.rmse)).collect();
+    let seconds_to_threshold = MODELS.map(|m| {
+        let pts: Vec<(f64, f64)> = rows.iter().filter(|x| x.ndf == m.name).map(|x| (x.seconds, x.rmse)).collect();
         time_to_rmse(&pts, rmse_threshold)
     });
     let ratios = rows.iter().filter(|x| x.ndf == "pndf").map(|x| x.seconds_over_smooth);
@@ -398,7 +417,7 @@ fn stability_case(
 }
 
 /// Runs the image group: the demo and every generated quad of [`quad_scenes`] (error versus time
-/// for every model of [`NDFS`] at every spp of `cfg.image_spps`), then every case of
+/// for every model of [`MODELS`] at every spp of `cfg.image_spps`), then every case of
 /// [`stability_cases`]. Scenes and maps are written to a temporary directory, mixtures are baked
 /// into a temporary cache.
 pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<ImageResults, String> {

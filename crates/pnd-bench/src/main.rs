@@ -57,13 +57,14 @@ enum Cmd {
     Bake,
     /// Sub-texel and grazing-angle query error; non-finite counts.
     Stability,
-    /// Render RMSE vs time (classic, pndf, smooth) on the demo and one quad per `gen` kind;
-    /// grazing and sub-texel images.
+    /// Render RMSE vs time (classic, pndf, pndf-h1, smooth) on the demo and one quad per `gen`
+    /// kind; grazing and sub-texel images.
     ///
     /// Every scene (the demo, and one generated quad per `gen` kind, see `pnd_bench::scenes`) is
-    /// rendered with classic, pndf and smooth at each spp and compared with a high-spp classic
-    /// render (another seed), which converges to the pixel footprint's P-NDF image. The summary
-    /// gives the seconds each model needs to reach 1.5× the best classic or pndf RMSE and the
+    /// rendered with classic, pndf (mixtures baked at the renderer's default step 0.5), pndf-h1
+    /// (step 1) and smooth at each spp and compared with a high-spp classic render (another
+    /// seed), which converges to the pixel footprint's P-NDF image. The summary gives the seconds
+    /// each model needs to reach 1.5× the best glinty RMSE and the
     /// pndf/smooth time ratio at equal spp. The stability cases render the bumps quad at 80°, 85°
     /// and 89° from the normal and at 0.25 texel per pixel, classic and pndf at equal spp and
     /// classic at about pndf's time. Writes images.csv, images_summary.csv, images_stability.csv,

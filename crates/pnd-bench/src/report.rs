@@ -86,7 +86,7 @@ fn reached(t: Option<f64>) -> String {
 
 impl Csv for ImageSummary {
     const HEADER: &'static str = "scene,setup,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,rmse_threshold,\
-                                  classic_seconds_to_threshold,pndf_seconds_to_threshold,smooth_seconds_to_threshold,\
+                                  classic_seconds_to_threshold,pndf_seconds_to_threshold,pndf-h1_seconds_to_threshold,smooth_seconds_to_threshold,\
                                   pndf_over_smooth_min,pndf_over_smooth_max";
     fn fields(&self) -> String {
         let t: Vec<String> = self.seconds_to_threshold.iter().map(|t| reached(*t)).collect();
@@ -331,17 +331,17 @@ fn image_tables(t: &mut String, res: &ImageResults) {
             r.scene, r.ndf, r.spp, r.seconds, r.rmse, r.nonfinite, r.fireflies, r.seconds_over_smooth, r.mean_ratio
         );
     }
-    let _ = writeln!(t, "\nseconds to reach the RMSE threshold ({}× the best classic or pndf RMSE)", images::THRESHOLD_FACTOR);
+    let _ = writeln!(t, "\nseconds to reach the RMSE threshold ({}× the best RMSE of a glinty model)", images::THRESHOLD_FACTOR);
     let _ = writeln!(
         t,
-        "{:<10} {:>8} {:>9} {:>9} {:>10} {:>12} {:>12} {:>12} {:>14}",
-        "scene", "ref spp", "ref s", "ref mean", "threshold", "classic s", "pndf s", "smooth s", "pndf/smooth"
+        "{:<10} {:>8} {:>9} {:>9} {:>10} {:>12} {:>12} {:>12} {:>12} {:>14}",
+        "scene", "ref spp", "ref s", "ref mean", "threshold", "classic s", "pndf s", "pndf-h1 s", "smooth s", "pndf/smooth"
     );
     for s in &res.summaries {
-        let [classic, pndf, smooth] = s.seconds_to_threshold.map(reached);
+        let [classic, pndf, pndf_h1, smooth] = s.seconds_to_threshold.map(reached);
         let _ = writeln!(
             t,
-            "{:<10} {:>8} {:>9.1} {:>9.4} {:>10.5} {:>12} {:>12} {:>12} {:>6.1}–{:<6.1}",
+            "{:<10} {:>8} {:>9.1} {:>9.4} {:>10.5} {:>12} {:>12} {:>12} {:>12} {:>6.1}–{:<6.1}",
             s.scene,
             s.ref_spp,
             s.ref_seconds,
@@ -349,6 +349,7 @@ fn image_tables(t: &mut String, res: &ImageResults) {
             s.rmse_threshold,
             classic,
             pndf,
+            pndf_h1,
             smooth,
             s.pndf_over_smooth.0,
             s.pndf_over_smooth.1

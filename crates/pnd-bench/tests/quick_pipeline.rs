@@ -101,9 +101,9 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
     assert_eq!(scene_names.len(), 1 + cfg.kinds.len());
     let mut want = BTreeSet::new();
     for sc in &scene_names {
-        for ndf in images::NDFS {
+        for m in images::MODELS {
             for spp in &cfg.image_spps {
-                want.insert((sc.clone(), images::ndf_name(ndf).to_string(), spp.to_string()));
+                want.insert((sc.clone(), m.name.to_string(), spp.to_string()));
             }
         }
     }
@@ -129,14 +129,17 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
     for r in &rows {
         assert_eq!(r[col(&h, "ref_ndf")], "classic");
         assert_eq!(r[col(&h, "ref_spp")], cfg.image_ref_spp.to_string());
-        for ndf in images::NDFS {
-            let v = &r[col(&h, &format!("{}_seconds_to_threshold", images::ndf_name(ndf)))];
+        for m in images::MODELS {
+            let v = &r[col(&h, &format!("{}_seconds_to_threshold", m.name))];
             assert!(v == "not reached" || v.parse::<f64>().is_ok_and(|t| t.is_finite() && t >= 0.0), "{v:?} in {r:?}");
         }
-        // The threshold is above the best glinty RMSE, so classic or pndf reaches it.
+        // The threshold is above the best glinty RMSE, so some glinty model reaches it.
         assert!(
-            r[col(&h, "classic_seconds_to_threshold")] != "not reached"
-                || r[col(&h, "pndf_seconds_to_threshold")] != "not reached"
+            images::MODELS
+                .iter()
+                .filter(|m| m.name != "smooth")
+                .any(|m| r[col(&h, &format!("{}_seconds_to_threshold", m.name))] != "not reached"),
+            "{r:?}"
         );
     }
 
@@ -170,7 +173,7 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
     }
 
     let mut panels: Vec<&str> = scene_names.iter().map(String::as_str).collect();
-    panels.extend(["pndf", "classic", "smooth"]);
+    panels.extend(images::MODELS.iter().map(|m| m.name));
     assert_svg(&dir.path().join("images.svg"), &panels);
     assert_svg(&dir.path().join("images_stability.svg"), &["grazing", "subtexel", "classic-equal-time", "pndf"]);
 }
