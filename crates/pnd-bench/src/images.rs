@@ -82,6 +82,9 @@ pub struct ImageSummary {
     pub ref_seconds: f64,
     /// Mean luminance of the reference (the scale of the RMSE).
     pub ref_mean: f64,
+    /// Fireflies of the reference itself: isolated bright pixels a converged glint image has, the
+    /// baseline of the per-render counts.
+    pub ref_fireflies: u64,
     /// [`THRESHOLD_FACTOR`] × the smallest RMSE of a glinty model.
     pub rmse_threshold: f64,
     /// Seconds to reach the threshold per model of [`MODELS`] (log-log interpolation between the
@@ -362,6 +365,7 @@ fn sweep(
         ref_spp: cfg.image_ref_spp,
         ref_seconds,
         ref_mean: mean_luminance(&reference),
+        ref_fireflies: fireflies(&reference),
         rmse_threshold,
         seconds_to_threshold,
         pndf_over_smooth,

@@ -85,18 +85,19 @@ fn reached(t: Option<f64>) -> String {
 }
 
 impl Csv for ImageSummary {
-    const HEADER: &'static str = "scene,setup,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,rmse_threshold,\
+    const HEADER: &'static str = "scene,setup,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,ref_fireflies,rmse_threshold,\
                                   classic_seconds_to_threshold,pndf_seconds_to_threshold,pndf-h1_seconds_to_threshold,smooth_seconds_to_threshold,\
                                   pndf_over_smooth_min,pndf_over_smooth_max";
     fn fields(&self) -> String {
         let t: Vec<String> = self.seconds_to_threshold.iter().map(|t| reached(*t)).collect();
         format!(
-            "{},{},classic,{},{:.3},{:.6},{:.6},{},{:.2},{:.2}",
+            "{},{},classic,{},{:.3},{:.6},{},{:.6},{},{:.2},{:.2}",
             self.scene,
             self.setup,
             self.ref_spp,
             self.ref_seconds,
             self.ref_mean,
+            self.ref_fireflies,
             self.rmse_threshold,
             t.join(","),
             self.pndf_over_smooth.0,
@@ -334,18 +335,29 @@ fn image_tables(t: &mut String, res: &ImageResults) {
     let _ = writeln!(t, "\nseconds to reach the RMSE threshold ({}× the best RMSE of a glinty model)", images::THRESHOLD_FACTOR);
     let _ = writeln!(
         t,
-        "{:<10} {:>8} {:>9} {:>9} {:>10} {:>12} {:>12} {:>12} {:>12} {:>14}",
-        "scene", "ref spp", "ref s", "ref mean", "threshold", "classic s", "pndf s", "pndf-h1 s", "smooth s", "pndf/smooth"
+        "{:<10} {:>8} {:>9} {:>9} {:>7} {:>10} {:>12} {:>12} {:>12} {:>12} {:>14}",
+        "scene",
+        "ref spp",
+        "ref s",
+        "ref mean",
+        "ref ff",
+        "threshold",
+        "classic s",
+        "pndf s",
+        "pndf-h1 s",
+        "smooth s",
+        "pndf/smooth"
     );
     for s in &res.summaries {
         let [classic, pndf, pndf_h1, smooth] = s.seconds_to_threshold.map(reached);
         let _ = writeln!(
             t,
-            "{:<10} {:>8} {:>9.1} {:>9.4} {:>10.5} {:>12} {:>12} {:>12} {:>12} {:>6.1}–{:<6.1}",
+            "{:<10} {:>8} {:>9.1} {:>9.4} {:>7} {:>10.5} {:>12} {:>12} {:>12} {:>12} {:>6.1}–{:<6.1}",
             s.scene,
             s.ref_spp,
             s.ref_seconds,
             s.ref_mean,
+            s.ref_fireflies,
             s.rmse_threshold,
             classic,
             pndf,

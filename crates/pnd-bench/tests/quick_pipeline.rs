@@ -124,7 +124,7 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
     assert_finite(
         &h,
         &rows,
-        &["ref_seconds", "ref_mean_luminance", "rmse_threshold", "pndf_over_smooth_min", "pndf_over_smooth_max"],
+        &["ref_seconds", "ref_mean_luminance", "ref_fireflies", "rmse_threshold", "pndf_over_smooth_min", "pndf_over_smooth_max"],
     );
     for r in &rows {
         assert_eq!(r[col(&h, "ref_ndf")], "classic");
