@@ -55,7 +55,8 @@ pub struct Config {
     pub image_stability_spp: u32,
     /// Samples per pixel of the `classic` reference of each image stability case.
     pub image_stability_ref_spp: u32,
-    /// Where to write PNGs of each image scene's reference and longest `pndf` render (none: no PNGs).
+    /// Where to write PNGs of each image scene's reference and the longest render of each glinty
+    /// model (none: no PNGs).
     pub image_png_dir: Option<std::path::PathBuf>,
     pub seed: u64,
 }

@@ -29,8 +29,8 @@ struct Cli {
     /// Override the map sides of the bake group (comma separated).
     #[arg(long, global = true, value_delimiter = ',')]
     bake_sizes: Option<Vec<u32>>,
-    /// Image group: also write each scene's reference and its longest `pndf` render as PNG files
-    /// into this directory (to check the scenes by eye).
+    /// Image group: also write each scene's reference and the longest render of each glinty model
+    /// (classic, pndf, pndf-h1) as PNG files into this directory (to check the scenes by eye).
     #[arg(long, global = true, value_name = "DIR")]
     png: Option<PathBuf>,
     /// Override the image size of the image group (WIDTHxHEIGHT, e.g. 128x96).
