@@ -147,6 +147,11 @@ pub struct RenderArgs {
     /// glints under large footprints; 0 = pnd-query's rule).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub pndf_level_bias: f32,
+    /// Gather the P-NDF's candidate list at every camera sample instead of once per pixel (the
+    /// camera samples of a pixel share the pixel's footprint, so by default they share its list;
+    /// this flag is for comparison and costs one BVH traversal per sample).
+    #[arg(long)]
+    pub no_pndf_pixel_reuse: bool,
     /// Bake (or find) the mixtures of the microstructure materials, report them and exit.
     #[arg(long)]
     pub bake_only: bool,
@@ -250,6 +255,7 @@ impl RenderArgs {
                 ShadingNormalArg::Geometric => ShadingNormal::Geometric,
             },
             pndf_level_bias: self.pndf_level_bias,
+            pndf_pixel_reuse: !self.no_pndf_pixel_reuse,
         })
     }
 }
@@ -372,6 +378,15 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
             stats.rays,
             stats.rays as f64 / secs.max(1e-9) / 1e6
         );
+        let lookups = stats.pndf_camera_gathers + stats.pndf_camera_reuses;
+        if lookups > 0 {
+            eprintln!(
+                "frame {frame}: camera-vertex P-NDF candidate lists: {} gathered, {} reused from the pixel's first sample ({:.1}%)",
+                stats.pndf_camera_gathers,
+                stats.pndf_camera_reuses,
+                100.0 * stats.pndf_camera_reuses as f64 / lookups as f64
+            );
+        }
     }
     Ok(())
 }

@@ -18,6 +18,7 @@ use crate::film::Film;
 use crate::geometry::{Ray, offset_origin, power_heuristic};
 use crate::light::{LightSet, SphereLight};
 use crate::material::SceneMaterial;
+use crate::microstructure::PixelNdfCache;
 use crate::microstructure::{Microstructure, NdfMethod, ShadingNormal};
 use crate::sampler::{PixelPattern, SampleStream, pixel_offset};
 use crate::scene::{Material, Mesh, Scene};
@@ -67,6 +68,9 @@ pub struct RenderSettings {
     /// Octaves added to pnd-query's level choice for P-NDF queries (`--pndf-level-bias`;
     /// positive = coarser levels, fewer elements per query).
     pub pndf_level_bias: f32,
+    /// The camera samples of a pixel share one P-NDF candidate list when their footprints match
+    /// (`--no-pndf-pixel-reuse` turns it off; [`crate::microstructure::PixelNdfCache`]).
+    pub pndf_pixel_reuse: bool,
 }
 
 /// How camera samples are spread around the pixel centre; their distribution is the pixel
@@ -159,6 +163,7 @@ impl Default for RenderSettings {
             filter: PixelFilter::Box,
             ndf: NdfMethod::Pndf,
             shading_normal: ShadingNormal::Geometric,
+            pndf_pixel_reuse: true,
             pndf_level_bias: 0.0,
         }
     }
@@ -172,6 +177,10 @@ pub struct RenderStats {
     pub rays: u64,
     /// Samples whose radiance was not finite (dropped; a correct renderer reports 0).
     pub nonfinite_samples: u64,
+    /// Camera-vertex P-NDF candidate lists gathered (one BVH traversal each) and reused from an
+    /// earlier sample of the same pixel.
+    pub pndf_camera_gathers: u64,
+    pub pndf_camera_reuses: u64,
 }
 
 /// The scene at one frame, ready to trace: posed meshes, BVH, lights and camera.
@@ -285,6 +294,8 @@ fn cosine_weight(n: Vec3, m: Option<Vec3>, wo: Vec3, wi: Vec3) -> f32 {
 struct Counters {
     rays: u64,
     nonfinite: u64,
+    /// This pixel's camera-vertex P-NDF list and the lists gathered and reused so far.
+    pixel_ndf: PixelNdfCache,
 }
 
 /// The path tracer over a posed scene.
@@ -376,7 +387,14 @@ impl<'a> Integrator<'a> {
             // Microstructure materials: the camera vertex's footprint is centred on the pixel
             // centre; later vertices use their (widened) differentials as they are.
             let (bsdf, cos_normal) = match micro {
-                Some(m) => m.bsdf(material, &si, self.settings, (depth == 0).then_some(film_offset), &self.ctx),
+                Some(m) => m.bsdf_cached(
+                    material,
+                    &si,
+                    self.settings,
+                    (depth == 0).then_some(film_offset),
+                    &self.ctx,
+                    Some(&mut c.pixel_ndf),
+                ),
                 None => (Bsdf::at(material, &si, &self.ctx), None),
             };
             if bsdf.is_black() {
@@ -443,6 +461,7 @@ impl<'a> Integrator<'a> {
     fn render_pixel(&self, x: u32, y: u32, c: &mut Counters) -> Vec3 {
         let s = self.settings;
         let mut sum = Vec3::ZERO;
+        c.pixel_ndf.clear();
         for i in 0..s.spp {
             let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
             let off = s.filter.offset(u);
@@ -472,10 +491,11 @@ impl<'a> Integrator<'a> {
         let tiles: Vec<(u32, u32)> = (0..h.div_ceil(ts)).flat_map(|ty| (0..w.div_ceil(ts)).map(move |tx| (tx, ty))).collect();
         let rays = AtomicU64::new(0);
         let nonfinite = AtomicU64::new(0);
+        let (gathers, reuses) = (AtomicU64::new(0), AtomicU64::new(0));
         let done: Vec<(u32, u32, Vec<Vec3>)> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
-                let mut c = Counters { rays: 0, nonfinite: 0 };
+                let mut c = Counters { rays: 0, nonfinite: 0, pixel_ndf: PixelNdfCache::default() };
                 let (x0, y0) = (tx * ts, ty * ts);
                 let (x1, y1) = ((x0 + ts).min(w), (y0 + ts).min(h));
                 let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
@@ -486,6 +506,8 @@ impl<'a> Integrator<'a> {
                 }
                 rays.fetch_add(c.rays, Ordering::Relaxed);
                 nonfinite.fetch_add(c.nonfinite, Ordering::Relaxed);
+                gathers.fetch_add(c.pixel_ndf.gathered, Ordering::Relaxed);
+                reuses.fetch_add(c.pixel_ndf.reused, Ordering::Relaxed);
                 progress(px.len() as u64);
                 (tx, ty, px)
             })
@@ -503,6 +525,8 @@ impl<'a> Integrator<'a> {
             samples: w as u64 * h as u64 * s.spp as u64,
             rays: rays.into_inner(),
             nonfinite_samples: nonfinite.into_inner(),
+            pndf_camera_gathers: gathers.into_inner(),
+            pndf_camera_reuses: reuses.into_inner(),
         };
         (film, stats)
     }

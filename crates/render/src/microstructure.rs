@@ -16,13 +16,14 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::Arc;
 use std::time::Instant;
 
 use glam::{Mat2, Vec2, Vec3};
 use pnd_build::{BakeParams, LevelSelection, NoProgress, NormalMap};
 use pnd_format::{Mixture, WriteOptions};
-use pnd_query::{Footprint, LEVEL_C, MixtureView, QueryOptions};
+use pnd_query::{Footprint, FootprintNdf, LEVEL_C, MixtureView, QueryOptions};
 
 use crate::bsdf::{Bsdf, ShadingContext};
 use crate::film::Film;
@@ -209,6 +210,20 @@ impl Microstructure {
         film_offset: Option<Vec2>,
         ctx: &ShadingContext,
     ) -> (Bsdf, Option<Vec3>) {
+        self.bsdf_cached(material, si, settings, film_offset, ctx, None)
+    }
+
+    /// As [`Microstructure::bsdf`]; a camera vertex (`film_offset` given) whose footprint matches
+    /// the one `cache` holds for this pixel reads that candidate list instead of gathering its own.
+    pub fn bsdf_cached(
+        &self,
+        material: &SceneMaterial,
+        si: &SurfaceInteraction,
+        settings: &RenderSettings,
+        film_offset: Option<Vec2>,
+        ctx: &ShadingContext,
+        cache: Option<&mut PixelNdfCache>,
+    ) -> (Bsdf, Option<Vec3>) {
         let (method, shading_normal, sigma_f) = (settings.ndf, settings.shading_normal, settings.filter.sigma());
         let options = QueryOptions { level_bias: settings.pndf_level_bias, ..QueryOptions::default() };
         let tf = self.texture_frame(si);
@@ -233,22 +248,35 @@ impl Microstructure {
             }
             NdfMethod::Pndf => {
                 let fp = self.footprint(&tf, si, film_offset, sigma_f);
-                let q = self
-                    .view
-                    .query(&fp, &options)
-                    .or_else(|_| self.view.query(&Footprint { center: Vec2::ZERO, cov: [4.0, 0.0, 4.0] }, &options));
-                match q {
-                    Ok(q) => {
+                let mut cache = cache.filter(|_| film_offset.is_some() && settings.pndf_pixel_reuse);
+                let hit = cache.as_deref_mut().and_then(|c| c.lookup(si.material, &fp, self.view.width, self.view.height));
+                let p = match hit {
+                    Some(ndf) => Some(Pndf::shared(ndf, tf.flip_y, masking)),
+                    None => {
+                        let q = self
+                            .view
+                            .query(&fp, &options)
+                            .or_else(|_| self.view.query(&Footprint { center: Vec2::ZERO, cov: [4.0, 0.0, 4.0] }, &options));
                         // One traversal gathers the candidates every eval and sample reads, with
                         // Z and the mixture's mean normal.
-                        let p = Pndf::new(&q, tf.flip_y, masking);
+                        q.ok().map(|q| {
+                            let p = Pndf::new(&q, tf.flip_y, masking);
+                            if let Some(c) = cache {
+                                c.store(si.material, fp, Rc::clone(&p.ndf));
+                            }
+                            p
+                        })
+                    }
+                };
+                match p {
+                    Some(p) => {
                         if shading_normal == ShadingNormal::Mixture {
                             let m = p.ndf.mean_normal();
                             cos_normal = Some(tf.frame.to_world(flip(Vec2::new(m.x, m.y))).normalize_or(tf.frame.n));
                         }
                         Ndf::Pndf(p)
                     }
-                    Err(_) => Ndf::Beckmann(masking),
+                    None => Ndf::Beckmann(masking),
                 }
             }
         };
@@ -256,6 +284,58 @@ impl Microstructure {
             s.ndf = ndf;
         }
         (bsdf, cos_normal.filter(|n| n.is_finite()))
+    }
+}
+
+/// Relative tolerance of [`PixelNdfCache`]: a camera vertex reuses the pixel's candidate list
+/// when its footprint centre is within this many footprint standard deviations (minor axis) of
+/// the stored one and every covariance entry within this fraction of the stored trace. The
+/// footprints of one pixel's camera samples are the pixel's footprint by construction
+/// ([`Microstructure::footprint`] moves each centre back to the pixel centre), so on a plane they
+/// agree to rounding and on curved surfaces to second order in the pixel offset.
+pub const PIXEL_REUSE_TOLERANCE: f32 = 0.05;
+
+/// The candidate list of one pixel's camera-vertex P-NDF, shared by the pixel's samples
+/// (`--no-pndf-pixel-reuse` turns it off). Reset per pixel, so images do not depend on the order
+/// in which threads take pixels.
+#[derive(Debug, Default)]
+pub struct PixelNdfCache {
+    entry: Option<(u32, Footprint, Rc<FootprintNdf>)>,
+    /// Candidate lists gathered (one traversal each) and reused.
+    pub gathered: u64,
+    pub reused: u64,
+}
+
+impl PixelNdfCache {
+    /// Forgets the stored list (the next pixel starts afresh); the counts are kept.
+    pub fn clear(&mut self) {
+        self.entry = None;
+    }
+
+    /// The stored list when `material` and `fp` match it within [`PIXEL_REUSE_TOLERANCE`] (the
+    /// map is `width × height` texels).
+    fn lookup(&mut self, material: u32, fp: &Footprint, width: u32, height: u32) -> Option<Rc<FootprintNdf>> {
+        let (m, stored, ndf) = self.entry.as_ref()?;
+        if *m != material {
+            return None;
+        }
+        let (w, h) = (width as f32, height as f32);
+        let tex = |c: [f32; 3]| [c[0] * w * w, c[1] * w * h, c[2] * h * h];
+        let (a, b) = (tex(stored.cov), tex(fp.cov));
+        let trace = a[0] + a[2];
+        let lambda_min = 0.5 * trace - (0.25 * (a[0] - a[2]).powi(2) + a[1] * a[1]).sqrt();
+        let d = (fp.center - stored.center) * Vec2::new(w, h);
+        let tol = PIXEL_REUSE_TOLERANCE;
+        let close =
+            d.length_squared() <= tol * tol * lambda_min.max(0.0) && a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= tol * trace);
+        let hit = close.then(|| Rc::clone(ndf));
+        self.reused += hit.is_some() as u64;
+        hit
+    }
+
+    fn store(&mut self, material: u32, fp: Footprint, ndf: Rc<FootprintNdf>) {
+        self.gathered += 1;
+        self.entry = Some((material, fp, ndf));
     }
 }
 

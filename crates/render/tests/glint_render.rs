@@ -298,3 +298,46 @@ fn bake_only_fills_the_cache_without_rendering() {
         assert!(!m.levels().is_empty());
     }
 }
+
+#[test]
+fn camera_samples_of_a_pixel_share_one_pndf_list_without_changing_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), "bumps_micro.png", Kind::Bumps, 128, 5);
+    let scene = glint_scene(&map);
+    let (spp, runs) = (16, 8);
+    let estimate = |reuse: bool| {
+        let mut films = Vec::new();
+        let (mut gathers, mut reuses) = (0, 0);
+        for seed in 0..runs {
+            let s = RenderSettings { max_depth: 1, pndf_pixel_reuse: reuse, ..settings(NdfMethod::Pndf, spp, 2000 + seed) };
+            let (film, stats, _) = render_frame(&scene, 0, &s, &cache(dir.path())).expect("render");
+            gathers += stats.pndf_camera_gathers;
+            reuses += stats.pndf_camera_reuses;
+            films.push(film);
+        }
+        let n = films[0].pixels.len();
+        let k = runs as f32;
+        let mean: Vec<Vec3> = (0..n).map(|i| films.iter().map(|f| f.pixels[i]).sum::<Vec3>() / k).collect();
+        let var: Vec<f32> = (0..n)
+            .map(|i| {
+                let m = luminance(mean[i]);
+                films.iter().map(|f| (luminance(f.pixels[i]) - m).powi(2)).sum::<f32>() / (k - 1.0) / k
+            })
+            .collect();
+        ((mean, var), gathers, reuses)
+    };
+    let (shared, gathers, reuses) = estimate(true);
+    let (own, own_gathers, own_reuses) = estimate(false);
+    // Every camera sample of a pixel on the plate sees the same footprint, so all but the
+    // first of the pixel's samples reuse its list: a share of (spp − 1)/spp of the lookups.
+    let share = reuses as f64 / (gathers + reuses).max(1) as f64;
+    assert!(gathers > 0 && share >= 0.9 * (spp - 1) as f64 / spp as f64, "{gathers} gathered, {reuses} reused");
+    assert_eq!((own_gathers, own_reuses), (0, 0), "reuse off keeps no list");
+    let (rmse, bound, rel) = compare(&shared, &own);
+    eprintln!(
+        "pixel-shared vs per-sample P-NDF lists: RMSE {rmse:.5} (noise bound {bound:.5}), mean {rel:.4}; {reuses} of {} lookups reused",
+        gathers + reuses
+    );
+    assert!(rel < 0.02, "means differ by {rel}");
+    assert!(rmse <= bound, "per-pixel differences exceed the noise: RMSE {rmse} > {bound}");
+}

@@ -12,6 +12,7 @@
 //! `pdf(ωi) = pdf_s(s) · cos θh / (4 |ωo·h|)`.
 
 use std::cell::RefCell;
+use std::rc::Rc;
 
 use glam::{Vec2, Vec3};
 use pnd_query::{FootprintNdf, Query, QueryStats};
@@ -26,6 +27,8 @@ const POOL_SIZE: usize = 4;
 
 thread_local! {
     static POOL: RefCell<Vec<FootprintNdf>> = const { RefCell::new(Vec::new()) };
+    /// An empty list a dropped [`Pndf`] swaps in for its own (no allocation).
+    static EMPTY: Rc<FootprintNdf> = Rc::new(FootprintNdf::default());
 }
 
 /// A footprint P-NDF in the local frame.
@@ -42,8 +45,8 @@ thread_local! {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pndf {
     /// The footprint's P-NDF as its list of candidate elements, with `Z = ∫ D_P ds` and the mean
-    /// normal.
-    pub ndf: FootprintNdf,
+    /// normal; shared by the camera samples of one pixel ([`crate::microstructure::PixelNdfCache`]).
+    pub ndf: Rc<FootprintNdf>,
     /// True when the local y axis points along the texture's −v (mirrored UV mapping).
     pub flip_y: bool,
     pub masking: Beckmann,
@@ -55,6 +58,11 @@ impl Pndf {
     pub fn new(query: &Query<'_, '_>, flip_y: bool, masking: Beckmann) -> Self {
         let mut ndf = POOL.try_with(|p| p.borrow_mut().pop()).ok().flatten().unwrap_or_default();
         query.footprint_ndf_into(&mut ndf, &mut QueryStats::default());
+        Pndf { ndf: Rc::new(ndf), flip_y, masking }
+    }
+
+    /// A P-NDF reading a candidate list gathered earlier (the same footprint).
+    pub fn shared(ndf: Rc<FootprintNdf>, flip_y: bool, masking: Beckmann) -> Self {
         Pndf { ndf, flip_y, masking }
     }
 
@@ -107,9 +115,10 @@ impl Pndf {
 }
 
 impl Drop for Pndf {
-    /// Returns the candidate buffer to this thread's pool.
+    /// Returns the candidate buffer to this thread's pool when no other P-NDF shares it.
     fn drop(&mut self) {
-        let ndf = std::mem::take(&mut self.ndf);
+        let Ok(empty) = EMPTY.try_with(Rc::clone) else { return };
+        let Ok(ndf) = Rc::try_unwrap(std::mem::replace(&mut self.ndf, empty)) else { return };
         let _ = POOL.try_with(|p| {
             let mut p = p.borrow_mut();
             if p.len() < POOL_SIZE {
