@@ -288,8 +288,8 @@ impl Microstructure {
 }
 
 /// Relative tolerance of [`PixelNdfCache`]: a camera vertex reuses the pixel's candidate list
-/// when its footprint centre is within this many footprint standard deviations (minor axis) of
-/// the stored one and every covariance entry within this fraction of the stored trace. The
+/// when its footprint centre is within this Mahalanobis distance of the stored one (in the stored
+/// footprint's covariance) and every covariance entry within this fraction of the stored trace. The
 /// footprints of one pixel's camera samples are the pixel's footprint by construction
 /// ([`Microstructure::footprint`] moves each centre back to the pixel centre), so on a plane they
 /// agree to rounding and on curved surfaces to second order in the pixel offset.
@@ -323,11 +323,12 @@ impl PixelNdfCache {
         let tex = |c: [f32; 3]| [c[0] * w * w, c[1] * w * h, c[2] * h * h];
         let (a, b) = (tex(stored.cov), tex(fp.cov));
         let trace = a[0] + a[2];
-        let lambda_min = 0.5 * trace - (0.25 * (a[0] - a[2]).powi(2) + a[1] * a[1]).sqrt();
+        let det = a[0] * a[2] - a[1] * a[1];
+        // Mahalanobis distance of the centres in the stored footprint: dᵀ Σ⁻¹ d by the adjugate.
         let d = (fp.center - stored.center) * Vec2::new(w, h);
+        let m2 = (a[2] * d.x * d.x - 2.0 * a[1] * d.x * d.y + a[0] * d.y * d.y) / det;
         let tol = PIXEL_REUSE_TOLERANCE;
-        let close =
-            d.length_squared() <= tol * tol * lambda_min.max(0.0) && a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= tol * trace);
+        let close = det > 0.0 && m2 <= tol * tol && a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= tol * trace);
         let hit = close.then(|| Rc::clone(ndf));
         self.reused += hit.is_some() as u64;
         hit
