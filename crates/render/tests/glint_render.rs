@@ -171,14 +171,20 @@ fn glint_scene(map: &Path) -> Scene {
 
 /// Per-pixel mean and variance of the mean over `runs` independent renders (different seeds).
 fn mean_and_variance(scene: &Scene, dir: &Path, ndf: NdfMethod, spp: u32, runs: u64) -> (Vec<Vec3>, Vec<f32>) {
-    let mut films = Vec::new();
-    for seed in 0..runs {
-        let mut s = settings(ndf, spp, 1000 + seed);
-        s.max_depth = 1;
-        films.push(render_frame(scene, 0, &s, &cache(dir)).expect("render").0);
-    }
+    let films: Vec<Film> = (0..runs)
+        .map(|seed| {
+            let s = RenderSettings { max_depth: 1, ..settings(ndf, spp, 1000 + seed) };
+            render_frame(scene, 0, &s, &cache(dir)).expect("render").0
+        })
+        .collect();
+    pixel_mean_and_variance(&films)
+}
+
+/// Per-pixel mean of `films` and the variance of that mean (luminance), from the spread of the
+/// runs.
+fn pixel_mean_and_variance(films: &[Film]) -> (Vec<Vec3>, Vec<f32>) {
     let n = films[0].pixels.len();
-    let k = runs as f32;
+    let k = films.len() as f32;
     let mean: Vec<Vec3> = (0..n).map(|i| films.iter().map(|f| f.pixels[i]).sum::<Vec3>() / k).collect();
     let var: Vec<f32> = (0..n)
         .map(|i| {
@@ -315,16 +321,7 @@ fn camera_samples_of_a_pixel_share_one_pndf_list_without_changing_the_image() {
             reuses += stats.pndf_camera_reuses;
             films.push(film);
         }
-        let n = films[0].pixels.len();
-        let k = runs as f32;
-        let mean: Vec<Vec3> = (0..n).map(|i| films.iter().map(|f| f.pixels[i]).sum::<Vec3>() / k).collect();
-        let var: Vec<f32> = (0..n)
-            .map(|i| {
-                let m = luminance(mean[i]);
-                films.iter().map(|f| (luminance(f.pixels[i]) - m).powi(2)).sum::<f32>() / (k - 1.0) / k
-            })
-            .collect();
-        ((mean, var), gathers, reuses)
+        (pixel_mean_and_variance(&films), gathers, reuses)
     };
     let (shared, gathers, reuses) = estimate(true);
     let (own, own_gathers, own_reuses) = estimate(false);
