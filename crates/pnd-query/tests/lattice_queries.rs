@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Lattice, Uniforms, chi2_pvalue, integrate};
+use common::{Lattice, Uniforms, integrate, sampler_chi2_pvalue};
 use glam::Vec2;
 use pnd_format::WrapMode;
 use pnd_query::{Footprint, QueryOptions};
@@ -106,36 +106,8 @@ fn sample_matches_pdf_by_chi_square() {
     for (sigma, c) in cases {
         let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
         let q = v.query(&fp, &QueryOptions::default()).expect("query");
-        let mut observed = vec![0.0f64; cells * cells + 1];
-        for _ in 0..samples {
-            let cell = match q.sample(rng.next(), rng.next(), rng.next()) {
-                Some((s, _)) => {
-                    let i = ((s.x + r) / (2.0 * r) * cells as f32).floor();
-                    let j = ((s.y + r) / (2.0 * r) * cells as f32).floor();
-                    if (0.0..cells as f32).contains(&i) && (0.0..cells as f32).contains(&j) {
-                        j as usize * cells + i as usize
-                    } else {
-                        cells * cells
-                    }
-                }
-                None => cells * cells,
-            };
-            observed[cell] += 1.0;
-        }
-        let h = 2.0 * r / cells as f32;
         let z = q.total_weight();
-        let mut expected = vec![0.0f64; cells * cells + 1];
-        let mut inside = 0.0;
-        for j in 0..cells {
-            for i in 0..cells {
-                let cc = [-r + (i as f32 + 0.5) * h, -r + (j as f32 + 0.5) * h];
-                let p = integrate(cc, 0.5 * h, 4, |s| q.eval(Vec2::from(s)) / z);
-                expected[j * cells + i] = p * samples as f64;
-                inside += p;
-            }
-        }
-        expected[cells * cells] = (1.0 - inside).max(0.0) * samples as f64;
-        let p = chi2_pvalue(&observed, &expected);
+        let p = sampler_chi2_pvalue(&mut rng, cells, r, samples, |a, b, c| q.sample(a, b, c).map(|x| x.0), |s| q.eval(s) / z);
         assert!(p > alpha, "σ = {sigma} at {c:?}: chi-square p-value {p} < {alpha}");
     }
 }

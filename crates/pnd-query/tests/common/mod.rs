@@ -198,6 +198,50 @@ pub fn chi2_pvalue(observed: &[f64], expected: &[f64]) -> f64 {
     gamma_q((dof.saturating_sub(1)) as f64 / 2.0, chi2 / 2.0)
 }
 
+/// Chi-square goodness of fit of a sampler of `s` against its density (Mitsuba 3's
+/// ChiSquareTest): `cells × cells` cells over `[−r, r]²` plus one cell for everything outside
+/// (and failed draws), expected counts from integrating `pdf` per cell (4×4 midpoints). Returns
+/// the p-value of `samples` draws of `sample(u1, u2, u3)`.
+pub fn sampler_chi2_pvalue(
+    rng: &mut Uniforms,
+    cells: usize,
+    r: f32,
+    samples: usize,
+    mut sample: impl FnMut(f32, f32, f32) -> Option<glam::Vec2>,
+    pdf: impl Fn(glam::Vec2) -> f32,
+) -> f64 {
+    let outside = cells * cells;
+    let mut observed = vec![0.0f64; outside + 1];
+    for _ in 0..samples {
+        let cell = match sample(rng.next(), rng.next(), rng.next()) {
+            Some(s) => {
+                let i = ((s.x + r) / (2.0 * r) * cells as f32).floor();
+                let j = ((s.y + r) / (2.0 * r) * cells as f32).floor();
+                if (0.0..cells as f32).contains(&i) && (0.0..cells as f32).contains(&j) {
+                    j as usize * cells + i as usize
+                } else {
+                    outside
+                }
+            }
+            None => outside,
+        };
+        observed[cell] += 1.0;
+    }
+    let h = 2.0 * r / cells as f32;
+    let mut expected = vec![0.0f64; outside + 1];
+    let mut inside = 0.0;
+    for j in 0..cells {
+        for i in 0..cells {
+            let cc = [-r + (i as f32 + 0.5) * h, -r + (j as f32 + 0.5) * h];
+            let p = integrate(cc, 0.5 * h, 4, |s| pdf(glam::Vec2::from(s)));
+            expected[j * cells + i] = p * samples as f64;
+            inside += p;
+        }
+    }
+    expected[outside] = (1.0 - inside).max(0.0) * samples as f64;
+    chi2_pvalue(&observed, &expected)
+}
+
 #[test]
 fn chi2_pvalue_matches_known_quantile() {
     // χ²(10 dof) has its 0.05 upper quantile at 18.307.
