@@ -387,14 +387,9 @@ impl<'a> Integrator<'a> {
             // Microstructure materials: the camera vertex's footprint is centred on the pixel
             // centre; later vertices use their (widened) differentials as they are.
             let (bsdf, cos_normal) = match micro {
-                Some(m) => m.bsdf_cached(
-                    material,
-                    &si,
-                    self.settings,
-                    (depth == 0).then_some(film_offset),
-                    &self.ctx,
-                    Some(&mut c.pixel_ndf),
-                ),
+                Some(m) => {
+                    m.bsdf(material, &si, self.settings, (depth == 0).then_some(film_offset), &self.ctx, Some(&mut c.pixel_ndf))
+                }
                 None => (Bsdf::at(material, &si, &self.ctx), None),
             };
             if bsdf.is_black() {

@@ -201,21 +201,10 @@ impl Microstructure {
     /// The BSDF of `material` at `si` with the specular lobe replaced by `method`'s distribution.
     /// Returns the BSDF and, for [`ShadingNormal::Mixture`], the world-space normal the cosine
     /// terms use.
-    /// The method, cosine normal, pixel filter and level bias come from `settings`.
+    /// The method, cosine normal, pixel filter and level bias come from `settings`. A camera
+    /// vertex (`film_offset` given) whose footprint matches the one `cache` holds for this pixel
+    /// reads that candidate list instead of gathering its own.
     pub fn bsdf(
-        &self,
-        material: &SceneMaterial,
-        si: &SurfaceInteraction,
-        settings: &RenderSettings,
-        film_offset: Option<Vec2>,
-        ctx: &ShadingContext,
-    ) -> (Bsdf, Option<Vec3>) {
-        self.bsdf_cached(material, si, settings, film_offset, ctx, None)
-    }
-
-    /// As [`Microstructure::bsdf`]; a camera vertex (`film_offset` given) whose footprint matches
-    /// the one `cache` holds for this pixel reads that candidate list instead of gathering its own.
-    pub fn bsdf_cached(
         &self,
         material: &SceneMaterial,
         si: &SurfaceInteraction,
