@@ -231,13 +231,18 @@ impl<'a> Renderer<'a> {
     /// (pixels of [`emitter_mask`] black), counters and seconds (including the cache lookup of
     /// the mixtures).
     fn render(&self, ndf: NdfMethod, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
-        self.render_model(&Model { name: "", ndf, step: self.opts.step }, spp, seed)
+        self.render_at_step(ndf, self.opts.step, spp, seed)
     }
 
     /// As [`Renderer::render`] with `model`'s method and mixture step.
     fn render_model(&self, model: &Model, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
-        let s = RenderSettings { spp, ndf: model.ndf, seed, ..self.base.clone() };
-        let opts = CacheOptions { step: model.step, ..self.opts.clone() };
+        self.render_at_step(model.ndf, model.step, spp, seed)
+    }
+
+    /// As [`Renderer::render`] from mixtures baked at level-0 step `step` (texels).
+    fn render_at_step(&self, ndf: NdfMethod, step: f32, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
+        let s = RenderSettings { spp, ndf, seed, ..self.base.clone() };
+        let opts = CacheOptions { step, ..self.opts.clone() };
         let t = Instant::now();
         let (film, stats, _) = render::microstructure::render_frame(&self.scene, self.scene.frames.first, &s, &opts)
             .map_err(|e| format!("{}: {e}", self.scene.source.display()))?;
