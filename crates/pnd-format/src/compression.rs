@@ -3,9 +3,8 @@
 use std::io::Read;
 use std::path::Path;
 
-use crate::error::Result;
+use crate::error::{Result, invalid};
 use crate::header::{Compression, SectionEntry};
-use crate::table::invalid;
 
 /// Output grows in steps of at most this many bytes, so a section that declares a huge `raw_len`
 /// but holds little data allocates only about twice what it actually decompresses to.

@@ -2,6 +2,8 @@
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::sym2::Sym2;
+
 /// One 4D Gaussian of the position-normal mixture, 52 bytes on disk (13 little-endian `f32`).
 ///
 /// The element's density over position `u` (UV units, `[0,1]²`) and projected normal `s` is
@@ -50,9 +52,41 @@ impl Element {
     /// `2π/√det Pu` and the conditional in s to `2π/τ`, so `c = w · √det Pu · τ / (4π²)`; for
     /// curved elements this is the paper's constant `h²/(4π² σh² σr²)`.
     pub fn from_weight(u: [f32; 2], s: [f32; 2], u_prec: [f32; 3], jacobian: [f32; 4], s_prec: f32, weight: f32) -> Self {
-        let det = (u_prec[0] as f64) * (u_prec[2] as f64) - (u_prec[1] as f64) * (u_prec[1] as f64);
+        let det = Sym2::<f64>::from(Sym2::from_array(u_prec)).det();
         let c = weight as f64 * det.max(0.0).sqrt() * s_prec as f64 / (4.0 * core::f64::consts::PI * core::f64::consts::PI);
         Element { u, s, u_prec, jacobian, s_prec, c: c as f32 }
+    }
+
+    /// The spatial precision `Pu`.
+    #[inline(always)]
+    pub fn u_precision(&self) -> Sym2<f32> {
+        Sym2::from_array(self.u_prec)
+    }
+
+    /// The spatial covariance `Σh = Pu⁻¹` in `f32` and `1/det Pu` (= `det Σh`): the form the
+    /// query's closed form and the renderer read.
+    #[inline(always)]
+    pub fn sigma_h_and_inv_det(&self) -> (Sym2<f32>, f32) {
+        let p = self.u_precision();
+        (p.inverse(), 1.0 / p.det())
+    }
+
+    /// The spatial covariance `Σh = Pu⁻¹` in `f32`.
+    #[inline(always)]
+    pub fn sigma_h(&self) -> Sym2<f32> {
+        self.u_precision().inverse()
+    }
+
+    /// The spatial covariance `Σh = Pu⁻¹` in `f64` (the baker's moments and boxes).
+    #[inline(always)]
+    pub fn sigma_h_f64(&self) -> Sym2<f64> {
+        Sym2::<f64>::from(self.u_precision()).inverse()
+    }
+
+    /// Row `k` of the Jacobian `J`: `(∂s_k/∂u, ∂s_k/∂v)`.
+    #[inline(always)]
+    pub fn jacobian_row(&self, k: usize) -> (f32, f32) {
+        (self.jacobian[2 * k], self.jacobian[2 * k + 1])
     }
 
     /// Total weight `∫∫ G du ds = 4π² c / (√det Pu · τ)` (inverse of [`Element::from_weight`]).
@@ -62,9 +96,9 @@ impl Element {
     }
 
     /// Determinant of the spatial precision block `Pu`, in f64.
+    #[inline(always)]
     pub fn u_prec_det(&self) -> f64 {
-        let p = self.u_prec;
-        (p[0] as f64) * (p[2] as f64) - (p[1] as f64) * (p[1] as f64)
+        Sym2::<f64>::from(self.u_precision()).det()
     }
 
     /// True when every field is finite, `Pu` and `τ` are positive definite and `c > 0`.

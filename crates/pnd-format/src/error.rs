@@ -1,6 +1,8 @@
 //! Typed errors that name the file, the section and the field.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use crate::atomic::TargetError;
 
 /// Everything that can go wrong reading or writing a `.pnd` file.
 #[derive(Debug, thiserror::Error)]
@@ -19,8 +21,17 @@ pub enum FormatError {
     Invalid { path: PathBuf, section: String, field: String, reason: String },
     #[error("{path}: {section}: checksum mismatch (stored {expected:#018x}, computed {found:#018x})")]
     Checksum { path: PathBuf, section: String, expected: u64, found: u64 },
-    #[error("{path}: cannot write: {reason}")]
-    Write { path: PathBuf, reason: String },
+    /// The metadata could not be encoded.
+    #[error("{path}: cannot encode the metadata: {source}")]
+    Encode { path: PathBuf, source: postcard::Error },
+    /// The target of a write is refused (missing directory, one of the inputs, not a regular file).
+    #[error(transparent)]
+    Target(#[from] TargetError),
 }
 
 pub type Result<T, E = FormatError> = std::result::Result<T, E>;
+
+/// The [`FormatError::Invalid`] of `field` in `section` of the file at `path`.
+pub(crate) fn invalid(path: &Path, section: &str, field: &str, reason: String) -> FormatError {
+    FormatError::Invalid { path: path.to_path_buf(), section: section.to_string(), field: field.to_string(), reason }
+}

@@ -1,6 +1,8 @@
-//! The fixed little-endian file header and section table, read in place.
+//! The fixed little-endian file header and section table, read in place, and the table checksum
+//! that covers both.
 
 use bytemuck::{Pod, Zeroable};
+use xxhash_rust::xxh3::Xxh3;
 
 /// File magic: PNG-style, so text-mode transfers and truncations to 7 bits are detected.
 pub const MAGIC: [u8; 8] = *b"\x89PND\r\n\x1a\n";
@@ -97,3 +99,14 @@ pub struct SectionEntry {
 }
 
 const _: () = assert!(core::mem::size_of::<SectionEntry>() == 48);
+
+/// xxh3-64 of the header with `table_checksum` zeroed, followed by the section table: the value
+/// [`Header::table_checksum`] stores.
+pub fn table_checksum(header: &Header, entries: &[SectionEntry]) -> u64 {
+    let mut h = *header;
+    h.table_checksum = 0;
+    let mut x = Xxh3::new();
+    x.update(bytemuck::bytes_of(&h));
+    x.update(bytemuck::cast_slice(entries));
+    x.digest()
+}

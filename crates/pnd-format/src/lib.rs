@@ -10,8 +10,10 @@
 //!   Uncompressed arrays are used in place from the mapping; [`OpenOptions::verify_checksums`]
 //!   skips the array checksums for trusted files; [`Mixture::from_bytes`] runs the same
 //!   validation on bytes already in memory.
-//! - [`write_mixture`]: atomic writer (temp file, fsync, rename) that refuses invalid data and
-//!   writes byte-identical files for identical input.
+//! - [`write_mixture`]: the writer, which refuses invalid data and writes byte-identical files for
+//!   identical input, through [`atomic::write_atomic`], the one atomic file writer of the pnd
+//!   tools (temporary file, fsync, rename; refuses to replace an input or a non-regular file).
+//! - [`Sym2`]: the symmetric 2×2 matrix of every covariance and precision of the mixture.
 //!
 //! The byte-exact layout is specified in `docs/format.md`.
 //!
@@ -23,6 +25,7 @@
 //! # Ok::<(), pnd_format::FormatError>(())
 //! ```
 
+pub mod atomic;
 mod compression;
 mod element;
 mod error;
@@ -30,6 +33,7 @@ pub mod header;
 mod metadata;
 mod node;
 mod reader;
+mod sym2;
 mod table;
 mod validate;
 mod writer;
@@ -39,5 +43,6 @@ pub use error::{FormatError, Result};
 pub use metadata::{BuilderInfo, GreenAxis, IndexRange, LevelInfo, Metadata, SourceInfo, WrapMode};
 pub use node::Node;
 pub use reader::{Level, Mixture, OpenOptions};
+pub use sym2::{Real, Sym2};
 pub use table::{MAX_RAW_LEN, MAX_SECTIONS, MAX_ZSTD_RATIO};
-pub use writer::{WriteOptions, write_mixture};
+pub use writer::{WriteOptions, write_mixture, write_mixture_protecting};

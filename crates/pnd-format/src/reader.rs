@@ -1,7 +1,7 @@
 //! Memory-mapped reader that validates everything before handing out slices.
 //!
 //! Mapping rule: a `.pnd` file is never modified in place while mapped. Writers replace files by
-//! rename ([`crate::write_mixture`]), which leaves existing mappings on the old inode intact.
+//! rename ([`crate::atomic`]), which leaves existing mappings on the old inode intact.
 
 use std::fs::File;
 use std::ops::Range;
@@ -10,11 +10,13 @@ use std::path::{Path, PathBuf};
 use memmap2::{Mmap, MmapOptions};
 
 use crate::compression::decompress;
-use crate::error::{FormatError, Result};
+use crate::element::Element;
+use crate::error::{FormatError, Result, invalid};
 use crate::header::Header;
-use crate::table::{invalid, stored};
+use crate::metadata::{LevelInfo, Metadata};
+use crate::node::Node;
+use crate::table::stored;
 use crate::validate::{Checksum, join_if_large, validate, verify_checksum};
-use crate::{Element, LevelInfo, Metadata, Node};
 
 /// Options for [`Mixture::open_with`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

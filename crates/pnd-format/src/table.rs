@@ -6,10 +6,12 @@
 
 use std::path::Path;
 
-use crate::error::{FormatError, Result};
-use crate::header::{Compression, Header, MAGIC, SECTION_ALIGN, SectionEntry, SectionKind, VERSION_MAJOR, VERSION_MINOR};
-use crate::writer::table_checksum;
-use crate::{Element, Node};
+use crate::element::Element;
+use crate::error::{FormatError, Result, invalid};
+use crate::header::{
+    Compression, Header, MAGIC, SECTION_ALIGN, SectionEntry, SectionKind, VERSION_MAJOR, VERSION_MINOR, table_checksum,
+};
+use crate::node::Node;
 
 /// Largest number of sections a reader accepts.
 pub const MAX_SECTIONS: u32 = 16;
@@ -41,10 +43,6 @@ impl Sections {
 /// The stored bytes of a section whose bounds [`parse`] has checked.
 pub(crate) fn stored(e: &SectionEntry) -> core::ops::Range<usize> {
     e.offset as usize..(e.offset + e.stored_len) as usize
-}
-
-pub(crate) fn invalid(path: &Path, section: &str, field: &str, reason: String) -> FormatError {
-    FormatError::Invalid { path: path.to_path_buf(), section: section.to_string(), field: field.to_string(), reason }
 }
 
 /// Checks the header, the table checksum, every table entry and the file's layout: sections lie

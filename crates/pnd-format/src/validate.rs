@@ -1,4 +1,5 @@
-//! Structural validation run by [`crate::Mixture::open`] before any slice is handed out.
+//! Structural validation, run by the reader before it hands out any slice and by the writer
+//! before it creates a file.
 //!
 //! Checked: metadata values, the level table (levels strictly increasing, element and node ranges
 //! tiling the arrays in level order, grid size matching the element count), each level's BVH
@@ -10,9 +11,10 @@
 
 use std::path::Path;
 
-use crate::error::{FormatError, Result};
-use crate::table::invalid;
-use crate::{Element, LevelInfo, Metadata, Node};
+use crate::element::Element;
+use crate::error::{FormatError, Result, invalid};
+use crate::metadata::{LevelInfo, Metadata};
+use crate::node::Node;
 
 /// A checksum still to verify: the section's name, its stored bytes and the stored xxh3-64.
 #[derive(Debug)]
@@ -153,8 +155,7 @@ fn element_ok(e: &Element, b: &Node) -> bool {
         ok &= x.to_bits() & 0x7f80_0000 != 0x7f80_0000;
     }
     let p = e.u_prec;
-    let det = (p[0] as f64) * (p[2] as f64) - (p[1] as f64) * (p[1] as f64);
-    ok &= (p[0] > 0.0) & (p[2] > 0.0) & (det > 0.0) & (e.s_prec > 0.0) & (e.c > 0.0);
+    ok &= (p[0] > 0.0) & (p[2] > 0.0) & (e.u_prec_det() > 0.0) & (e.s_prec > 0.0) & (e.c > 0.0);
     for k in 0..2 {
         ok &= (b.u_min[k] <= e.u[k]) & (e.u[k] <= b.u_max[k]) & (b.s_min[k] <= e.s[k]) & (e.s[k] <= b.s_max[k]);
     }

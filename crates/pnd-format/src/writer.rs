@@ -1,15 +1,21 @@
-//! Atomic writer: sections stream into `NAME.tmp-XXXXXX` beside the target, which is fsynced and
-//! renamed over the target, so a crash leaves the old file or the new one, never half a file.
+//! The `.pnd` writer: sections stream into a temporary file beside the target that replaces it
+//! atomically ([`crate::atomic::write_atomic`]), so a crash leaves the old file or the new one,
+//! never half a file.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use xxhash_rust::xxh3::Xxh3;
 
+use crate::atomic::{AtomicError, write_atomic};
+use crate::element::Element;
 use crate::error::{FormatError, Result};
-use crate::header::{Compression, Header, MAGIC, SECTION_ALIGN, SectionEntry, SectionKind, VERSION_MAJOR, VERSION_MINOR};
-use crate::{Element, Metadata, Node};
+use crate::header::{
+    Compression, Header, MAGIC, SECTION_ALIGN, SectionEntry, SectionKind, VERSION_MAJOR, VERSION_MINOR, table_checksum,
+};
+use crate::metadata::Metadata;
+use crate::node::Node;
 
 /// How to write a mixture file.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -38,10 +44,30 @@ impl<W: Write> Write for Tally<W> {
 }
 
 /// Writes `metadata`, `elements` and `nodes` to `path` atomically and returns the file length.
+/// `inputs` are files the caller read (a bake's normal map): `path` may not be one of them.
 ///
-/// The same inputs always produce the same bytes. Data the reader would reject (the validation of
-/// [`crate::Mixture::open`] minus checksums) is refused before any file is created. On any error
-/// the temporary file is removed and an existing file at `path` is left untouched.
+/// The same inputs always produce the same bytes. Data the reader would reject (its validation
+/// minus checksums) is refused before any file is created. On any error the temporary file is
+/// removed and an existing file at `path` is left untouched.
+pub fn write_mixture_protecting(
+    path: &Path,
+    inputs: &[&Path],
+    metadata: &Metadata,
+    elements: &[Element],
+    nodes: &[Node],
+    options: &WriteOptions,
+) -> Result<u64> {
+    crate::atomic::check_target(path, inputs)?;
+    crate::validate::validate(path, metadata, elements, nodes, &[])?;
+    let meta_bytes = postcard::to_stdvec(metadata).map_err(|source| FormatError::Encode { path: path.to_path_buf(), source })?;
+    write_atomic(path, inputs, |file| write_sections(file, &meta_bytes, elements, nodes, options)).map_err(|e| match e {
+        AtomicError::Target(t) => FormatError::Target(t),
+        AtomicError::Io { path, op, source } => FormatError::Io { path, op, source },
+        AtomicError::Encode { path, source: StepError { op, source } } => FormatError::Io { path, op, source },
+    })
+}
+
+/// [`write_mixture_protecting`] with no inputs to protect.
 pub fn write_mixture(
     path: &Path,
     metadata: &Metadata,
@@ -49,56 +75,53 @@ pub fn write_mixture(
     nodes: &[Node],
     options: &WriteOptions,
 ) -> Result<u64> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| FormatError::Write { path: path.to_path_buf(), reason: "the path has no file name".into() })?;
-    if !dir.is_dir() {
-        return Err(FormatError::Write {
-            path: path.to_path_buf(),
-            reason: format!("directory {} does not exist", dir.display()),
-        });
-    }
-    crate::validate::validate(path, metadata, elements, nodes, &[])?;
-    let io_err = |op: &'static str| move |source: io::Error| FormatError::Io { path: path.to_path_buf(), op, source };
-    let tmp = tempfile::Builder::new()
-        .prefix(&format!("{}.tmp-", name.to_string_lossy()))
-        .rand_bytes(6)
-        .tempfile_in(&dir)
-        .map_err(io_err("create temporary file"))?;
-    let meta_bytes = postcard::to_stdvec(metadata)
-        .map_err(|e| FormatError::Write { path: path.to_path_buf(), reason: format!("metadata: {e}") })?;
+    write_mixture_protecting(path, &[], metadata, elements, nodes, options)
+}
 
-    let mut file = tmp.as_file().try_clone().map_err(io_err("clone handle"))?;
+/// An I/O error of one step of [`write_sections`].
+#[derive(Debug, thiserror::Error)]
+#[error("{op}: {source}")]
+struct StepError {
+    op: &'static str,
+    source: io::Error,
+}
+
+/// Streams the zeroed header, the three sections and then the real header into `file`; returns
+/// the file length.
+fn write_sections(
+    file: &mut File,
+    meta_bytes: &[u8],
+    elements: &[Element],
+    nodes: &[Node],
+    options: &WriteOptions,
+) -> std::result::Result<u64, StepError> {
+    let step = |op: &'static str| move |source: io::Error| StepError { op, source };
     let table_end = (core::mem::size_of::<Header>() + 3 * core::mem::size_of::<SectionEntry>()) as u64;
-    let mut out = BufWriter::with_capacity(1 << 20, &mut file);
-    out.write_all(&vec![0u8; table_end as usize]).map_err(io_err("write"))?;
+    let mut out = BufWriter::with_capacity(1 << 20, &mut *file);
+    out.write_all(&vec![0u8; table_end as usize]).map_err(step("write"))?;
     let mut pos = table_end;
     let mut entries = Vec::with_capacity(3);
     let sections: [(SectionKind, &[u8], bool); 3] = [
-        (SectionKind::Metadata, &meta_bytes, false),
+        (SectionKind::Metadata, meta_bytes, false),
         (SectionKind::Elements, bytemuck::cast_slice(elements), true),
         (SectionKind::Nodes, bytemuck::cast_slice(nodes), true),
     ];
     for (kind, raw, compressible) in sections {
         let pad = (SECTION_ALIGN - pos % SECTION_ALIGN) % SECTION_ALIGN;
-        out.write_all(&[0u8; SECTION_ALIGN as usize][..pad as usize]).map_err(io_err("write"))?;
+        out.write_all(&[0u8; SECTION_ALIGN as usize][..pad as usize]).map_err(step("write"))?;
         pos += pad;
         let mut tally = Tally { inner: &mut out, len: 0, hash: Xxh3::new() };
         let compression = match options.zstd_level {
             Some(level) if compressible => {
-                let mut enc = zstd::stream::write::Encoder::new(&mut tally, level).map_err(io_err("compress"))?;
+                let mut enc = zstd::stream::write::Encoder::new(&mut tally, level).map_err(step("compress"))?;
                 for chunk in raw.chunks(1 << 20) {
-                    enc.write_all(chunk).map_err(io_err("compress"))?;
+                    enc.write_all(chunk).map_err(step("compress"))?;
                 }
-                enc.finish().map_err(io_err("compress"))?;
+                enc.finish().map_err(step("compress"))?;
                 Compression::Zstd
             }
             _ => {
-                tally.write_all(raw).map_err(io_err("write"))?;
+                tally.write_all(raw).map_err(step("write"))?;
                 Compression::None
             }
         };
@@ -113,7 +136,7 @@ pub fn write_mixture(
         });
         pos += tally.len;
     }
-    out.flush().map_err(io_err("write"))?;
+    out.flush().map_err(step("write"))?;
     drop(out);
 
     let mut header = Header {
@@ -128,24 +151,8 @@ pub fn write_mixture(
         reserved: [0; 24],
     };
     header.table_checksum = table_checksum(&header, &entries);
-    file.seek(SeekFrom::Start(0)).map_err(io_err("seek"))?;
-    file.write_all(bytemuck::bytes_of(&header)).map_err(io_err("write"))?;
-    file.write_all(bytemuck::cast_slice(&entries)).map_err(io_err("write"))?;
-    file.sync_all().map_err(io_err("fsync"))?;
-    tmp.persist(path).map_err(|e| FormatError::Io { path: path.to_path_buf(), op: "rename temporary file", source: e.error })?;
-    // Persist the rename itself.
-    if let Ok(d) = File::open(&dir) {
-        let _ = d.sync_all();
-    }
+    file.seek(SeekFrom::Start(0)).map_err(step("seek"))?;
+    file.write_all(bytemuck::bytes_of(&header)).map_err(step("write"))?;
+    file.write_all(bytemuck::cast_slice(&entries)).map_err(step("write"))?;
     Ok(pos)
-}
-
-/// xxh3-64 of the header with `table_checksum` zeroed, followed by the section table.
-pub(crate) fn table_checksum(header: &Header, entries: &[SectionEntry]) -> u64 {
-    let mut h = *header;
-    h.table_checksum = 0;
-    let mut x = Xxh3::new();
-    x.update(bytemuck::bytes_of(&h));
-    x.update(bytemuck::cast_slice(entries));
-    x.digest()
 }

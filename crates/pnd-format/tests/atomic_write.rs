@@ -40,16 +40,18 @@ fn refused_data_leaves_the_old_file_intact() {
 }
 
 #[test]
-fn a_failed_rename_removes_the_temporary_and_leaves_the_target_untouched() {
+fn a_directory_target_is_refused_before_writing_and_left_untouched() {
+    // A rename over a non-empty directory would fail only after every byte is written; the writer
+    // refuses non-regular targets first (issue 13, D5). The failure of the rename itself is
+    // tested in `pnd_format::atomic`.
     let dir = tempfile::tempdir().unwrap();
-    // The target is a non-empty directory, so the final rename fails after all bytes are written.
     let target = dir.path().join("occupied.pnd");
     std::fs::create_dir(&target).unwrap();
     std::fs::write(target.join("keep"), b"keep").unwrap();
     let (meta, el, nodes) = common::random_mixture(3, &[30], 4);
     for zstd_level in [None, Some(2)] {
         let err = write_mixture(&target, &meta, &el, &nodes, &WriteOptions { zstd_level }).unwrap_err();
-        assert!(matches!(err, FormatError::Io { op: "rename temporary file", .. }), "{err}");
+        assert!(matches!(err, FormatError::Target(atomic::TargetError::NotRegular { .. })), "{err}");
         assert_eq!(std::fs::read(target.join("keep")).unwrap(), b"keep");
         assert!(leftovers(dir.path()).is_empty(), "{:?}", leftovers(dir.path()));
     }
