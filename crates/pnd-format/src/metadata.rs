@@ -69,6 +69,12 @@ impl IndexRange {
     }
 }
 
+/// The element spacing in texels of level `level` for a level-0 step of `step` texels,
+/// `step · 2^level`, as the baker records it in [`LevelInfo::spacing`] (levels up to 63).
+pub fn level_spacing(step: f32, level: u32) -> f32 {
+    step * (1u64 << level.min(63)) as f32
+}
+
 /// One mip level of the mixture.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LevelInfo {

@@ -21,6 +21,7 @@
 //! so its density is exactly `eval / Z` over the same list.
 
 use glam::{Vec2, Vec3};
+use pnd_format::Sym2;
 
 use crate::contribution::{KAPPA, Posterior, S_TEST, posterior};
 use crate::query::{Query, QueryStats};
@@ -165,14 +166,10 @@ impl<'v, 'a> Query<'v, 'a> {
             z += post.weight;
             m[0] += post.weight * post.mean[0];
             m[1] += post.weight * post.mean[1];
-            let [cxx, cxy, cyy] = post.cov;
-            let det = cxx * cyy - cxy * cxy;
-            let (inv, norm) = if det > 0.0 {
-                let id = 1.0 / det;
-                ([cyy * id, -cxy * id, cxx * id], post.weight / (TWO_PI * KAPPA * det.sqrt()))
-            } else {
-                ([0.0; 3], 0.0)
-            };
+            let c = Sym2::from_array(post.cov);
+            let det = c.det();
+            let (inv, norm) =
+                if det > 0.0 { (c.inverse().to_array(), post.weight / (TWO_PI * KAPPA * det.sqrt())) } else { ([0.0; 3], 0.0) };
             out.terms.push(Term { mean: post.mean, inv, norm });
             out.picks.push(Pick { prefix: z, cov: post.cov });
         });

@@ -16,7 +16,7 @@
 //! point (`M → Σh`, `Σ_u → 0`). Only `Pu`, `M` and `Σ_s` are inverted, each bounded below by an
 //! element or roughness covariance, so f32 suffices.
 
-use pnd_format::Element;
+use pnd_format::{Element, Sym2};
 
 /// Mahalanobis radius (in `M`) beyond which an element's footprint weight is dropped:
 /// the u-pruning of evaluation *and* sampling. A 2D Gaussian keeps `1 − e^{−R²/2}` = 98.89% of its
@@ -55,18 +55,16 @@ pub struct FootprintParams {
 /// u-pruning radius `R_U` (Mahalanobis distance in `M`).
 #[inline(always)]
 pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
-    let p = e.u_prec;
-    let det_pu = p[0] * p[2] - p[1] * p[1];
-    let inv = 1.0 / det_pu;
-    // Σh = Pu⁻¹ by the adjugate.
-    let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
+    // Σh = Pu⁻¹ by the adjugate, and 1/det Pu = det Σh.
+    let (h, inv) = e.sigma_h_and_inv_det();
+    let (hxx, hxy, hyy) = (h.xx, h.xy, h.yy);
     let w = FOUR_PI2 * e.c * inv.sqrt() / e.s_prec;
     let (weight, kex, key, uxx, uxy, uyy) = if f.whole_period {
         (w, 0.0, 0.0, hxx, hxy, hyy)
     } else {
-        let (mxx, mxy, myy) = (f.cov[0] + hxx, f.cov[1] + hxy, f.cov[2] + hyy);
-        let det_m = mxx * myy - mxy * mxy;
-        let im = 1.0 / det_m;
+        let m = Sym2::from_array(f.cov).add(&h);
+        let (mxx, mxy, myy) = (m.xx, m.xy, m.yy);
+        let im = 1.0 / m.det();
         let ex = f.center[0] - e.u[0];
         let ey = f.center[1] - e.u[1];
         // g = M⁻¹ e, q = eᵀ M⁻¹ e.
@@ -78,7 +76,8 @@ pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
         }
         let weight = w * (-0.5 * q).exp() * im.sqrt() / TWO_PI;
         // K = Σh M⁻¹; mean shift K e = Σh g; Σ_u = Σh − K Σh.
-        let (nxx, nxy, nyy) = (myy * im, -mxy * im, mxx * im);
+        let n = m.inverse();
+        let (nxx, nxy, nyy) = (n.xx, n.xy, n.yy);
         let (kxx, kxy, kyx, kyy) = (hxx * nxx + hxy * nxy, hxx * nxy + hxy * nyy, hxy * nxx + hyy * nxy, hxy * nxy + hyy * nyy);
         let uxx = hxx - (kxx * hxx + kxy * hxy);
         let uyy = hyy - (kyx * hxy + kyy * hyy);
@@ -100,11 +99,11 @@ impl Posterior {
     /// truncated at Mahalanobis radius `R_S` and renormalised by `KAPPA`.
     #[inline(always)]
     pub fn density(&self, s: [f32; 2]) -> f32 {
-        let [cxx, cxy, cyy] = self.cov;
-        let det = cxx * cyy - cxy * cxy;
+        let c = Sym2::from_array(self.cov);
+        let det = c.det();
         let dx = s[0] - self.mean[0];
         let dy = s[1] - self.mean[1];
-        let q = (cyy * dx * dx - 2.0 * cxy * dx * dy + cxx * dy * dy) / det;
+        let q = c.adjugate_form(dx, dy) / det;
         if q.is_nan() || q > S_TEST || det.is_nan() || det <= 0.0 {
             return 0.0;
         }
@@ -151,23 +150,20 @@ pub struct Extent {
 /// Footprint-dependent form: `t ≤ β g_k²` with `β = λ_max(Σh (P + Σh)⁻¹)`, so the reach is also
 /// at most `R_S r_k + √β R_U g_k` (the `r` and `g` fields).
 pub fn element_extent(e: &Element) -> Extent {
-    let p = e.u_prec;
-    let inv = 1.0 / (p[0] * p[2] - p[1] * p[1]);
-    let (hxx, hxy, hyy) = (p[2] * inv, -p[1] * inv, p[0] * inv);
-    let j = e.jacobian;
-    let g2 = |a: f32, b: f32| (a * a * hxx + 2.0 * a * b * hxy + b * b * hyy).max(0.0);
+    let h = e.sigma_h();
+    let g2 = |(a, b): (f32, f32)| h.quad_form(a, b).max(0.0);
     let sr2 = 1.0 / e.s_prec;
     let ext_s = |g2: f32| {
         let r2 = sr2 + g2;
         let t_star = r2 * R_U * R_U / (R_U * R_U + R_S * R_S);
         if t_star <= g2 { (R_U * R_U + R_S * R_S).sqrt() * r2.sqrt() } else { R_U * g2.sqrt() + R_S * sr2.sqrt() }
     };
-    let (ga, gb) = (g2(j[0], j[1]), g2(j[2], j[3]));
+    let (ga, gb) = (g2(e.jacobian_row(0)), g2(e.jacobian_row(1)));
     Extent {
-        u: [R_U * hxx.sqrt(), R_U * hyy.sqrt()],
+        u: [R_U * h.xx.sqrt(), R_U * h.yy.sqrt()],
         s: [ext_s(ga), ext_s(gb)],
         r: [R_S * (sr2 + ga).sqrt(), R_S * (sr2 + gb).sqrt()],
         g: [R_U * ga.sqrt(), R_U * gb.sqrt()],
-        lambda_h: crate::footprint::sym_eigen([hxx, hxy, hyy]).1,
+        lambda_h: h.eigenvalues().1,
     }
 }

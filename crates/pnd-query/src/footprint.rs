@@ -1,6 +1,7 @@
 //! The pixel footprint: a normalized 2D Gaussian over texture space.
 
 use glam::Vec2;
+use pnd_format::Sym2;
 
 /// A footprint `Gp(u) = N(u; center, cov)` in UV units (Yan et al. 2016, §3: the pixel's
 /// Gaussian footprint projected into texture space). `cov` is the symmetric 2×2 covariance
@@ -48,52 +49,13 @@ impl Footprint {
             && [xx, xy, yy].iter().all(|v| v.is_finite())
             && xx >= 0.0
             && yy >= 0.0
-            && (xx as f64) * (yy as f64) - (xy as f64) * (xy as f64) >= -1e-12 * (xx as f64) * (yy as f64)
+            && Sym2::<f64>::from(Sym2::from_array(self.cov)).det() >= -1e-12 * (xx as f64) * (yy as f64)
     }
-}
-
-/// Eigenvalues `(λ_min, λ_max)` of the symmetric 2×2 matrix `(xx, xy, yy)`.
-pub(crate) fn sym_eigen(m: [f32; 3]) -> (f32, f32) {
-    let [xx, xy, yy] = m;
-    let mean = 0.5 * (xx + yy);
-    let r = (0.25 * (xx - yy) * (xx - yy) + xy * xy).sqrt();
-    (mean - r, mean + r)
-}
-
-/// Raises every eigenvalue of the symmetric 2×2 matrix `m` to at least `floor`, keeping its
-/// eigenvectors: `m + Σ_k max(0, floor − λ_k) e_k e_kᵀ`.
-pub(crate) fn clamp_eigen(m: [f32; 3], floor: f32) -> [f32; 3] {
-    let [xx, xy, yy] = m;
-    let (l0, l1) = sym_eigen(m);
-    if l0 >= floor {
-        return m;
-    }
-    if l1 <= floor {
-        return [floor, 0.0, floor];
-    }
-    // Eigenvector of λ_max: (xy, λ_max − xx) or (λ_max − yy, xy), whichever is better conditioned.
-    let (vx, vy) = if (l1 - xx).abs() > (l1 - yy).abs() { (xy, l1 - xx) } else { (l1 - yy, xy) };
-    let n2 = vx * vx + vy * vy;
-    if n2 <= 0.0 {
-        return [xx.max(floor), xy, yy.max(floor)];
-    }
-    // m' = λ_max v vᵀ + floor (I − v vᵀ) with v normalized.
-    let (px, pxy, py) = (vx * vx / n2, vx * vy / n2, vy * vy / n2);
-    [l1 * px + floor * (1.0 - px), (l1 - floor) * pxy, l1 * py + floor * (1.0 - py)]
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn clamp_eigen_raises_only_the_small_axis() {
-        let m = Footprint::anisotropic_texels(Vec2::ZERO, 4.0, 0.1, 0.6, 1, 1).cov;
-        let c = clamp_eigen(m, 1.0);
-        let (a, b) = sym_eigen(c);
-        assert!((a - 1.0).abs() < 1e-4 && (b - 16.0).abs() < 1e-3, "{a} {b}");
-        assert_eq!(clamp_eigen([4.0, 0.5, 3.0], 1.0), [4.0, 0.5, 3.0]);
-    }
 
     #[test]
     fn from_axes_builds_sum_of_outer_products() {

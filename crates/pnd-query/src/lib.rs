@@ -12,6 +12,8 @@
 //! - [`FootprintNdf`]: the same P-NDF as a flat list of the footprint's candidate elements, built
 //!   by one traversal ([`Query::footprint_ndf`]), for a shading point that evaluates and samples
 //!   one footprint several times.
+//! - [`level_for_footprint`]: the level rule of the query (`LEVEL_C`), for a renderer that decides
+//!   which levels to bake.
 //!
 //! ```no_run
 //! use glam::Vec2;
@@ -31,12 +33,14 @@
 mod candidates;
 pub mod contribution;
 mod footprint;
+mod level;
 mod query;
 mod view;
 
 pub use candidates::FootprintNdf;
 pub use footprint::Footprint;
-pub use query::{LEVEL_C, LOWER_BOUND, LevelChoice, Query, QueryOptions, QueryStats};
+pub use level::{LEVEL_C, LOWER_BOUND, LevelChoice, coarsest_within, level_for_footprint, spacing_limit};
+pub use query::{Query, QueryOptions, QueryStats};
 pub use view::{LevelRef, MAX_DEPTH, MixtureView, QueryError};
 
 #[cfg(test)]

@@ -1,38 +1,12 @@
 //! Footprint queries: level selection, BVH traversal, and the matched eval / pdf / sample triple.
 
 use glam::{Vec2, Vec3};
-use pnd_format::{Element, WrapMode};
+use pnd_format::{Element, Sym2, WrapMode};
 
 use crate::contribution::{FootprintParams, R_U, posterior};
-use crate::footprint::{Footprint, clamp_eigen, sym_eigen};
+use crate::footprint::Footprint;
+use crate::level::{LOWER_BOUND, LevelChoice, coarsest_within, spacing_limit};
 use crate::view::{LevelRef, MAX_DEPTH, MixtureView, QNode, QueryError};
-
-/// Level-selection constant `C`: the automatic rule picks the coarsest level whose element
-/// spacing is at most `σ_min · 2^bias / C` (σ_min = the footprint's smaller standard deviation,
-/// in level-0 texels). Measured (docs/algorithms.md §4): C = 2 keeps `gen bumps` within 9%
-/// relative L1 of brute force at every footprint tested, and keeps the elements evaluated per
-/// query within 4× from S = 1 to 64 texels (C = 4 grew 12×, because coarse elements' wide
-/// s-boxes defeat the s-pruning and the u-reach grows as C²).
-pub const LEVEL_C: f32 = 2.0;
-/// Footprint lower bound, as a fraction of the queried level's spacing: every eigenvalue of the
-/// footprint covariance is raised to at least `(LOWER_BOUND · spacing)²` texels². With level-0
-/// σh ≈ 0.43 h the element windows then sum to one within ≈ 0.1% (Poisson summation: the ripple
-/// of a lattice of Gaussians of variance M is ≈ 2 exp(−2π² M / h²) per axis).
-pub const LOWER_BOUND: f32 = 0.5;
-
-/// Which level a query reads.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum LevelChoice {
-    /// The rule of [`LEVEL_C`], shifted by `level_bias` octaves.
-    Auto,
-    /// This absolute level index.
-    Forced(u32),
-    /// The level of [`LevelChoice::Auto`], or the coarsest finer level whose
-    /// [excess blur](LevelRef::excess_blur) is at most this many σr (level 0, whose blur is 0,
-    /// when none is). Trades elements per query for accuracy on maps whose 2×2 blocks hold
-    /// normals a single Gaussian cannot (grooves, flakes); docs/algorithms.md §4.5.
-    AutoMaxBlur(f32),
-}
 
 /// Options of a query.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -84,15 +58,13 @@ impl<'a> MixtureView<'a> {
             return Err(QueryError::BadFootprint(format!("{footprint:?}")));
         }
         let (w, h) = (self.width as f32, self.height as f32);
-        let [xx, xy, yy] = footprint.cov;
-        let tex = [xx * w * w, xy * w * h, yy * h * h];
+        let tex = Sym2::from_array(footprint.cov).uv_to_texels(w, h);
         let level = match options.level {
             LevelChoice::Forced(k) => self.levels.iter().find(|l| l.level == k).ok_or(QueryError::NoSuchLevel(k))?,
             LevelChoice::Auto | LevelChoice::AutoMaxBlur(_) => {
-                let sigma_min = sym_eigen(tex).0.max(0.0).sqrt();
-                let bias = if options.level_bias.is_finite() { options.level_bias } else { 0.0 };
-                let limit = sigma_min * bias.exp2() / LEVEL_C;
-                let auto = self.levels.iter().rposition(|l| l.spacing <= limit).unwrap_or(0);
+                let sigma_min = tex.eigenvalues().0.max(0.0).sqrt();
+                let limit = spacing_limit(sigma_min, options.level_bias);
+                let auto = coarsest_within(limit, self.levels.iter().map(|l| l.spacing)).unwrap_or(0);
                 let pick = match options.level {
                     LevelChoice::AutoMaxBlur(k) => {
                         let max_blur = k as f64 * self.sigma_r2.sqrt();
@@ -104,8 +76,7 @@ impl<'a> MixtureView<'a> {
             }
         };
         let floor = (LOWER_BOUND * level.spacing).powi(2);
-        let t = clamp_eigen(tex, floor);
-        let cov = [t[0] / (w * w), t[1] / (w * h), t[2] / (h * h)];
+        let cov = tex.clamp_eigenvalues(floor).texels_to_uv(w, h);
         let mut center = [footprint.center.x, footprint.center.y];
         let repeat = self.wrap == WrapMode::Repeat;
         if repeat {
@@ -114,8 +85,9 @@ impl<'a> MixtureView<'a> {
         // A footprint wider than one period in every direction sees every element with the same
         // weight: Σ_k N(u_p − k; u_i, M) = 1 + O(exp(−2π² λ_min(M))) (Poisson summation), so it
         // is evaluated in the limit P → ∞ (error < 1e-8 relative) instead of over many shifts.
-        let whole_period = repeat && sym_eigen(cov).0 >= 1.0;
-        let half_extent = [R_U * cov[0].sqrt(), R_U * cov[2].sqrt()];
+        let (p_min, p_max) = cov.eigenvalues();
+        let whole_period = repeat && p_min >= 1.0;
+        let half_extent = [R_U * cov.xx.sqrt(), R_U * cov.yy.sqrt()];
         let (mut shift_lo, mut shift_hi) = ([0; 2], [0; 2]);
         if repeat && !whole_period {
             let root = level.root();
@@ -124,12 +96,11 @@ impl<'a> MixtureView<'a> {
                 shift_hi[a] = (center[a] + half_extent[a] - root.u_min[a]).floor().min(1e6) as i32;
             }
         }
-        let (p_min, p_max) = sym_eigen(cov);
         let lh = level.root().lambda_h;
         let sqrt_beta = if whole_period { 0.0 } else { (lh / (lh + p_min.max(0.0))).sqrt() * (1.0 + 1e-5) };
         Ok(Query {
             level,
-            params: FootprintParams { center, cov, whole_period },
+            params: FootprintParams { center, cov: cov.to_array(), whole_period },
             shift_lo,
             shift_hi,
             half_extent,

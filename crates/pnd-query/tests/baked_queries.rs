@@ -174,3 +174,35 @@ fn blur_limited_auto_level_cuts_scratches_error_and_leaves_bumps_unchanged() {
     let auto = v.query(&fp, &QueryOptions::default()).expect("q").level();
     assert_eq!(v.query(&fp, &blur).expect("q").level(), auto);
 }
+
+#[test]
+fn the_exported_level_rule_is_the_level_the_query_reads() {
+    // A renderer bakes the levels `level_for_footprint` names; the query must then read exactly
+    // that level (or the coarsest stored one), for every footprint size and level bias.
+    const BW: u32 = 256;
+    let g = generate(Kind::Bumps, BW, 2);
+    let m = NormalMap::from_fn(BW, BW, |c, r| g.normals[(r * BW + c) as usize]);
+    for step in [1.0f32, 0.5] {
+        let params = BakeParams { step, ..BakeParams::default() };
+        let b = bake(&m, "bumps.png", 0, &params, &NoProgress).expect("bake");
+        let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
+        let coarsest = v.levels().last().expect("levels").level;
+        let mut seen = std::collections::BTreeSet::new();
+        for i in 0..160 {
+            // Footprints from 0.05 to about 400 texels, some exactly on the rule's boundaries.
+            let sigma = if i % 4 == 0 { step * 2.0f32.powi(i / 8) * pnd_query::LEVEL_C } else { 0.05 * 1.06f32.powi(i) };
+            for bias in [-1.0f32, 0.0, 0.5, 1.0] {
+                let fp = Footprint::isotropic_texels(Vec2::new(0.3, 0.6), sigma, BW, BW);
+                let opts = QueryOptions { level_bias: bias, ..QueryOptions::default() };
+                let read = v.query(&fp, &opts).expect("query").level();
+                // The footprint's smaller standard deviation as the query computes it.
+                let tex = pnd_format::Sym2::from_array(fp.cov).uv_to_texels(BW as f32, BW as f32);
+                let sigma_min = tex.eigenvalues().0.max(0.0).sqrt();
+                let rule = pnd_query::level_for_footprint(sigma_min, step, bias).min(coarsest);
+                assert_eq!(rule, read, "step {step}, σ = {sigma} texels, bias {bias}");
+                seen.insert(read);
+            }
+        }
+        assert_eq!(seen.len() as u32, coarsest + 1, "every level read at step {step}");
+    }
+}
