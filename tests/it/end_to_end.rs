@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use clap::Parser;
-use pnd_build::{BakeParams, NoProgress, WriteOptions, bake_file};
+use pnd_bake::{BakeParams, NoProgress, WriteOptions, bake_file};
 use pnd_integration::repo_root;
 
 fn copy_demo(into: &Path) {

@@ -6,8 +6,8 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use pnd_build::generate::{Kind, generate, to_rgb16};
-use pnd_build::{BakeParams, LevelSelection, NoProgress, WriteOptions, bake_file};
+use pnd_bake::generate::{Kind, generate, to_rgb16};
+use pnd_bake::{BakeParams, LevelSelection, NoProgress, WriteOptions, bake_file};
 use serde::{Deserialize, Serialize};
 
 use crate::queries::SIGMA_R;
@@ -87,7 +87,7 @@ pub fn run(exe: &Path, sizes: &[u32], seed: u64, log: &mut dyn FnMut(&str)) -> R
     let mut rows = Vec::new();
     for &size in sizes {
         let input = dir.path().join(format!("bumps-{size}.png"));
-        pnd_build::atomic::write_png(&input, &to_rgb16(&generate(Kind::Bumps, size, seed))).map_err(|e| e.to_string())?;
+        pnd_bake::png::write_png(&input, &[], &to_rgb16(&generate(Kind::Bumps, size, seed))).map_err(|e| e.to_string())?;
         for v in VARIANTS {
             let output = dir.path().join("out.pnd");
             let mut cmd = Command::new(exe);

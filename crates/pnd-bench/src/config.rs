@@ -1,6 +1,6 @@
 //! Sizes and budgets of a suite run: full, `--quick`, and the tiny inputs of the CI test.
 
-use pnd_build::generate::Kind;
+use pnd_bake::generate::Kind;
 
 /// Everything that sets how long a run takes.
 #[derive(Clone, Debug, PartialEq)]

@@ -384,10 +384,10 @@ impl Lattice {
 mod tests {
     use super::*;
     use glam::Vec2;
-    use pnd_build::{BakeParams, NoProgress, NormalMap, bake};
+    use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
     use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions};
 
-    fn baked(size: u32) -> pnd_build::Baked {
+    fn baked(size: u32) -> pnd_bake::Baked {
         let map = NormalMap::from_fn(size, size, |c, r| {
             let (x, y) = (c as f32 * 0.7, r as f32 * 0.45);
             [0.25 * x.sin() * (0.3 * y).cos(), 0.2 * (y + 0.5 * x).sin(), 1.0]
@@ -396,7 +396,7 @@ mod tests {
         bake(&map, "t", 0, &params, &NoProgress).expect("bake")
     }
 
-    fn setup(b: &pnd_build::Baked) -> (MixtureView<'_>, Lattice) {
+    fn setup(b: &pnd_bake::Baked) -> (MixtureView<'_>, Lattice) {
         let view = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
         let info = &b.metadata.levels[0];
         let lat = Lattice::new(view.levels()[0].elements(), info.grid[0], info.grid[1], view.wrap).expect("lattice");

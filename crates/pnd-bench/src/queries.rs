@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use glam::Vec2;
-use pnd_build::generate::Kind;
-use pnd_build::{BakeParams, NoProgress, NormalMap, bake};
+use pnd_bake::generate::Kind;
+use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
 use pnd_format::WrapMode;
 use pnd_query::{Footprint, LevelChoice, MixtureView, Query, QueryOptions, QueryStats};
 use rand_core::{RngCore, SeedableRng};
@@ -67,7 +67,7 @@ pub fn lattice_fp(q: &Query<'_, '_>, f: &Footprint, wrap: WrapMode) -> Fp {
 
 /// A gen-kind map as a [`NormalMap`] (Repeat wrap).
 pub fn normal_map(kind: Kind, size: u32, seed: u64) -> NormalMap {
-    let g = pnd_build::generate::generate(kind, size, seed);
+    let g = pnd_bake::generate::generate(kind, size, seed);
     NormalMap::from_fn(size, size, |c, r| g.normals[(r * size + c) as usize])
 }
 
@@ -81,7 +81,7 @@ pub fn kind_name(kind: Kind) -> String {
 pub struct Prepared {
     pub kind: Kind,
     pub map: NormalMap,
-    pub baked: pnd_build::Baked,
+    pub baked: pnd_bake::Baked,
     pub bake_seconds: f64,
 }
 

@@ -15,7 +15,7 @@
 //! unit hat of width 2Δ (variance Δ²/6), so the total kernel has variance σr² to second order.
 //! Finally D is divided by the sum of the quadrature weights, so `Σ D Δ² = 1`.
 
-use pnd_build::NormalMap;
+use pnd_bake::NormalMap;
 use rayon::prelude::*;
 
 /// A regular grid of s-points `(x0 + i·dx, y0 + j·dx)`, `i < nx`, `j < ny`, row-major.

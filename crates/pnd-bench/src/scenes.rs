@@ -18,7 +18,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use pnd_build::generate::{Kind, generate, to_rgb16};
+use pnd_bake::generate::{Kind, generate, to_rgb16};
 
 /// Side of the quad (world units): large enough that the quad fills the lower image up to the
 /// horizon at 89°.

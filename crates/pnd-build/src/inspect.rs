@@ -7,7 +7,7 @@ use std::path::Path;
 use pnd_format::{Element, Mixture};
 use serde_json::{Value, json};
 
-use crate::error::BakeError;
+use crate::cli::CliError;
 
 /// The report as a JSON value (the `--json` output).
 pub fn report(m: &Mixture) -> Value {
@@ -46,8 +46,8 @@ pub fn report(m: &Mixture) -> Value {
         "step": meta.step,
         "sigma_r": meta.sigma_r,
         "sigma_h": meta.sigma_h,
-        "green": format!("{:?}", meta.green).to_lowercase(),
-        "wrap": format!("{:?}", meta.wrap).to_lowercase(),
+        "green": meta.green.name(),
+        "wrap": meta.wrap.name(),
         "builder": {
             "name": meta.builder.name,
             "version": meta.builder.version,
@@ -121,11 +121,13 @@ pub fn text(v: &Value) -> String {
 }
 
 /// Writes a picture of level `k`: one pixel per grid cell, colour `0.5·(n + 1)` of the element
-/// whose mean u falls in the cell, `n = (s, √(1 − |s|²))`.
-pub fn dump_level(m: &Mixture, k: u32, out: &Path) -> Result<(), BakeError> {
+/// whose mean u falls in the cell, `n = (s, √(1 − |s|²))`. The `.pnd` file itself is refused as
+/// the output.
+pub fn dump_level(m: &Mixture, k: u32, out: &Path) -> Result<(), CliError> {
+    pnd_format::atomic::check_target(out, &[m.path()])?;
     let level = m.level(k).ok_or_else(|| {
         let have: Vec<String> = m.levels().iter().map(|l| l.level.to_string()).collect();
-        BakeError::input(m.path(), format!("has no level {k} (levels: {})", have.join(", ")))
+        CliError::NoLevel { path: m.path().to_path_buf(), level: k, levels: have.join(", ") }
     })?;
     let [cols, rows] = level.info.grid;
     let mut img = image::RgbImage::new(cols, rows);
@@ -136,5 +138,6 @@ pub fn dump_level(m: &Mixture, k: u32, out: &Path) -> Result<(), BakeError> {
         let c = |x: f32| ((x + 1.0) * 0.5 * 255.0).round().clamp(0.0, 255.0) as u8;
         img.put_pixel(col, row, image::Rgb([c(e.s[0]), c(e.s[1]), c(nz)]));
     }
-    crate::atomic::write_png(out, &img)
+    pnd_bake::png::write_png(out, &[m.path()], &img)?;
+    Ok(())
 }

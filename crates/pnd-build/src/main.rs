@@ -1,9 +1,19 @@
+//! `pnd-build`: bake normal maps into `.pnd` mixtures, generate test maps, inspect and query
+//! `.pnd` files. A thin binary over `pnd-bake` and `pnd-query`: argument parsing and validation
+//! ([`cli`]), the report of `inspect` ([`inspect`]), progress bars ([`progress`]) and the P-NDF
+//! commands ([`query`]). Usage in `docs/pnd-build.md`.
+
+mod cli;
+mod inspect;
+mod progress;
+mod query;
+
 use clap::Parser;
 
 fn main() {
-    let cli = pnd_build::cli::Cli::parse();
-    if let Err(e) = pnd_build::cli::run(&cli) {
-        eprintln!("pnd-build: error: {e}");
+    let args = cli::Cli::parse();
+    if let Err(e) = cli::run(&args) {
+        eprintln!("error: {e}");
         std::process::exit(1);
     }
 }

@@ -181,8 +181,12 @@ fn bad_inputs_give_one_line_errors_naming_the_file_and_leave_no_output() {
     assert!(e.contains("grey"), "{e}");
 
     for step in ["0", "-1", "nan"] {
-        let e = fails_naming(&["bake", s(&good), "-o", o, "--step", step], "good.png", &out);
-        assert!(e.contains("step"), "{e}");
+        // Refused by the argument parser, naming the flag, with exit status 2 and before any work.
+        let r = run(&["bake", s(&good), "-o", o, "--step", step]);
+        let e = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{e}");
+        assert!(e.starts_with("error:") && e.contains("--step"), "{e}");
+        assert!(!out.exists());
     }
 
     let nested = d.path().join("no-such-dir").join("out.pnd");
@@ -244,4 +248,98 @@ fn min_and_max_level_store_only_that_range() {
     let levels: Vec<u64> = v["levels"].as_array().expect("levels").iter().filter_map(|l| l["level"].as_u64()).collect();
     assert_eq!(levels, [1, 2]);
     assert_eq!(v["levels"][0]["elements"], 32 * 32);
+}
+
+/// Runs the binary under `umask MASK` (through `sh`, so the test does not change its own umask).
+fn run_with_umask(mask: &str, args: &[&str]) -> Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("umask {mask} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_pnd-build"))
+        .args(args)
+        .output()
+        .expect("spawn sh")
+}
+
+fn mode(p: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(p).expect("metadata").permissions().mode() & 0o777
+}
+
+/// Asserts a one-line refusal naming `name` with exit status 1.
+fn refused(o: &Output, name: &str, what: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.starts_with("error: ") && err.contains(name) && err.contains(what), "{err}");
+}
+
+#[test]
+fn d1_bake_refuses_to_replace_its_input() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let same = d.path().join("same.png");
+    ok(&["gen", "bumps", "-o", s(&same), "--size", "16", "--quiet"]);
+    let before = std::fs::read(&same).expect("read");
+    refused(&run(&["bake", s(&same), "-o", s(&same)]), "same.png", "an input of this command");
+    // The same file under another name of its directory.
+    let again = d.path().join(".").join("same.png");
+    refused(&run(&["bake", s(&same), "-o", s(&again)]), "same.png", "an input of this command");
+    assert_eq!(std::fs::read(&same).expect("read"), before, "the input is untouched");
+    assert_eq!(files_in(d.path()).len(), 1, "no temporary file left");
+}
+
+#[test]
+fn d2_inspect_dump_level_refuses_to_replace_the_pnd_it_reads() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let (map, x) = (d.path().join("m.png"), d.path().join("x.pnd"));
+    ok(&["gen", "flakes", "-o", s(&map), "--size", "16", "--quiet"]);
+    ok(&["bake", s(&map), "-o", s(&x), "--quiet"]);
+    let before = std::fs::read(&x).expect("read");
+    refused(&run(&["inspect", s(&x), "--dump-level", "0", "-o", s(&x)]), "x.pnd", "an input of this command");
+    assert_eq!(std::fs::read(&x).expect("read"), before);
+    ok(&["inspect", s(&x)]);
+}
+
+#[test]
+fn d5_no_command_replaces_a_fifo_or_a_directory() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let (map, pnd) = (d.path().join("m.png"), d.path().join("m.pnd"));
+    ok(&["gen", "bumps", "-o", s(&map), "--size", "16", "--quiet"]);
+    ok(&["bake", s(&map), "-o", s(&pnd), "--quiet"]);
+    let fifo = d.path().join("fifo");
+    let made = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo");
+    assert!(made.success());
+    let dir = d.path().join("dir");
+    std::fs::create_dir(&dir).expect("mkdir");
+    for (target, kind) in [(&fifo, "a fifo"), (&dir, "a directory")] {
+        let t = s(target);
+        refused(&run(&["gen", "bumps", "-o", t, "--size", "16"]), t, kind);
+        refused(&run(&["bake", s(&map), "-o", t]), t, kind);
+        refused(&run(&["inspect", s(&pnd), "--dump-level", "0", "-o", t]), t, kind);
+        refused(&run(&["ndf", s(&pnd), "--at", "0.5,0.5", "-o", t]), t, kind);
+    }
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata(&fifo).expect("fifo").file_type().is_fifo(), "the fifo is still a fifo");
+    assert!(dir.is_dir());
+}
+
+#[test]
+fn d7_outputs_get_the_mode_of_a_plain_create_and_replaced_files_keep_theirs() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let (map, pnd, pic, exr) = (d.path().join("m.png"), d.path().join("m.pnd"), d.path().join("l0.png"), d.path().join("d.exr"));
+    let ok022 = |args: &[&str]| {
+        let o = run_with_umask("022", args);
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    ok022(&["gen", "bumps", "-o", s(&map), "--size", "16", "--quiet"]);
+    ok022(&["bake", s(&map), "-o", s(&pnd), "--quiet"]);
+    ok022(&["inspect", s(&pnd), "--dump-level", "0", "-o", s(&pic)]);
+    ok022(&["ndf", s(&pnd), "--at", "0.5,0.5", "--size", "8", "-o", s(&exr)]);
+    for p in [&map, &pnd, &pic, &exr] {
+        assert_eq!(mode(p), 0o644, "{}", p.display());
+    }
+    // Overwriting keeps the file's mode, whatever the umask (as writing into it would).
+    let o = run_with_umask("077", &["bake", s(&map), "-o", s(&pnd), "--quiet", "--step", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(mode(&pnd), 0o644);
 }

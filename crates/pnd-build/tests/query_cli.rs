@@ -1,11 +1,18 @@
-//! `pnd-build ndf` and `pnd-build bench` on a small baked map.
+//! `pnd-build ndf` and `pnd-build bench` on a small baked map, through the binary.
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
-use pnd_build::cli_query::{BenchArgs, NdfArgs, SMode, bench_view, run_bench, run_ndf};
-use pnd_build::{BakeParams, LevelSelection, NoProgress, NormalMap, bake};
-use pnd_format::{Mixture, WriteOptions, write_mixture};
-use pnd_query::{LevelChoice, MixtureView};
+use pnd_bake::{BakeParams, LevelSelection, NoProgress, NormalMap, bake};
+use pnd_format::{WriteOptions, write_mixture};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pnd-build")).args(args).output().expect("spawn pnd-build")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 temp path")
+}
 
 /// A 64² map with one constant normal whose projection is s = (0.3, 0.2), baked with σr = 0.02.
 fn tilted_pnd(dir: &Path) -> PathBuf {
@@ -18,15 +25,16 @@ fn tilted_pnd(dir: &Path) -> PathBuf {
     path
 }
 
-fn ndf_args(file: PathBuf, output: PathBuf, level: LevelChoice) -> NdfArgs {
-    NdfArgs { file, at: (0.5, 0.5), sigma: 4.0, aniso: None, level, size: 100, range: 0.5, stats: false, output }
+fn ndf(file: &Path, out: &Path, level: &str) -> Output {
+    run(&["ndf", s(file), "--at", "0.5,0.5", "--sigma", "4", "--level", level, "--size", "100", "--range", "0.5", "-o", s(out)])
 }
 
 #[test]
 fn ndf_image_peaks_at_the_map_normal_with_s_y_up_and_integrates_to_one() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("d.exr");
-    run_ndf(&ndf_args(tilted_pnd(dir.path()), out.clone(), LevelChoice::Auto)).expect("ndf");
+    let o = ndf(&tilted_pnd(dir.path()), &out, "auto");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let img = exr::prelude::read_first_flat_layer_from_file(&out).expect("read exr");
     assert_eq!((img.layer_data.size.0, img.layer_data.size.1), (100, 100));
     let data = match &img.layer_data.channel_data.list[0].sample_data {
@@ -46,30 +54,34 @@ fn ndf_image_peaks_at_the_map_normal_with_s_y_up_and_integrates_to_one() {
 fn ndf_reports_a_missing_level_as_an_error() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("d.exr");
-    let err = run_ndf(&ndf_args(tilted_pnd(dir.path()), out.clone(), LevelChoice::Forced(9))).expect_err("level 9");
-    assert!(err.contains("no level 9"), "{err}");
+    let o = ndf(&tilted_pnd(dir.path()), &out, "9");
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.starts_with("error: ") && err.contains("no level 9") && err.contains("tilt.pnd"), "{err}");
     assert!(!out.exists());
+}
+
+fn bench(args: &[&str]) -> serde_json::Value {
+    let o = run(&[&["bench"], args, &["--json"]].concat());
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).expect("one JSON object")
 }
 
 #[test]
 fn bench_counts_work_per_query_at_the_chosen_level() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let m = Mixture::open(tilted_pnd(dir.path())).expect("open");
-    let view = MixtureView::from_mixture(&m).expect("view");
-    let r = bench_view(&view, 8.0, 300, LevelChoice::Auto, SMode::Sampled, 3).expect("bench");
+    let file = tilted_pnd(dir.path());
+    let r = bench(&[s(&file), "--sigma", "8", "--queries", "300", "--seed", "3"]);
     // Auto rule: the coarsest level with spacing ≤ σ/C = 8/2 texels is level 2 (spacing 4).
-    assert_eq!((r.level, r.queries), (2, 300));
-    assert!(r.elements_per_query >= 1.0 && r.nodes_per_query >= 1.0 && r.ns_per_query > 0.0, "{r:?}");
-    let r0 = bench_view(&view, 8.0, 300, LevelChoice::Forced(0), SMode::Uniform, 3).expect("bench");
-    assert_eq!(r0.level, 0);
-    let missing = BenchArgs {
-        file: dir.path().join("none.pnd"),
-        sigma: 1.0,
-        queries: 10,
-        level: LevelChoice::Auto,
-        s_mode: SMode::Sampled,
-        seed: 1,
-        json: true,
-    };
-    assert!(run_bench(&missing).is_err());
+    assert_eq!((r["level"].as_u64(), r["queries"].as_u64()), (Some(2), Some(300)));
+    for k in ["elements_per_query", "nodes_per_query", "ns_per_query"] {
+        assert!(r[k].as_f64().is_some_and(|v| v >= 1.0 || (k == "ns_per_query" && v > 0.0)), "{k}: {r}");
+    }
+    let r0 = bench(&[s(&file), "--sigma", "8", "--queries", "300", "--level", "0", "--query-normals", "uniform", "--seed", "3"]);
+    assert_eq!(r0["level"].as_u64(), Some(0));
+    let missing = run(&["bench", s(&dir.path().join("none.pnd")), "--sigma", "1", "--queries", "10"]);
+    assert_eq!(missing.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("none.pnd"));
+    // A bad flag value is refused by the parser (exit status 2), before the file is read.
+    assert_eq!(run(&["bench", s(&file), "--sigma", "1", "--queries", "0"]).status.code(), Some(2));
 }

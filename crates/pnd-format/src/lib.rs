@@ -40,7 +40,9 @@ mod writer;
 
 pub use element::Element;
 pub use error::{FormatError, Result};
-pub use metadata::{BuilderInfo, GreenAxis, IndexRange, LevelInfo, Metadata, SourceInfo, WrapMode, level_spacing};
+pub use metadata::{
+    BuilderInfo, GreenAxis, IndexRange, LevelInfo, Metadata, SourceInfo, UnknownWrapMode, WrapMode, level_spacing,
+};
 pub use node::Node;
 pub use reader::{Level, Mixture, OpenOptions};
 pub use sym2::{Real, Sym2};

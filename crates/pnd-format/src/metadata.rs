@@ -40,11 +40,54 @@ pub enum GreenAxis {
     Down,
 }
 
+impl GreenAxis {
+    /// `up` or `down`, as `pnd-build inspect` prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            GreenAxis::Up => "up",
+            GreenAxis::Down => "down",
+        }
+    }
+}
+
 /// How the normal field continues past the texture's edges.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum WrapMode {
     Repeat,
     Clamp,
+}
+
+impl WrapMode {
+    /// Every mode.
+    pub const ALL: [WrapMode; 2] = [WrapMode::Repeat, WrapMode::Clamp];
+
+    /// `repeat` or `clamp`, as the command line and `pnd-build inspect` write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            WrapMode::Repeat => "repeat",
+            WrapMode::Clamp => "clamp",
+        }
+    }
+
+    /// One line describing the mode.
+    pub fn about(self) -> &'static str {
+        match self {
+            WrapMode::Repeat => "The texture tiles: the field continues from the opposite edge",
+            WrapMode::Clamp => "The edge texels extend outwards",
+        }
+    }
+}
+
+/// A name that is no [`WrapMode`].
+#[derive(Debug, thiserror::Error)]
+#[error("unknown wrap mode {0:?} (expected repeat or clamp)")]
+pub struct UnknownWrapMode(pub String);
+
+impl std::str::FromStr for WrapMode {
+    type Err = UnknownWrapMode;
+    fn from_str(s: &str) -> Result<WrapMode, UnknownWrapMode> {
+        WrapMode::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| UnknownWrapMode(s.to_string()))
+    }
 }
 
 /// The tool and parameters that wrote the file.

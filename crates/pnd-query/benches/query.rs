@@ -5,8 +5,8 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec2;
-use pnd_build::generate::{Kind, generate};
-use pnd_build::{BakeParams, NoProgress, NormalMap, bake};
+use pnd_bake::generate::{Kind, generate};
+use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
 use pnd_query::{Footprint, FootprintNdf, LevelChoice, MixtureView, QueryOptions, QueryStats};
 use rand_core::{RngCore, SeedableRng};
 

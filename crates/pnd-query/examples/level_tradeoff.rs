@@ -9,8 +9,8 @@
 mod brute;
 
 use glam::Vec2;
-use pnd_build::generate::{Kind, generate};
-use pnd_build::{BakeParams, LevelSelection, NoProgress, NormalMap, bake};
+use pnd_bake::generate::{Kind, generate};
+use pnd_bake::{BakeParams, LevelSelection, NoProgress, NormalMap, bake};
 use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions, QueryStats};
 
 const W: u32 = 64;

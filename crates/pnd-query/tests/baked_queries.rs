@@ -6,8 +6,8 @@ mod common;
 use common::brute::brute_force;
 use common::integrate;
 use glam::Vec2;
-use pnd_build::generate::{Kind, generate};
-use pnd_build::{BakeParams, Baked, LevelSelection, NoProgress, NormalMap, bake};
+use pnd_bake::generate::{Kind, generate};
+use pnd_bake::{BakeParams, Baked, LevelSelection, NoProgress, NormalMap, bake};
 use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions};
 
 const W: u32 = 64;

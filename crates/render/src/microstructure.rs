@@ -21,7 +21,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use glam::{Mat2, Vec2, Vec3};
-use pnd_build::{BakeParams, LevelSelection, NoProgress, NormalMap};
+use pnd_bake::{BakeParams, LevelSelection, NoProgress, NormalMap};
 use pnd_format::{Mixture, WriteOptions};
 use pnd_query::{Footprint, FootprintNdf, LEVEL_C, MixtureView, QueryOptions};
 
@@ -65,7 +65,7 @@ pub enum MicroError {
     #[error("{}: {reason}", path.display())]
     File { path: PathBuf, reason: String },
     #[error(transparent)]
-    Bake(#[from] pnd_build::BakeError),
+    Bake(#[from] pnd_bake::BakeError),
 }
 
 fn file_err(path: &Path, reason: impl Into<String>) -> MicroError {
@@ -548,7 +548,7 @@ pub fn resolve_mixture(
     };
     let name = texture.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let baked =
-        pnd_build::bake(map, &name, hash, &params, &NoProgress).map_err(|e| file_err(texture, format!("cannot bake: {e}")))?;
+        pnd_bake::bake(map, &name, hash, &params, &NoProgress).map_err(|e| file_err(texture, format!("cannot bake: {e}")))?;
     let path = opts.dir.join(cache_name(&stem, hash, opts, min));
     let bytes = pnd_format::write_mixture(&path, &baked.metadata, &baked.elements, &baked.nodes, &WriteOptions::default())
         .map_err(|e| file_err(&path, format!("cannot write the mixture: {e}")))?;
@@ -576,7 +576,7 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
             notes.push(format!("material {:?}: microstructure map {:?} not found; rendered without it", m.name, map.bitmap));
             continue;
         };
-        let (normals, report) = NormalMap::load(&path, &pnd_build::LoadOptions::default())?;
+        let (normals, report) = NormalMap::load(&path, &pnd_bake::LoadOptions::default())?;
         loaded.insert(i as u32, (path, normals, report.hash, map.uv));
     }
     let dims: HashMap<u32, (UvTransform, (u32, u32))> =

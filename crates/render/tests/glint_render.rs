@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
-use pnd_build::generate::{Kind, generate, to_rgb16};
+use pnd_bake::generate::{Kind, generate, to_rgb16};
 use render::film::Film;
 use render::integrator::{PixelFilter, RenderSettings};
 use render::microstructure::{CacheOptions, NdfMethod, ShadingNormal, render_frame};

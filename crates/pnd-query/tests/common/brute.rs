@@ -1,6 +1,6 @@
 //! The brute-force reference P-NDF of a normal map's bilinear field.
 
-use pnd_build::NormalMap;
+use pnd_bake::NormalMap;
 
 /// Brute-force P-NDF `D_ref(s) = ∫ Gp(u) Gr(n(u) − s) du` on an n×n s-grid over [−r, r]²:
 /// the bilinear field is sampled every ¼ texel over ±4σ of the footprint, each sample's normal

@@ -131,7 +131,7 @@ impl Drop for Pndf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use pnd_build::{BakeParams, NoProgress, NormalMap, bake};
+    use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
     use pnd_query::{Footprint, MixtureView, QueryOptions};
 
     /// On a baked 32² bumpy map: ∫ D(h) cosθh dω = Z (midpoint quadrature over the s-disk, where

@@ -27,6 +27,10 @@ pub enum LevelSelection {
     Range { min: u32, max: u32 },
 }
 
+/// The tool name recorded in `builder.name` of every bake (the name of the baker since format
+/// 1.0, kept when the baker became this library so that bakes stay byte-identical).
+pub const BUILDER_NAME: &str = "pnd-build";
+
 /// `--levels auto` stops where one more level would have fewer elements than this.
 pub const AUTO_MIN_ELEMENTS: usize = 64;
 
@@ -243,7 +247,7 @@ pub fn bake(
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(t)
                 .build()
-                .map_err(|e| BakeError::param("threads", format!("cannot start {t} threads: {e}")))?;
+                .map_err(|source| BakeError::Threads { threads: t, source })?;
             pool.install(|| bake_inner(map, source_name, source_hash, params, progress))
         }
         None => bake_inner(map, source_name, source_hash, params, progress),
@@ -316,7 +320,7 @@ fn bake_inner(
         nodes.extend_from_slice(&tree.nodes);
         infos.push(LevelInfo {
             level: k,
-            spacing: params.step * (1u64 << k) as f32,
+            spacing: pnd_format::level_spacing(params.step, k),
             grid: [cols, rows],
             elements: IndexRange { first: start as u64, count: cols as u64 * rows as u64 },
             nodes: IndexRange { first: node_first, count: tree.nodes.len() as u64 },
@@ -405,7 +409,7 @@ fn bake_inner(
         green: params.green,
         wrap: params.wrap,
         builder: BuilderInfo {
-            name: "pnd-build".to_string(),
+            name: BUILDER_NAME.to_string(),
             version: env!("CARGO_PKG_VERSION").to_string(),
             params: builder_params(params, first, last),
         },
@@ -428,13 +432,14 @@ fn builder_params(p: &BakeParams, first: u32, last: u32) -> Vec<(String, String)
         ("levels".into(), levels),
         ("stored_levels".into(), format!("{first}..={last}")),
         ("leaf_size".into(), p.leaf_size.to_string()),
-        ("wrap".into(), format!("{:?}", p.wrap).to_lowercase()),
-        ("green".into(), format!("{:?}", p.green).to_lowercase()),
+        ("wrap".into(), p.wrap.name().to_string()),
+        ("green".into(), p.green.name().to_string()),
         ("repair".into(), p.repair.to_string()),
     ]
 }
 
-/// Loads `input`, bakes it and writes `output` atomically (nothing is left behind on error).
+/// Loads `input`, bakes it and writes `output` atomically (nothing is left behind on error). An
+/// `output` that is `input` itself, or an existing non-regular file, is refused before any work.
 pub fn bake_file(
     input: &Path,
     output: &Path,
@@ -444,16 +449,16 @@ pub fn bake_file(
 ) -> Result<BakeSummary, BakeError> {
     let t = Instant::now();
     check_params(params)?;
-    check_output_dir(output)?;
+    pnd_format::atomic::check_target(output, &[input])?;
     let (map, load) = NormalMap::load(input, &LoadOptions { green: params.green, repair: params.repair })?;
     let name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let baked = bake(&map, &name, load.hash, params, progress).map_err(|e| match e {
-        BakeError::Param { name, reason } => BakeError::input(input, format!("invalid {name}: {reason}")),
+        BakeError::Param { name, reason } => BakeError::ParamFor { path: input.to_path_buf(), name, reason },
         other => other,
     })?;
     drop(map);
     progress.start("write", 1);
-    let bytes = pnd_format::write_mixture(output, &baked.metadata, &baked.elements, &baked.nodes, write)?;
+    let bytes = pnd_format::write_mixture_protecting(output, &[input], &baked.metadata, &baked.elements, &baked.nodes, write)?;
     progress.finish();
     Ok(BakeSummary {
         load,
@@ -465,19 +470,4 @@ pub fn bake_file(
         width: baked.metadata.source.width,
         height: baked.metadata.source.height,
     })
-}
-
-/// Fails early (before any work) when the output's directory is missing.
-pub(crate) fn check_output_dir(output: &Path) -> Result<(), BakeError> {
-    let dir = match output.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(BakeError::output(output, format!("directory {} does not exist", dir.display())));
-    }
-    if output.file_name().is_none() {
-        return Err(BakeError::output(output, "the path has no file name"));
-    }
-    Ok(())
 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use pnd_build::{GreenAxis, LoadOptions, NormalMap};
+use pnd_bake::{GreenAxis, LoadOptions, NormalMap};
 
 fn corpus(rel: &str) -> Option<PathBuf> {
     let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/corpus/normalmaps")).join(rel);

@@ -1,6 +1,6 @@
 //! Bake throughput, stage split, peak RSS, and BVH leaf-size query cost.
 //!
-//! `cargo bench -p pnd-build --bench bake -- [SIZES...]` (default 512 2048). For each size a
+//! `cargo bench -p pnd-bake --bench bake -- [SIZES...]` (default 512 2048). For each size a
 //! `bumps` map is generated, written as 16-bit PNG and baked with `bake_file` (default flags),
 //! printing elements/s, the split between element construction, levels and BVH, and the peak
 //! RSS of the bake (`VmHWM` after resetting it through `/proc/self/clear_refs`) relative to the
@@ -9,9 +9,9 @@
 
 use std::time::Instant;
 
-use pnd_build::bvh::{Box4, BvhParams, build, element_box};
-use pnd_build::generate::{Kind, generate, to_rgb16};
-use pnd_build::{BakeParams, LevelSelection, NoProgress, NormalMap, WriteOptions, bake, bake_file};
+use pnd_bake::bvh::{Box4, BvhParams, build, element_box};
+use pnd_bake::generate::{Kind, generate, to_rgb16};
+use pnd_bake::{BakeParams, LevelSelection, NoProgress, NormalMap, WriteOptions, bake, bake_file};
 use pnd_format::{Element, Node};
 use rand_core::{RngCore, SeedableRng};
 
@@ -121,7 +121,7 @@ fn leaf_sizes() {
         let bvh = build(&baked.elements, BvhParams { leaf_size: leaf, scale });
         let build_s = t.elapsed().as_secs_f64();
         let mut els = baked.elements.clone();
-        pnd_build::bvh::apply_order(&mut els, bvh.order);
+        pnd_bake::bvh::apply_order(&mut els, bvh.order);
         let t = Instant::now();
         let (mut nv, mut ev, mut hits) = (0u64, 0u64, 0u64);
         for &(u, r, s) in &queries {

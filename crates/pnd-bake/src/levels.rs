@@ -2,7 +2,7 @@
 //! elements it replaces (a trailing odd row or column joins the last block, giving 3×2, 2×3
 //! or 3×3 blocks), so level k+1 has `⌊cols/2⌋ × ⌊rows/2⌋` elements.
 
-use pnd_format::Element;
+use pnd_format::{Element, Sym2};
 use rayon::prelude::*;
 
 /// The 4D Gaussian of an element in moment form, f64, positions relative to `origin`.
@@ -18,9 +18,8 @@ struct Moments {
 /// Moments of `e`: `Σuu = Pu⁻¹`, `Σsu = J Σuu`, `Σss = τ⁻¹ I + J Σuu Jᵀ` (the element is a
 /// Gaussian u-marginal times a Gaussian `s | u ~ N(s_i + J δu, τ⁻¹ I)`).
 fn moments(e: &Element, origin: [f64; 2]) -> Moments {
-    let p = e.u_prec.map(|x| x as f64);
-    let det = p[0] * p[2] - p[1] * p[1];
-    let suu = [[p[2] / det, -p[1] / det], [-p[1] / det, p[0] / det]];
+    let h = e.sigma_h_f64();
+    let suu = [[h.xx, h.xy], [h.xy, h.yy]];
     let j = [[e.jacobian[0] as f64, e.jacobian[1] as f64], [e.jacobian[2] as f64, e.jacobian[3] as f64]];
     let mut ssu = [[0.0; 2]; 2];
     for a in 0..2 {
@@ -65,9 +64,8 @@ pub fn merge(block: &[&Element]) -> Element {
             }
         }
     }
-    let (sxx, sxy, syy) = (cov[0][0], 0.5 * (cov[0][1] + cov[1][0]), cov[1][1]);
-    let det = sxx * syy - sxy * sxy;
-    let suu_inv = [[syy / det, -sxy / det], [-sxy / det, sxx / det]];
+    let pu = Sym2::new(cov[0][0], 0.5 * (cov[0][1] + cov[1][0]), cov[1][1]).inverse();
+    let suu_inv = [[pu.xx, pu.xy], [pu.xy, pu.yy]];
     let mut j = [[0.0; 2]; 2];
     for a in 0..2 {
         for b in 0..2 {

@@ -1,6 +1,6 @@
 //! `pnd-build ndf` and `pnd-build bench`: P-NDF queries from the command line.
 
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -8,6 +8,16 @@ use glam::Vec2;
 use pnd_format::Mixture;
 use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions, QueryStats};
 use rand_core::{RngCore, SeedableRng};
+
+use crate::cli::{CliError, number_in};
+
+fn parse_sigma(text: &str) -> Result<f32, String> {
+    number_in(text, 0.0, false, 1e6, "a standard deviation in texels from 0 to 1e6")
+}
+
+fn parse_range(text: &str) -> Result<f32, String> {
+    number_in(text, 0.0, true, 1e3, "a half-width greater than 0 (and at most 1000)")
+}
 
 /// Arguments of `pnd-build ndf`.
 #[derive(Debug, clap::Args)]
@@ -18,11 +28,11 @@ pub struct NdfArgs {
     #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
     pub at: (f32, f32),
     /// Isotropic footprint standard deviation in level-0 texels (σ_u = S/width, σ_v = S/height).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = parse_sigma)]
     pub sigma: f32,
     /// Anisotropic footprint `SX,SY,ANGLE`: standard deviations in texels along axes rotated by
     /// ANGLE degrees from the texture's x axis (overrides --sigma).
-    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_aniso, allow_hyphen_values = true)]
     pub aniso: Option<(f32, f32, f32)>,
     /// Which level the query reads: `auto` (the coarsest level whose spacing is at most the
     /// footprint's σ_min/2), `max-blur:K` (the automatic level, or the coarsest finer level whose
@@ -30,11 +40,11 @@ pub struct NdfArgs {
     /// absolute level index.
     #[arg(long, default_value = "auto", value_parser = parse_level)]
     pub level: LevelChoice,
-    /// Output image size N (N×N pixels).
-    #[arg(long, default_value_t = 128)]
+    /// Output image size N (N×N pixels, 1 to 8192).
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(1..=8192))]
     pub size: u32,
     /// Half-width R of the s-plane square [−R, R]² shown.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = parse_range)]
     pub range: f32,
     /// Print the query statistics.
     #[arg(long)]
@@ -46,7 +56,7 @@ pub struct NdfArgs {
 
 /// Where `bench` draws its query normals from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum SMode {
+pub enum QueryNormals {
     /// Drawn by `sample` at the query's footprint.
     Sampled,
     /// Uniform in the unit disk.
@@ -59,10 +69,10 @@ pub struct BenchArgs {
     /// The .pnd file to query.
     pub file: PathBuf,
     /// Isotropic footprint standard deviation in level-0 texels.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_sigma)]
     pub sigma: f32,
-    /// Number of queries.
-    #[arg(long, default_value_t = 100_000)]
+    /// Number of queries (at least 1).
+    #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..))]
     pub queries: u32,
     /// Which level the query reads: `auto` (the coarsest level whose spacing is at most the
     /// footprint's σ_min/2), `max-blur:K` (the automatic level, or the coarsest finer level whose
@@ -70,9 +80,9 @@ pub struct BenchArgs {
     /// absolute level index.
     #[arg(long, default_value = "auto", value_parser = parse_level)]
     pub level: LevelChoice,
-    /// How query normals are drawn.
-    #[arg(long = "s", value_enum, default_value_t = SMode::Sampled)]
-    pub s_mode: SMode,
+    /// How the normal s at which each query is evaluated is drawn.
+    #[arg(long, value_enum, default_value_t = QueryNormals::Sampled)]
+    pub query_normals: QueryNormals,
     /// Seed of the query generator.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -100,8 +110,12 @@ fn parse_pair(text: &str) -> Result<(f32, f32), String> {
     parse_floats::<2>(text).map(|[a, b]| (a, b))
 }
 
-fn parse_triple(text: &str) -> Result<(f32, f32, f32), String> {
-    parse_floats::<3>(text).map(|[a, b, c]| (a, b, c))
+/// `SX,SY,ANGLE` with non-negative standard deviations.
+fn parse_aniso(text: &str) -> Result<(f32, f32, f32), String> {
+    match parse_floats::<3>(text)? {
+        [a, b, c] if a >= 0.0 && b >= 0.0 => Ok((a, b, c)),
+        [a, b, _] => Err(format!("standard deviations {a}, {b} must be non-negative")),
+    }
 }
 
 /// Parses `auto`, `max-blur:K` (K ≥ 0, in units of σr) or a level index.
@@ -121,10 +135,9 @@ pub fn parse_level(text: &str) -> Result<LevelChoice, String> {
         .map_err(|_| format!("level must be `auto`, `max-blur:K` or a level index, got {text:?}"))
 }
 
-fn open_view(path: &Path) -> Result<(Mixture, u32, u32), String> {
-    let m = Mixture::open(path).map_err(|e| e.to_string())?;
-    let (w, h) = (m.metadata().source.width, m.metadata().source.height);
-    Ok((m, w, h))
+/// The query error of the file at `path`.
+fn query_err(path: &Path) -> impl Fn(pnd_query::QueryError) -> CliError + '_ {
+    move |source| CliError::Query { path: path.to_path_buf(), source }
 }
 
 /// The s-plane point at pixel `(col, row)` of an N×N image of [−R, R]²: s.x grows to the right,
@@ -135,31 +148,17 @@ pub fn pixel_to_s(col: u32, row: u32, n: u32, r: f32) -> Vec2 {
 }
 
 /// Runs `pnd-build ndf`.
-pub fn run_ndf(args: &NdfArgs) -> Result<(), String> {
-    if args.size == 0 || args.size > 8192 {
-        return Err(format!("--size {} must be between 1 and 8192", args.size));
-    }
-    if !(args.range.is_finite() && args.range > 0.0) {
-        return Err(format!("--range {} must be a positive number", args.range));
-    }
-    let (m, w, h) = open_view(&args.file)?;
-    let view = MixtureView::from_mixture(&m).map_err(|e| e.to_string())?;
+pub fn run_ndf(args: &NdfArgs) -> Result<(), CliError> {
+    pnd_format::atomic::check_target(&args.output, &[&args.file])?;
+    let m = Mixture::open(&args.file)?;
+    let (w, h) = (m.metadata().source.width, m.metadata().source.height);
+    let view = MixtureView::from_mixture(&m).map_err(query_err(&args.file))?;
     let center = Vec2::new(args.at.0, args.at.1);
     let fp = match args.aniso {
-        Some((sx, sy, deg)) => {
-            if !(sx >= 0.0 && sy >= 0.0) {
-                return Err(format!("--aniso standard deviations {sx}, {sy} must be non-negative"));
-            }
-            Footprint::anisotropic_texels(center, sx, sy, deg.to_radians(), w, h)
-        }
-        None => {
-            if !(args.sigma.is_finite() && args.sigma >= 0.0) {
-                return Err(format!("--sigma {} must be a non-negative number", args.sigma));
-            }
-            Footprint::isotropic_texels(center, args.sigma, w, h)
-        }
+        Some((sx, sy, deg)) => Footprint::anisotropic_texels(center, sx, sy, deg.to_radians(), w, h),
+        None => Footprint::isotropic_texels(center, args.sigma, w, h),
     };
-    let q = view.query(&fp, &QueryOptions { level: args.level, ..Default::default() }).map_err(|e| e.to_string())?;
+    let q = view.query(&fp, &QueryOptions { level: args.level, ..Default::default() }).map_err(query_err(&args.file))?;
     let n = args.size;
     let mut stats = QueryStats::default();
     let mut data = vec![0.0f32; (n * n) as usize];
@@ -168,7 +167,7 @@ pub fn run_ndf(args: &NdfArgs) -> Result<(), String> {
             data[(row * n + col) as usize] = q.eval_with_stats(pixel_to_s(col, row, n, args.range), &mut stats);
         }
     }
-    write_exr(&args.output, n, &data)?;
+    write_exr(&args.output, &[&args.file], n, &data)?;
     if args.stats {
         let px = (n * n) as f64;
         println!(
@@ -182,31 +181,22 @@ pub fn run_ndf(args: &NdfArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Writes an N×N single-channel ("Y") f32 EXR atomically: a temporary file in the target
-/// directory, renamed over `path` once complete.
-pub fn write_exr(path: &Path, n: u32, data: &[f32]) -> Result<(), String> {
+/// Writes an N×N single-channel ("Y") f32 EXR atomically; `inputs` are refused as the target.
+pub fn write_exr(
+    path: &Path,
+    inputs: &[&Path],
+    n: u32,
+    data: &[f32],
+) -> Result<(), pnd_format::atomic::AtomicError<exr::error::Error>> {
     use exr::prelude::{Image, SpecificChannels, WritableImage};
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let nn = n as usize;
-    let channels = SpecificChannels::build().with_channel("Y").with_pixel_fn(|p: exr::math::Vec2<usize>| (data[p.1 * nn + p.0],));
-    Image::from_channels((nn, nn), channels)
-        .write()
-        .to_buffered(BufWriter::new(tmp.as_file_mut()))
-        .map_err(|e| format!("{}: cannot write EXR: {e}", path.display()))?;
-    tmp.as_file().sync_all().map_err(|e| format!("{}: {e}", path.display()))?;
-    // Temporary files are created 0600; the result is an ordinary image, readable by all.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o644))
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-    }
-    tmp.persist(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(())
+    pnd_format::atomic::write_atomic(path, inputs, |file| {
+        let channels =
+            SpecificChannels::build().with_channel("Y").with_pixel_fn(|p: exr::math::Vec2<usize>| (data[p.1 * nn + p.0],));
+        let mut w = BufWriter::new(file);
+        Image::from_channels((nn, nn), channels).write().to_buffered(&mut w)?;
+        w.flush().map_err(exr::error::Error::from)
+    })
 }
 
 /// The measured figures of one `bench` run.
@@ -226,15 +216,9 @@ pub fn bench_view(
     sigma: f32,
     queries: u32,
     level: LevelChoice,
-    s_mode: SMode,
+    normals: QueryNormals,
     seed: u64,
-) -> Result<BenchReport, String> {
-    if !(sigma.is_finite() && sigma >= 0.0) {
-        return Err(format!("--sigma {sigma} must be a non-negative number"));
-    }
-    if queries == 0 {
-        return Err("--queries must be positive".into());
-    }
+) -> Result<BenchReport, pnd_query::QueryError> {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let mut uni = || (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
     let opts = QueryOptions { level, ..Default::default() };
@@ -242,14 +226,14 @@ pub fn bench_view(
     let mut used_level = 0;
     while work.len() < queries as usize {
         let fp = Footprint::isotropic_texels(Vec2::new(uni(), uni()), sigma, view.width, view.height);
-        let q = view.query(&fp, &opts).map_err(|e| e.to_string())?;
+        let q = view.query(&fp, &opts)?;
         used_level = q.level();
-        let s = match s_mode {
-            SMode::Uniform => {
+        let s = match normals {
+            QueryNormals::Uniform => {
                 let (r, phi) = (uni().sqrt(), std::f32::consts::TAU * uni());
                 Some(Vec2::new(r * phi.cos(), r * phi.sin()))
             }
-            SMode::Sampled => q.sample(uni(), uni(), uni()).map(|(s, _)| s),
+            QueryNormals::Sampled => q.sample(uni(), uni(), uni()).map(|(s, _)| s),
         };
         if let Some(s) = s {
             work.push((fp, s));
@@ -259,7 +243,7 @@ pub fn bench_view(
     let mut sink = 0.0f32;
     let start = Instant::now();
     for (fp, s) in &work {
-        let q = view.query(fp, &opts).map_err(|e| e.to_string())?;
+        let q = view.query(fp, &opts)?;
         sink += q.eval_with_stats(*s, &mut stats);
     }
     let ns = start.elapsed().as_nanos() as f64;
@@ -275,11 +259,12 @@ pub fn bench_view(
 }
 
 /// Runs `pnd-build bench`.
-pub fn run_bench(args: &BenchArgs) -> Result<(), String> {
-    let (m, _, _) = open_view(&args.file)?;
-    let view = MixtureView::from_mixture(&m).map_err(|e| e.to_string())?;
-    let report = bench_view(&view, args.sigma, args.queries, args.level, args.s_mode, args.seed)?;
-    println!("{}", serde_json::to_string(&report).map_err(|e| e.to_string())?);
+pub fn run_bench(args: &BenchArgs) -> Result<(), CliError> {
+    let m = Mixture::open(&args.file)?;
+    let view = MixtureView::from_mixture(&m).map_err(query_err(&args.file))?;
+    let report =
+        bench_view(&view, args.sigma, args.queries, args.level, args.query_normals, args.seed).map_err(query_err(&args.file))?;
+    println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }
 

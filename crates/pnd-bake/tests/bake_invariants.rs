@@ -1,7 +1,7 @@
 //! Properties of baked mixtures that every consumer relies on.
 
-use pnd_build::bvh::{Box4, element_box};
-use pnd_build::{BakeParams, Baked, LevelSelection, NoProgress, NormalMap, bake};
+use pnd_bake::bvh::{Box4, element_box};
+use pnd_bake::{BakeParams, Baked, LevelSelection, NoProgress, NormalMap, bake};
 use pnd_format::{Element, Node, WriteOptions};
 
 /// A smooth tileable bump map with slopes up to about 0.2.
@@ -148,7 +148,7 @@ fn bakes_beyond_the_element_limit_are_refused_before_allocating() {
     // 64² texels at step 0.003 would be 21333² ≈ 4.6e8 level-0 elements > 2^28.
     let params = BakeParams { step: 0.003, ..BakeParams::default() };
     match bake(&bumps(64, 64), "tiny-step", 0, &params, &NoProgress) {
-        Err(pnd_build::BakeError::Param { name: "step", reason }) => assert!(reason.contains("limit"), "{reason}"),
+        Err(pnd_bake::BakeError::Param { name: "step", reason }) => assert!(reason.contains("limit"), "{reason}"),
         other => panic!("expected a step error, got {other:?}"),
     }
 }

@@ -89,18 +89,19 @@ impl NormalMap {
     /// [`GreenAxis::Down`]), blue = +z. Grey images, images smaller than
     /// [`MIN_SIDE`]² or larger than [`MAX_SIDE`] per side are refused.
     pub fn load(path: &Path, opts: &LoadOptions) -> Result<(NormalMap, LoadReport), BakeError> {
-        let bytes = std::fs::read(path).map_err(|e| BakeError::input(path, format!("cannot read: {e}")))?;
+        let bytes = std::fs::read(path).map_err(|source| BakeError::Read { path: path.to_path_buf(), source })?;
         let hash = xxhash_rust::xxh3::xxh3_64(&bytes);
         let reader = || {
             ImageReader::new(Cursor::new(&bytes[..]))
                 .with_guessed_format()
-                .map_err(|e| BakeError::input(path, format!("cannot read: {e}")))
+                .map_err(|source| BakeError::Read { path: path.to_path_buf(), source })
         };
         let probe = reader()?;
         if probe.format().is_none() {
             return Err(BakeError::input(path, "not a recognised image file (expected PNG or EXR)"));
         }
-        let (w, h) = probe.into_dimensions().map_err(|e| BakeError::input(path, format!("cannot decode image header: {e}")))?;
+        let decode = |source| BakeError::Decode { path: path.to_path_buf(), source };
+        let (w, h) = probe.into_dimensions().map_err(decode)?;
         check_size(path, w, h)?;
         let mut reader = reader()?;
         let mut limits = image::Limits::default();
@@ -108,7 +109,7 @@ impl NormalMap {
         limits.max_image_height = Some(MAX_SIDE);
         limits.max_alloc = Some(1u64 << 33);
         reader.limits(limits);
-        let img = reader.decode().map_err(|e| BakeError::input(path, format!("cannot decode image: {e}")))?;
+        let img = reader.decode().map_err(decode)?;
         let file_bytes = bytes.len() as u64;
         drop(bytes);
         let (encoding, rgb) = to_rgb_f32(path, img)?;

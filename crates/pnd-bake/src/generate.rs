@@ -1,4 +1,4 @@
-//! `pnd-build gen`: deterministic, tileable 16-bit normal maps (parameters in
+//! Deterministic, tileable 16-bit normal maps (`pnd-build gen`; parameters in
 //! `docs/generators.md`).
 
 use std::f64::consts::TAU;
@@ -8,7 +8,7 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
 /// The kinds of generated surface.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
     /// Random thin straight grooves on a flat surface.
     Scratches,
@@ -18,6 +18,43 @@ pub enum Kind {
     Flakes,
     /// Smooth isotropic bumps (band-limited sum of waves).
     Bumps,
+}
+
+impl Kind {
+    /// Every kind, in the order of the command line's help.
+    pub const ALL: [Kind; 4] = [Kind::Scratches, Kind::Brushed, Kind::Flakes, Kind::Bumps];
+
+    /// The name on the command line and in file names (`scratches`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Scratches => "scratches",
+            Kind::Brushed => "brushed",
+            Kind::Flakes => "flakes",
+            Kind::Bumps => "bumps",
+        }
+    }
+
+    /// One line describing the surface.
+    pub fn about(self) -> &'static str {
+        match self {
+            Kind::Scratches => "Random thin straight grooves on a flat surface",
+            Kind::Brushed => "Strongly anisotropic fine noise: grooves along image x",
+            Kind::Flakes => "Voronoi cells, each with its own randomly tilted flat normal",
+            Kind::Bumps => "Smooth isotropic bumps (band-limited sum of waves)",
+        }
+    }
+}
+
+/// A name that is no [`Kind`].
+#[derive(Debug, thiserror::Error)]
+#[error("unknown kind {0:?} (expected scratches, brushed, flakes or bumps)")]
+pub struct UnknownKind(pub String);
+
+impl std::str::FromStr for Kind {
+    type Err = UnknownKind;
+    fn from_str(s: &str) -> Result<Kind, UnknownKind> {
+        Kind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| UnknownKind(s.to_string()))
+    }
 }
 
 /// Smallest and largest generated side.

@@ -53,17 +53,15 @@ impl Box4 {
 /// `s_a ± |J_a|·3σh ± 4σr`. Bounds are widened by a relative 1e-6 so f32 rounding never cuts
 /// an element out of its box.
 pub fn element_box(e: &Element) -> Box4 {
-    let p = e.u_prec.map(|x| x as f64);
-    let det = p[0] * p[2] - p[1] * p[1];
-    let cov = [p[2] / det, -p[1] / det, p[0] / det];
-    let su = [cov[0].sqrt() * 3.0, cov[2].sqrt() * 3.0];
+    let h = e.sigma_h_f64();
+    let su = [h.xx.sqrt() * 3.0, h.yy.sqrt() * 3.0];
     let cond = 4.0 / (e.s_prec as f64).sqrt();
     let mut b = Box4::EMPTY;
     for a in 0..2 {
         b.min[a] = widen_down(e.u[a] as f64 - su[a]);
         b.max[a] = widen_up(e.u[a] as f64 + su[a]);
-        let (jx, jy) = (e.jacobian[2 * a] as f64, e.jacobian[2 * a + 1] as f64);
-        let var = jx * jx * cov[0] + 2.0 * jx * jy * cov[1] + jy * jy * cov[2];
+        let (jx, jy) = e.jacobian_row(a);
+        let var = h.quad_form(jx as f64, jy as f64);
         let r = 3.0 * var.max(0.0).sqrt() + cond;
         b.min[2 + a] = widen_down(e.s[a] as f64 - r);
         b.max[2 + a] = widen_up(e.s[a] as f64 + r);
