@@ -184,8 +184,15 @@ fn check_params(p: &BakeParams) -> Result<(), BakeError> {
     Ok(())
 }
 
+/// Element grids `(cols, rows)` of levels 0, 1, … of a `width × height` map at level-0 step
+/// `step` texels, as far as a bake can build them (the last entry is the coarsest level).
+pub fn level_grids(width: u32, height: u32, step: f32) -> Vec<(u32, u32)> {
+    let g = Grid::for_step(width, height, step);
+    grids_from((g.cols, g.rows))
+}
+
 /// Grid sizes of levels 0, 1, … as far as the map can be halved (both sides ≥ 2).
-fn level_grids(g0: (u32, u32)) -> Vec<(u32, u32)> {
+fn grids_from(g0: (u32, u32)) -> Vec<(u32, u32)> {
     let mut v = vec![g0];
     while let Some(&(c, r)) = v.last() {
         if c < 2 || r < 2 {
@@ -278,7 +285,7 @@ fn bake_inner(
             ),
         ));
     }
-    let grids = level_grids((grid.cols, grid.rows));
+    let grids = grids_from((grid.cols, grid.rows));
     let (first, last) = select_levels(params.levels, &grids)?;
     let computed: u64 = (0..=last).map(|k| grids[k as usize].0 as u64 * grids[k as usize].1 as u64).sum();
     if computed > MAX_ELEMENTS {

@@ -27,6 +27,9 @@ pub enum BakeError {
     /// The worker threads could not be started.
     #[error("cannot start {threads} threads: {source}")]
     Threads { threads: usize, source: rayon::ThreadPoolBuildError },
+    /// The cache directory could not be created.
+    #[error("{}: cannot create the cache directory: {source}", dir.display())]
+    CacheDir { dir: PathBuf, source: std::io::Error },
     /// The `.pnd` reader or writer failed.
     #[error(transparent)]
     Format(#[from] FormatError),

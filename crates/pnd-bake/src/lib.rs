@@ -5,7 +5,8 @@
 //! [`bake`] builds level 0 (one curved element per grid point at step h, module [`element`]),
 //! coarser levels by moment matching 2×2 blocks ([`levels`]) and one 4D BVH per level
 //! ([`bvh`]), returning a [`Baked`] mixture; [`bake_file`] does load + bake + atomic write.
-//! [`generate`] makes the deterministic test maps of `pnd-build gen`. The equations are in
+//! [`generate`] makes the deterministic test maps of `pnd-build gen`; [`cache`] finds, checks
+//! and bakes the mixtures a renderer needs. The equations are in
 //! `docs/algorithms.md` §1–3, the command line (`pnd-build`, a thin binary over this crate) in
 //! `docs/pnd-build.md`.
 //!
@@ -27,6 +28,7 @@
 
 pub mod bake;
 pub mod bvh;
+pub mod cache;
 pub mod element;
 pub mod error;
 pub mod generate;
@@ -36,7 +38,7 @@ pub mod png;
 
 pub use bake::{
     AUTO_MIN_ELEMENTS, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, LevelSelection, MAX_ELEMENTS, NoProgress,
-    Progress, bake, bake_file,
+    Progress, bake, bake_file, level_grids,
 };
 pub use error::BakeError;
 pub use normal_map::{LoadOptions, LoadReport, MAX_SIDE, MIN_SIDE, NormalMap};

@@ -126,7 +126,7 @@ impl<'v, 'a> Query<'v, 'a> {
     #[inline(always)]
     pub(crate) fn traverse(&self, s: Option<[f32; 2]>, stats: &mut QueryStats, mut f: impl FnMut(&Element, &FootprintParams)) {
         let nodes = &self.level.nodes;
-        let elements = self.level.elements;
+        let elements = self.level.elements();
         let mut stack = [0u32; MAX_DEPTH + 1];
         for ky in self.shift_lo[1]..=self.shift_hi[1] {
             for kx in self.shift_lo[0]..=self.shift_hi[0] {
@@ -213,7 +213,7 @@ impl<'v, 'a> Query<'v, 'a> {
             for kx in self.shift_lo[0]..=self.shift_hi[0] {
                 let mut p = self.params;
                 p.center = [p.center[0] - kx as f32, p.center[1] - ky as f32];
-                for e in self.level.elements {
+                for e in self.level.elements() {
                     if let Some(post) = posterior(e, &p) {
                         sum += post.density(s);
                     }

@@ -1,5 +1,8 @@
-//! A borrowed, query-ready view of a mixture: its levels with node boxes refit for the query's
-//! exact pruning rule.
+//! A query-ready view of a mixture: its levels with node boxes refit for the query's exact
+//! pruning rule, over elements borrowed from a mixture or arrays, or held by the view itself.
+
+use std::ops::Range;
+use std::sync::Arc;
 
 use pnd_format::{Element, Metadata, Mixture, Node, WrapMode};
 
@@ -95,8 +98,17 @@ impl QNode {
     }
 }
 
-/// One level of a [`MixtureView`]: the element slice (borrowed, e.g. from the memory map) and a
-/// copy of the BVH topology whose boxes are recomputed from the elements by the bounds of
+/// Where a level's elements are.
+#[derive(Debug)]
+enum Elements<'a> {
+    /// Borrowed, e.g. from a memory-mapped [`Mixture`] the caller keeps alive.
+    Borrowed(&'a [Element]),
+    /// Elements `range` of a mixture the view keeps alive itself ([`MixtureView::shared`]).
+    Shared { mixture: Arc<Mixture>, range: Range<usize> },
+}
+
+/// One level of a [`MixtureView`]: its elements (in place, e.g. in the memory map) and a copy of
+/// the BVH topology whose boxes are recomputed from the elements by the bounds of
 /// [`crate::contribution`], so that pruning never drops an element the sampler can pick.
 #[derive(Debug)]
 pub struct LevelRef<'a> {
@@ -104,7 +116,7 @@ pub struct LevelRef<'a> {
     pub level: u32,
     /// Element spacing in level-0 texels.
     pub spacing: f32,
-    pub(crate) elements: &'a [Element],
+    elements: Elements<'a>,
     pub(crate) nodes: Vec<QNode>,
     /// Weighted mean of the elements' conditional s-variance `1/τ`.
     cond_var: f64,
@@ -116,6 +128,29 @@ impl<'a> LevelRef<'a> {
     /// Validates the topology (children after their parent, leaf ranges inside the slice, depth at
     /// most [`MAX_DEPTH`], elements well formed) and refits every box bottom-up.
     pub fn new(level: u32, spacing: f32, elements: &'a [Element], nodes: &[Node]) -> Result<Self, QueryError> {
+        let (nodes, cond_var, min_var) = Self::refit(level, spacing, elements, nodes)?;
+        Ok(LevelRef { level, spacing, elements: Elements::Borrowed(elements), nodes, cond_var, min_var })
+    }
+
+    /// [`LevelRef::new`] over elements `range` of `mixture`, which the level keeps alive.
+    fn shared(
+        level: u32,
+        spacing: f32,
+        mixture: Arc<Mixture>,
+        range: Range<usize>,
+        nodes: &[Node],
+    ) -> Result<LevelRef<'static>, QueryError> {
+        let elements = mixture.elements().get(range.clone()).ok_or_else(|| QueryError::BadLevel {
+            level,
+            reason: format!("elements {}..{} beyond the {} stored", range.start, range.end, mixture.elements().len()),
+        })?;
+        let (nodes, cond_var, min_var) = Self::refit(level, spacing, elements, nodes)?;
+        Ok(LevelRef { level, spacing, elements: Elements::Shared { mixture, range }, nodes, cond_var, min_var })
+    }
+
+    /// The checks of [`LevelRef::new`] and the refit nodes, with the level's mean and smallest
+    /// conditional variance.
+    fn refit(level: u32, spacing: f32, elements: &[Element], nodes: &[Node]) -> Result<(Vec<QNode>, f64, f64), QueryError> {
         let bad = |reason: String| QueryError::BadLevel { level, reason };
         if !(spacing.is_finite() && spacing > 0.0) {
             return Err(bad(format!("spacing {spacing} is not positive")));
@@ -176,12 +211,16 @@ impl<'a> LevelRef<'a> {
             out[i] = b;
         }
         let cond_var = if wsum > 0.0 { vsum / wsum } else { 0.0 };
-        Ok(LevelRef { level, spacing, elements, nodes: out, cond_var, min_var })
+        Ok((out, cond_var, min_var))
     }
 
-    /// The level's elements.
-    pub fn elements(&self) -> &'a [Element] {
-        self.elements
+    /// The level's elements, in BVH leaf order.
+    #[inline]
+    pub fn elements(&self) -> &[Element] {
+        match &self.elements {
+            Elements::Borrowed(e) => e,
+            Elements::Shared { mixture, range } => &mixture.elements()[range.clone()],
+        }
     }
 
     /// The weight-averaged conditional s-variance `Σ w_i/τ_i / Σ w_i` of the level: `σr²` for
@@ -262,6 +301,18 @@ impl<'a> MixtureView<'a> {
         }
         let sigma_r2 = levels.iter().map(|l| l.min_var).fold(f64::INFINITY, f64::min);
         Ok(MixtureView { levels, width, height, wrap, sigma_r2 })
+    }
+
+    /// A view that keeps `mixture` alive itself, so it can be stored and shared (`'static`): the
+    /// renderer's view of a mixture it mapped for the whole run.
+    pub fn shared(mixture: Arc<Mixture>) -> Result<MixtureView<'static>, QueryError> {
+        let mut levels = Vec::new();
+        for l in mixture.level_views().filter(|l| !l.elements.is_empty()) {
+            let first = l.info.elements.first as usize;
+            let range = first..first + l.elements.len();
+            levels.push(LevelRef::shared(l.info.level, l.info.spacing, Arc::clone(&mixture), range, l.nodes)?);
+        }
+        MixtureView::from_levels(mixture.metadata(), levels)
     }
 
     fn from_levels(metadata: &Metadata, levels: Vec<LevelRef<'a>>) -> Result<Self, QueryError> {

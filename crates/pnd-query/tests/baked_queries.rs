@@ -206,3 +206,38 @@ fn the_exported_level_rule_is_the_level_the_query_reads() {
         assert_eq!(seen.len() as u32, coarsest + 1, "every level read at step {step}");
     }
 }
+
+#[test]
+fn a_shared_view_owns_its_mixture_and_answers_like_a_borrowed_one() {
+    let m = map(Kind::Scratches);
+    let b = baked(&m, 0.02, 1.0);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("s.pnd");
+    pnd_format::write_mixture(&path, &b.metadata, &b.elements, &b.nodes, &pnd_format::WriteOptions::default()).expect("write");
+    let mixture = std::sync::Arc::new(pnd_format::Mixture::open(&path).expect("open"));
+    let shared = MixtureView::shared(std::sync::Arc::clone(&mixture)).expect("shared view");
+    let fps: Vec<Footprint> =
+        (0..20).map(|i| Footprint::isotropic_texels(Vec2::new(0.05 * i as f32, 0.3), 0.5 + i as f32, W, W)).collect();
+    let expected: Vec<(u32, f32, f32)> = {
+        let borrowed = MixtureView::from_mixture(&mixture).expect("view");
+        fps.iter()
+            .map(|fp| {
+                let q = borrowed.query(fp, &QueryOptions::default()).expect("q");
+                (q.level(), q.total_weight(), q.eval(Vec2::new(0.01, -0.02)))
+            })
+            .collect()
+    };
+    drop(mixture);
+    // The view is 'static and Send: it outlives every other handle of the mixture.
+    let got = std::thread::spawn(move || {
+        fps.iter()
+            .map(|fp| {
+                let q = shared.query(fp, &QueryOptions::default()).expect("q");
+                (q.level(), q.total_weight(), q.eval(Vec2::new(0.01, -0.02)))
+            })
+            .collect::<Vec<_>>()
+    })
+    .join()
+    .expect("thread");
+    assert_eq!(got, expected);
+}

@@ -6,8 +6,9 @@
 //! (case-insensitive, e.g. `scratches_micro.png`) is a microstructure material; its bump bitmap is
 //! read as a tangent-space normal map (red = +u, green = +v up the image, OpenGL), not as a height
 //! map. Its mixture is `<stem>.pnd` beside the texture when that file's `source.hash` is the
-//! xxh3-64 of the texture's bytes; otherwise one is baked into the cache directory, holding only
-//! the levels the scene's footprints need ([`estimate_footprints`], [`level_for_sigma`]).
+//! xxh3-64 of the texture's bytes; otherwise one is found or baked in the cache directory
+//! ([`pnd_bake::cache`]), holding only the levels the scene's footprints need
+//! ([`estimate_footprints`], [`pnd_query::level_for_footprint`]).
 //!
 //! Texture space: ASE coordinates pass through the map's [`UvTransform`] to `t`, and the mixture's
 //! coordinates are `u = (t.x, 1 − t.y)` (its rows run down the image while ASE's v runs up). The
@@ -18,12 +19,12 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::Arc;
-use std::time::Instant;
 
 use glam::{Mat2, Vec2, Vec3};
-use pnd_bake::{BakeParams, LevelSelection, NoProgress, NormalMap};
-use pnd_format::{Mixture, WriteOptions};
-use pnd_query::{Footprint, FootprintNdf, LEVEL_C, MixtureView, QueryOptions};
+pub use pnd_bake::cache::{CacheOptions, DEFAULT_STEP, MixtureSource};
+use pnd_bake::{BakeError, NormalMap};
+use pnd_format::Sym2;
+use pnd_query::{Footprint, FootprintNdf, MixtureView, QueryOptions};
 
 use crate::bsdf::{Bsdf, ShadingContext};
 use crate::film::Film;
@@ -62,14 +63,12 @@ pub enum ShadingNormal {
 /// Why a microstructure material could not be prepared. Every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum MicroError {
-    #[error("{}: {reason}", path.display())]
-    File { path: PathBuf, reason: String },
+    /// Loading the normal map, or finding, baking or writing its mixture.
     #[error(transparent)]
-    Bake(#[from] pnd_bake::BakeError),
-}
-
-fn file_err(path: &Path, reason: impl Into<String>) -> MicroError {
-    MicroError::File { path: path.to_path_buf(), reason: reason.into() }
+    Bake(#[from] BakeError),
+    /// The mixture opens but cannot be queried.
+    #[error("{}: cannot use the mixture: {source}", path.display())]
+    View { path: PathBuf, source: pnd_query::QueryError },
 }
 
 /// Whether `map` names a microstructure normal map (file stem ending in `micro`).
@@ -78,58 +77,13 @@ pub fn is_microstructure_map(map: &TextureMap) -> bool {
     stem.is_some_and(|s| s.ends_with("micro"))
 }
 
-/// Level-0 element step (texels) of the renderer's own bakes (`--pnd-step`). Measured by
-/// `pnd-bench images` (docs/results.md §5): at step 1 the P-NDF image levels off above the classic
-/// method's error on grooved maps (64 spp at 128 × 96, RMSE against a 1024-spp classic reference:
-/// scratches 0.62 against classic's 0.38, brushed 0.66 against 0.31, flakes 0.84 against 0.52) and
-/// loses 6–8% of the energy on scratches, because one curved element per texel cannot follow a
-/// groove's normals; at step 0.5 those are 0.36, 0.47 and 0.59 with the energy within 1–3%, for
-/// 1.2–2.3× the P-NDF render time and 4× the level-0 elements.
-pub const DEFAULT_STEP: f32 = 0.5;
-
-/// Parameters of the bakes the renderer does itself.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CacheOptions {
-    /// Where baked mixtures go (`--pnd-cache`, default `.pnd-cache/` beside the scene).
-    pub dir: PathBuf,
-    /// Intrinsic roughness σr (projected-normal units).
-    pub sigma_r: f32,
-    /// Level-0 element step in texels.
-    pub step: f32,
-    /// Extra finer levels below the finest the footprint estimate asks for.
-    pub margin_levels: u32,
-}
-
-impl CacheOptions {
-    /// The defaults for `scene`: cache beside it, σr = 0.005, step [`DEFAULT_STEP`], one level
-    /// of margin.
-    pub fn for_scene(scene: &Path) -> Self {
-        let dir = scene.parent().map_or_else(|| PathBuf::from(".pnd-cache"), |d| d.join(".pnd-cache"));
-        CacheOptions { dir, sigma_r: BakeParams::default().sigma_r, step: DEFAULT_STEP, margin_levels: 1 }
-    }
-}
-
-/// What was done to get a material's mixture.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MixtureSource {
-    pub path: PathBuf,
-    /// Whether it was baked by this run (else it was found beside the texture or in the cache).
-    pub baked: bool,
-    /// Stored levels.
-    pub levels: Vec<u32>,
-    /// File size in bytes.
-    pub bytes: u64,
-    /// Seconds spent baking and writing (0 when reused).
-    pub seconds: f64,
-}
-
 /// A microstructure material ready to shade.
 #[derive(Debug)]
 pub struct Microstructure {
     pub material: u32,
     pub texture: PathBuf,
-    /// The mixture, mapped for the life of the process (shared by all render threads).
-    pub view: &'static MixtureView<'static>,
+    /// The mixture's view, which keeps the mapped file alive (shared by all render threads).
+    pub view: MixtureView<'static>,
     /// The normal map itself, for the classic method.
     pub normals: NormalMap,
     pub uv: UvTransform,
@@ -193,9 +147,8 @@ impl Microstructure {
             return whole;
         }
         let (w, h) = (self.view.width as f32, self.view.height as f32);
-        let [xx, xy, yy] = fp.cov;
-        let t = bound_anisotropy([xx * w * w, xy * w * h, yy * h * h], MAX_ANISOTROPY);
-        Footprint { center, cov: [t[0] / (w * w), t[1] / (w * h), t[2] / (h * h)] }
+        let t = Sym2::from_array(fp.cov).uv_to_texels(w, h).bound_anisotropy(MAX_ANISOTROPY);
+        Footprint { center, cov: t.texels_to_uv(w, h).to_array() }
     }
 
     /// The BSDF of `material` at `si` with the specular lobe replaced by `method`'s distribution.
@@ -309,15 +262,16 @@ impl PixelNdfCache {
             return None;
         }
         let (w, h) = (width as f32, height as f32);
-        let tex = |c: [f32; 3]| [c[0] * w * w, c[1] * w * h, c[2] * h * h];
+        let tex = |c: [f32; 3]| Sym2::from_array(c).uv_to_texels(w, h);
         let (a, b) = (tex(stored.cov), tex(fp.cov));
-        let trace = a[0] + a[2];
-        let det = a[0] * a[2] - a[1] * a[1];
+        let trace = a.xx + a.yy;
+        let det = a.det();
         // Mahalanobis distance of the centres in the stored footprint: dᵀ Σ⁻¹ d by the adjugate.
         let d = (fp.center - stored.center) * Vec2::new(w, h);
-        let m2 = (a[2] * d.x * d.x - 2.0 * a[1] * d.x * d.y + a[0] * d.y * d.y) / det;
+        let m2 = a.adjugate_form(d.x, d.y) / det;
         let tol = PIXEL_REUSE_TOLERANCE;
-        let close = det > 0.0 && m2 <= tol * tol && a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= tol * trace);
+        let close =
+            det > 0.0 && m2 <= tol * tol && a.to_array().iter().zip(&b.to_array()).all(|(x, y)| (x - y).abs() <= tol * trace);
         let hit = close.then(|| Rc::clone(ndf));
         self.reused += hit.is_some() as u64;
         hit
@@ -336,26 +290,6 @@ impl PixelNdfCache {
 /// axis, and hence the footprint's extent, is never reduced.
 pub const MAX_ANISOTROPY: f32 = 8.0;
 
-/// Raises the smaller eigenvalue of the symmetric 2×2 covariance `m` to at least `λ_max / r²`,
-/// keeping the eigenvectors: `m + (floor − λ_min) v vᵀ` with `v` the unit eigenvector of `λ_min`.
-fn bound_anisotropy(m: [f32; 3], r: f32) -> [f32; 3] {
-    let [xx, xy, yy] = m;
-    let mean = 0.5 * (xx + yy);
-    let d = (0.25 * (xx - yy) * (xx - yy) + xy * xy).sqrt();
-    let (lmin, lmax) = (mean - d, mean + d);
-    let floor = lmax / (r * r);
-    if lmin.is_nan() || lmin >= floor || lmax.is_nan() || lmax <= 0.0 {
-        return m;
-    }
-    let (vx, vy) = if (lmin - xx).abs() > (lmin - yy).abs() { (xy, lmin - xx) } else { (lmin - yy, xy) };
-    let n2 = vx * vx + vy * vy;
-    if n2.is_nan() || n2 <= 0.0 {
-        return [xx.max(floor), xy, yy.max(floor)];
-    }
-    let k = (floor - lmin) / n2;
-    [xx + k * vx * vx, xy + k * vx * vy, yy + k * vy * vy]
-}
-
 /// [`Microstructure::texture_frame`] for a UV transform.
 pub fn texture_frame(uv: &UvTransform, si: &SurfaceInteraction) -> TextureFrame {
     let m = uv_linear(uv);
@@ -373,24 +307,10 @@ pub fn texture_frame(uv: &UvTransform, si: &SurfaceInteraction) -> TextureFrame 
     TextureFrame { frame, flip_y, u, a: if a.is_finite() { a } else { Mat2::ZERO } }
 }
 
-/// The finest level the query's rule picks for a footprint of standard deviation `sigma` texels
-/// (its smaller axis): the coarsest `k` with spacing `step · 2^k ≤ σ / C` (pnd-query's
-/// [`LEVEL_C`]), or 0.
-pub fn level_for_sigma(sigma: f32, step: f32) -> u32 {
-    let r = sigma / (LEVEL_C * step);
-    if r.is_nan() || r < 2.0 {
-        return 0;
-    }
-    (r.log2().floor() as u32).min(31)
-}
-
-/// The smaller standard deviation (texels) of a footprint covariance given in mixture UV².
+/// The smaller standard deviation (texels) of a footprint covariance given in mixture UV², as
+/// pnd-query computes it for its level rule.
 fn sigma_min_texels(cov: [f32; 3], w: u32, h: u32) -> f32 {
-    let (w, h) = (w as f32, h as f32);
-    let (xx, xy, yy) = (cov[0] * w * w, cov[1] * w * h, cov[2] * h * h);
-    let mean = 0.5 * (xx + yy);
-    let r = (0.25 * (xx - yy) * (xx - yy) + xy * xy).sqrt();
-    (mean - r).max(0.0).sqrt()
+    Sym2::from_array(cov).uv_to_texels(w as f32, h as f32).eigenvalues().0.max(0.0).sqrt()
 }
 
 /// Per microstructure material: the smallest and largest footprint (smaller standard deviation,
@@ -437,125 +357,19 @@ fn overall_alpha(view: &MixtureView<'_>) -> f32 {
     let (mut sw, mut s2) = (0.0f64, 0.0f64);
     for e in level.elements() {
         let w = e.weight();
-        let p = e.u_prec;
-        let det = p[0] * p[2] - p[1] * p[1];
+        let det = e.u_precision().det();
         if det.is_nan() || det <= 0.0 || e.s_prec.is_nan() || e.s_prec <= 0.0 || !w.is_finite() {
             continue;
         }
-        let (hxx, hxy, hyy) = (p[2] / det, -p[1] / det, p[0] / det);
-        let j = e.jacobian;
-        let q = |a: f32, b: f32| a * a * hxx + 2.0 * a * b * hxy + b * b * hyy;
-        let v = e.s[0] * e.s[0] + e.s[1] * e.s[1] + 2.0 / e.s_prec + q(j[0], j[1]) + q(j[2], j[3]);
+        let h = e.sigma_h();
+        let (a, b) = (e.jacobian_row(0), e.jacobian_row(1));
+        let v = e.s[0] * e.s[0] + e.s[1] * e.s[1] + 2.0 / e.s_prec + h.quad_form(a.0, a.1) + h.quad_form(b.0, b.1);
         if v.is_finite() {
             sw += w;
             s2 += w * v as f64;
         }
     }
     if sw > 0.0 { ((s2 / sw).sqrt() as f32).clamp(1e-3, 1.0) } else { 0.1 }
-}
-
-/// The coarsest level a `cols × rows` level-0 grid allows (halving while both sides are ≥ 2).
-fn coarsest_level(cols: u32, rows: u32) -> u32 {
-    let (mut c, mut r, mut k) = (cols, rows, 0);
-    while c >= 2 && r >= 2 {
-        c = c.div_ceil(2);
-        r = r.div_ceil(2);
-        k += 1;
-    }
-    k
-}
-
-/// The stored level indices of a mapped mixture.
-fn stored_levels(m: &Mixture) -> Vec<u32> {
-    m.levels().iter().filter(|l| l.elements.count > 0).map(|l| l.level).collect()
-}
-
-/// Opens `path` as the mixture of a texture of hash `hash`, or says why it does not fit.
-fn open_matching(path: &Path, hash: u64) -> Result<Mixture, String> {
-    let m = Mixture::open(path).map_err(|e| e.to_string())?;
-    if m.metadata().source.hash != hash {
-        return Err(format!(
-            "source hash {:016x} does not match the texture's {hash:016x} (the texture changed since the bake)",
-            m.metadata().source.hash
-        ));
-    }
-    Ok(m)
-}
-
-/// The cache file name for a texture, its hash, the bake parameters and the finest stored level.
-/// Every cache file holds all levels from its finest to the coarsest, so a file with a finer or
-/// equal finest level serves any request.
-fn cache_name(stem: &str, hash: u64, opts: &CacheOptions, min_level: u32) -> String {
-    format!("{stem}-{hash:016x}-r{}-h{}-L{min_level}.pnd", opts.sigma_r, opts.step)
-}
-
-/// Finds or bakes the mixture of `texture` (hash `hash`, map `map`) holding at least levels
-/// `min_level..`: `<stem>.pnd` beside it, then a cache file, else a new bake written atomically
-/// into the cache. Returns the opened mixture, where it came from and notes for the user.
-pub fn resolve_mixture(
-    texture: &Path,
-    map: &NormalMap,
-    hash: u64,
-    min_level: u32,
-    opts: &CacheOptions,
-    notes: &mut Vec<String>,
-) -> Result<(Mixture, MixtureSource), MicroError> {
-    let stem = texture.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "texture".into());
-    let beside = texture.with_extension("pnd");
-    if beside.is_file() {
-        match open_matching(&beside, hash) {
-            Ok(m) => {
-                let source =
-                    MixtureSource { path: beside, baked: false, levels: stored_levels(&m), bytes: m.file_len(), seconds: 0.0 };
-                return Ok((m, source));
-            }
-            Err(e) => notes.push(format!("{}: not used: {e}", beside.display())),
-        }
-    }
-    let prefix = format!("{stem}-{hash:016x}-r{}-h{}-L", opts.sigma_r, opts.step);
-    if let Ok(entries) = std::fs::read_dir(&opts.dir) {
-        let mut candidates: Vec<(u32, PathBuf)> = entries
-            .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                let k: u32 = name.strip_prefix(&prefix)?.strip_suffix(".pnd")?.parse().ok()?;
-                (k <= min_level).then_some((k, e.path()))
-            })
-            .collect();
-        // The coarsest suitable file is the smallest.
-        candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
-        for (_, path) in candidates {
-            match open_matching(&path, hash) {
-                Ok(m) => {
-                    let source =
-                        MixtureSource { path, baked: false, levels: stored_levels(&m), bytes: m.file_len(), seconds: 0.0 };
-                    return Ok((m, source));
-                }
-                Err(e) => notes.push(format!("{}: not used: {e}", path.display())),
-            }
-        }
-    }
-    std::fs::create_dir_all(&opts.dir).map_err(|e| file_err(&opts.dir, format!("cannot create the cache directory: {e}")))?;
-    let start = Instant::now();
-    let cols = ((map.width as f64 / opts.step as f64).round() as u32).max(1);
-    let rows = ((map.height as f64 / opts.step as f64).round() as u32).max(1);
-    let min = min_level.min(coarsest_level(cols, rows));
-    let params = BakeParams {
-        step: opts.step,
-        sigma_r: opts.sigma_r,
-        levels: LevelSelection::Range { min, max: u32::MAX },
-        ..BakeParams::default()
-    };
-    let name = texture.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let baked =
-        pnd_bake::bake(map, &name, hash, &params, &NoProgress).map_err(|e| file_err(texture, format!("cannot bake: {e}")))?;
-    let path = opts.dir.join(cache_name(&stem, hash, opts, min));
-    let bytes = pnd_format::write_mixture(&path, &baked.metadata, &baked.elements, &baked.nodes, &WriteOptions::default())
-        .map_err(|e| file_err(&path, format!("cannot write the mixture: {e}")))?;
-    drop(baked);
-    let m = Mixture::open(&path).map_err(|e| file_err(&path, format!("cannot reopen the baked mixture: {e}")))?;
-    let source = MixtureSource { path, baked: true, levels: stored_levels(&m), bytes, seconds: start.elapsed().as_secs_f64() };
-    Ok((m, source))
 }
 
 /// Per material its microstructure (`None` for ordinary materials), and notes for the user.
@@ -576,7 +390,7 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
             notes.push(format!("material {:?}: microstructure map {:?} not found; rendered without it", m.name, map.bitmap));
             continue;
         };
-        let (normals, report) = NormalMap::load(&path, &pnd_bake::LoadOptions::default())?;
+        let (normals, report) = NormalMap::load(&path, &pnd_bake::LoadOptions::default()).map_err(MicroError::Bake)?;
         loaded.insert(i as u32, (path, normals, report.hash, map.uv));
     }
     let dims: HashMap<u32, (UvTransform, (u32, u32))> =
@@ -587,16 +401,15 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
     keys.sort_unstable();
     for k in keys {
         let Some((path, normals, hash, uv)) = loaded.remove(&k) else { continue };
-        let min_level = match sizes.get(&k) {
-            Some(&(lo, _)) => level_for_sigma(lo * bias.exp2(), opts.step).saturating_sub(opts.margin_levels),
-            None => 0,
-        };
-        let (mixture, source) = resolve_mixture(&path, &normals, hash, min_level, opts, &mut notes)?;
-        let mixture: &'static Mixture = Box::leak(Box::new(mixture));
-        let view =
-            MixtureView::from_mixture(mixture).map_err(|e| file_err(&source.path, format!("cannot use the mixture: {e}")))?;
-        let view: &'static MixtureView<'static> = Box::leak(Box::new(view));
-        let alpha = overall_alpha(view);
+        // The finest level pnd-query reads for the smallest footprint the camera sees.
+        let finest = sizes.get(&k).map_or(0, |&(lo, _)| pnd_query::level_for_footprint(lo, opts.step, bias));
+        let resolved = pnd_bake::cache::resolve(&path, &normals, hash, finest, opts)?;
+        notes.extend(resolved.skipped.iter().map(|s| s.to_string()));
+        let source = resolved.source;
+        let sigma_r = resolved.mixture.metadata().sigma_r;
+        let view = MixtureView::shared(Arc::new(resolved.mixture))
+            .map_err(|e| MicroError::View { path: source.path.clone(), source: e })?;
+        let alpha = overall_alpha(&view);
         let name = &scene.materials[k as usize].name;
         let range = sizes.get(&k).map_or("not seen by the camera".to_string(), |(lo, hi)| format!("{lo:.2}–{hi:.2} texels"));
         notes.push(format!(
@@ -607,16 +420,8 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
             source.bytes,
             if source.baked { format!(", {:.2} s", source.seconds) } else { String::new() },
         ));
-        out[k as usize] = Some(Arc::new(Microstructure {
-            material: k,
-            texture: path,
-            view,
-            normals,
-            uv,
-            sigma_r: mixture.metadata().sigma_r,
-            alpha,
-            source,
-        }));
+        out[k as usize] =
+            Some(Arc::new(Microstructure { material: k, texture: path, view, normals, uv, sigma_r, alpha, source }));
     }
     Ok((out, notes))
 }
@@ -698,32 +503,5 @@ mod tests {
         // A mirrored mapping (v running along −y) flips the frame's y against the texture's +v.
         let tf = texture_frame(&UvTransform::default(), &plane_hit(Vec2::new(0.3, 0.3), Vec3::X, -Vec3::Y));
         assert!(tf.flip_y);
-    }
-
-    #[test]
-    fn anisotropy_bound_widens_only_the_minor_axis() {
-        // Axes 100 and 1 rotated by 0.3 rad, bound 16: the minor becomes 100/16, the major stays.
-        let (s, c) = 0.3f32.sin_cos();
-        let (l1, l2) = (100.0f32 * 100.0, 1.0f32);
-        let m = [c * c * l1 + s * s * l2, c * s * (l1 - l2), s * s * l1 + c * c * l2];
-        let b = bound_anisotropy(m, 16.0);
-        let mean = 0.5 * (b[0] + b[2]);
-        let d = (0.25 * (b[0] - b[2]).powi(2) + b[1] * b[1]).sqrt();
-        assert!(((mean + d) / l1 - 1.0).abs() < 1e-3, "{b:?}");
-        assert!(((mean - d) / (l1 / 256.0) - 1.0).abs() < 1e-3, "{b:?}");
-        let iso = [4.0, 0.0, 4.0];
-        assert_eq!(bound_anisotropy(iso, 16.0), iso);
-    }
-
-    #[test]
-    fn level_rule_matches_the_query_choice() {
-        // Level k is chosen when step·2^k ≤ σ/C < step·2^(k+1).
-        assert_eq!(level_for_sigma(0.5, 1.0), 0);
-        assert_eq!(level_for_sigma(LEVEL_C * 2.0, 1.0), 1);
-        assert_eq!(level_for_sigma(LEVEL_C * 7.9, 1.0), 2);
-        assert_eq!(level_for_sigma(LEVEL_C * 8.0, 1.0), 3);
-        assert_eq!(level_for_sigma(f32::NAN, 1.0), 0);
-        assert_eq!(coarsest_level(512, 512), 9);
-        assert_eq!(coarsest_level(2, 7), 1);
     }
 }

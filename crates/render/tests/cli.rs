@@ -75,3 +75,38 @@ fn cli_info_prints_json_with_the_scene_counts() {
     assert_eq!(v["triangles"], 2);
     assert_eq!(v["lights"], 1);
 }
+
+/// `SCENE` with its material turned into a microstructure material of `plate_micro.png`.
+fn micro_scene() -> String {
+    SCENE.replace(
+        "*MATERIAL_TRANSPARENCY 0 }",
+        "*MATERIAL_TRANSPARENCY 0 *MAP_BUMP { *MAP_AMOUNT 1.0 *BITMAP \"plate_micro.png\" } }",
+    )
+}
+
+#[test]
+fn w4_a_cache_file_baked_with_other_parameters_is_not_used() {
+    // Issue 13, W4: the cache used to check only the source hash, so a file baked at another step
+    // but stored under the expected name was rendered from as is.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.ase");
+    std::fs::write(&scene, micro_scene()).unwrap();
+    let map = dir.path().join("plate_micro.png");
+    let g = pnd_bake::generate::generate(pnd_bake::generate::Kind::Bumps, 32, 3);
+    pnd_bake::generate::to_rgb16(&g).save(&map).unwrap();
+    let cache = dir.path().join("cache");
+    let bake_only = || run(&[scene.to_str().unwrap(), "--bake-only", "--pnd-cache", cache.to_str().unwrap()]);
+    let o = bake_only();
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stderr).contains("baked"), "{}", String::from_utf8_lossy(&o.stderr));
+    let files: Vec<_> = std::fs::read_dir(&cache).unwrap().flatten().map(|e| e.path()).collect();
+    assert_eq!(files.len(), 1);
+    // The same map baked at step 1, under the name of the step-0.5 file.
+    let (normals, report) = pnd_bake::NormalMap::load(&map, &pnd_bake::LoadOptions::default()).unwrap();
+    let params = pnd_bake::BakeParams { step: 1.0, ..pnd_bake::BakeParams::default() };
+    let b = pnd_bake::bake(&normals, "plate_micro.png", report.hash, &params, &pnd_bake::NoProgress).unwrap();
+    pnd_format::write_mixture(&files[0], &b.metadata, &b.elements, &b.nodes, &pnd_format::WriteOptions::default()).unwrap();
+    let o = bake_only();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && stderr.contains("not used") && stderr.contains("step") && stderr.contains("baked"), "{stderr}");
+    assert_eq!(pnd_format::Mixture::open(&files[0]).unwrap().metadata().step, 0.5, "re-baked at the requested step");
+}

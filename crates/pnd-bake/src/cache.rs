@@ -1,0 +1,228 @@
+//! The renderer's cache of baked mixtures (docs/glints.md, "Caching and level selection").
+//!
+//! For a normal map and the finest level a scene's footprints read, [`resolve`] returns a mapped
+//! mixture that holds every level from there to the coarsest:
+//! 1. `<stem>.pnd` beside the texture, when its `source.hash` is the texture's (a file placed
+//!    there is used at whatever step and σr it was baked);
+//! 2. else a file of the cache directory named [`cache_name`] whose finest level is fine enough
+//!    and whose metadata matches the request: the hash, σr, step, wrap mode and green axis of the
+//!    name and options, and exactly the levels from its finest to the coarsest the map allows
+//!    (a file renamed into the cache, or baked with other parameters, is not used: issue 13, W4);
+//! 3. else a new bake of those levels, written atomically into the cache directory.
+//!
+//! Files that do not fit are reported ([`Skipped`]) and left alone.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use pnd_format::{FormatError, GreenAxis, Metadata, Mixture, WrapMode, WriteOptions};
+
+use crate::bake::{BakeParams, LevelSelection, NoProgress, bake, level_grids};
+use crate::error::BakeError;
+use crate::normal_map::NormalMap;
+
+/// Level-0 element step (texels) of the renderer's own bakes (`render --pnd-step`). Measured by
+/// `pnd-bench images` (docs/results.md §5): at step 1 the P-NDF image levels off above the classic
+/// method's error on grooved maps (64 spp at 128 × 96, RMSE against a 1024-spp classic reference:
+/// scratches 0.62 against classic's 0.38, brushed 0.66 against 0.31, flakes 0.84 against 0.52) and
+/// loses 6–8% of the energy on scratches, because one curved element per texel cannot follow a
+/// groove's normals; at step 0.5 those are 0.36, 0.47 and 0.59 with the energy within 1–3%, for
+/// 1.2–2.3× the P-NDF render time and 4× the level-0 elements.
+pub const DEFAULT_STEP: f32 = 0.5;
+
+/// Parameters of the bakes the cache does.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CacheOptions {
+    /// Where baked mixtures go (`render --pnd-cache`, default `.pnd-cache/` beside the scene).
+    pub dir: PathBuf,
+    /// Intrinsic roughness σr (projected-normal units).
+    pub sigma_r: f32,
+    /// Level-0 element step in texels.
+    pub step: f32,
+    /// Extra finer levels below the finest a request asks for, baked and required of cache files
+    /// (a margin for footprints finer than the estimate).
+    pub margin_levels: u32,
+}
+
+impl CacheOptions {
+    /// The renderer's defaults for `scene`: the cache in `.pnd-cache/` beside it, σr of
+    /// [`BakeParams::default`], step [`DEFAULT_STEP`], one level of margin.
+    pub fn for_scene(scene: &Path) -> Self {
+        let dir = scene.parent().map_or_else(|| PathBuf::from(".pnd-cache"), |d| d.join(".pnd-cache"));
+        CacheOptions { dir, sigma_r: BakeParams::default().sigma_r, step: DEFAULT_STEP, margin_levels: 1 }
+    }
+
+    /// The bake parameters of a cache bake storing levels `min..` (wrap and green axis as the
+    /// renderer loads maps: repeat, green up).
+    fn params(&self, min: u32) -> BakeParams {
+        BakeParams {
+            step: self.step,
+            sigma_r: self.sigma_r,
+            levels: LevelSelection::Range { min, max: u32::MAX },
+            ..BakeParams::default()
+        }
+    }
+}
+
+/// Where a resolved mixture came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MixtureSource {
+    pub path: PathBuf,
+    /// Whether it was baked by this call (else it was found beside the texture or in the cache).
+    pub baked: bool,
+    /// Stored levels.
+    pub levels: Vec<u32>,
+    /// File size in bytes.
+    pub bytes: u64,
+    /// Seconds spent baking and writing (0 when reused).
+    pub seconds: f64,
+}
+
+/// Why a candidate file does not serve a request.
+#[derive(Debug, thiserror::Error)]
+pub enum Mismatch {
+    /// It does not open as a valid `.pnd` file.
+    #[error(transparent)]
+    Unreadable(#[from] FormatError),
+    #[error("source hash {stored:016x} does not match the texture's {wanted:016x} (the texture changed since the bake)")]
+    Hash { stored: u64, wanted: u64 },
+    /// A bake parameter in its metadata is not the one its name and the cache stand for.
+    #[error("baked with {name} {stored}, not the {wanted} of its name")]
+    Param { name: &'static str, stored: String, wanted: String },
+    /// Its levels are not the contiguous run from its finest to the coarsest the map allows.
+    #[error("holds levels {stored:?}, not levels {first} to {coarsest} with their grids")]
+    Levels { stored: Vec<u32>, first: u32, coarsest: u32 },
+}
+
+/// A file [`resolve`] looked at and did not use.
+#[derive(Debug)]
+pub struct Skipped {
+    pub path: PathBuf,
+    pub why: Mismatch,
+}
+
+impl std::fmt::Display for Skipped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: not used: {}", self.path.display(), self.why)
+    }
+}
+
+/// The outcome of [`resolve`].
+#[derive(Debug)]
+pub struct Resolved {
+    pub mixture: Mixture,
+    pub source: MixtureSource,
+    /// Files looked at and not used, in the order they were tried.
+    pub skipped: Vec<Skipped>,
+}
+
+/// The cache file name for a texture's `stem`, its hash, the bake parameters and the finest
+/// stored level: `<stem>-<hash>-r<σr>-h<step>-L<k>.pnd`. Every cache file holds all levels from
+/// its finest to the coarsest, so a file with a finer or equal finest level serves any request.
+pub fn cache_name(stem: &str, hash: u64, opts: &CacheOptions, min_level: u32) -> String {
+    format!("{}{min_level}.pnd", name_prefix(stem, hash, opts))
+}
+
+fn name_prefix(stem: &str, hash: u64, opts: &CacheOptions) -> String {
+    format!("{stem}-{hash:016x}-r{}-h{}-L", opts.sigma_r, opts.step)
+}
+
+/// The stored level indices of a mixture.
+fn stored_levels(m: &Mixture) -> Vec<u32> {
+    m.levels().iter().filter(|l| l.elements.count > 0).map(|l| l.level).collect()
+}
+
+/// Opens `path` and checks its source hash.
+fn open_matching(path: &Path, hash: u64) -> Result<Mixture, Mismatch> {
+    let m = Mixture::open(path)?;
+    let stored = m.metadata().source.hash;
+    if stored != hash {
+        return Err(Mismatch::Hash { stored, wanted: hash });
+    }
+    Ok(m)
+}
+
+/// Checks that the metadata of a cache file holds what its name says: the bake parameters of
+/// `opts` and levels `first..=coarsest` with the grids of a bake of `map`.
+fn check_cache_file(meta: &Metadata, map: &NormalMap, opts: &CacheOptions, first: u32) -> Result<(), Mismatch> {
+    let wanted = opts.params(first);
+    let param = |name: &'static str, stored: String, want: String| {
+        if stored == want { Ok(()) } else { Err(Mismatch::Param { name, stored, wanted: want }) }
+    };
+    param("sigma_r", meta.sigma_r.to_string(), wanted.sigma_r.to_string())?;
+    param("step", meta.step.to_string(), wanted.step.to_string())?;
+    param("wrap", meta.wrap.name().into(), WrapMode::Repeat.name().into())?;
+    param("green", meta.green.name().into(), GreenAxis::Up.name().into())?;
+    param("size", format!("{}x{}", meta.source.width, meta.source.height), format!("{}x{}", map.width, map.height))?;
+    let grids = level_grids(map.width, map.height, opts.step);
+    let coarsest = grids.len() as u32 - 1;
+    let stored: Vec<u32> = meta.levels.iter().map(|l| l.level).collect();
+    let contiguous = stored.iter().copied().eq(first..=coarsest);
+    let grids_match = meta.levels.iter().all(|l| grids.get(l.level as usize) == Some(&(l.grid[0], l.grid[1])));
+    if !(contiguous && grids_match) {
+        return Err(Mismatch::Levels { stored, first, coarsest });
+    }
+    Ok(())
+}
+
+/// Finds or bakes the mixture of `texture` (`map`, whose file has xxh3-64 `hash`) holding every
+/// level from `finest` (the finest level a request reads, less the options' margin) to the
+/// coarsest; see the module documentation for the order of the search.
+pub fn resolve(texture: &Path, map: &NormalMap, hash: u64, finest: u32, opts: &CacheOptions) -> Result<Resolved, BakeError> {
+    let min_level = finest.saturating_sub(opts.margin_levels);
+    let mut skipped = Vec::new();
+    let found = |path: PathBuf, m: Mixture, skipped| {
+        let source = MixtureSource { path, baked: false, levels: stored_levels(&m), bytes: m.file_len(), seconds: 0.0 };
+        Resolved { mixture: m, source, skipped }
+    };
+    let stem = texture.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "texture".into());
+    let beside = texture.with_extension("pnd");
+    if beside.is_file() {
+        match open_matching(&beside, hash) {
+            Ok(m) => return Ok(found(beside, m, skipped)),
+            Err(why) => skipped.push(Skipped { path: beside, why }),
+        }
+    }
+    let prefix = name_prefix(&stem, hash, opts);
+    if let Ok(entries) = std::fs::read_dir(&opts.dir) {
+        let mut candidates: Vec<(u32, PathBuf)> = entries
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let k: u32 = name.strip_prefix(&prefix)?.strip_suffix(".pnd")?.parse().ok()?;
+                (k <= min_level).then_some((k, e.path()))
+            })
+            .collect();
+        // The coarsest suitable file is the smallest.
+        candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
+        for (k, path) in candidates {
+            match open_matching(&path, hash).and_then(|m| check_cache_file(m.metadata(), map, opts, k).map(|()| m)) {
+                Ok(m) => return Ok(found(path, m, skipped)),
+                Err(why) => skipped.push(Skipped { path, why }),
+            }
+        }
+    }
+    std::fs::create_dir_all(&opts.dir).map_err(|source| BakeError::CacheDir { dir: opts.dir.clone(), source })?;
+    let start = Instant::now();
+    let coarsest = level_grids(map.width, map.height, opts.step).len() as u32 - 1;
+    let min = min_level.min(coarsest);
+    let name = texture.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let baked = bake(map, &name, hash, &opts.params(min), &NoProgress).map_err(|e| match e {
+        BakeError::Param { name, reason } => BakeError::ParamFor { path: texture.to_path_buf(), name, reason },
+        other => other,
+    })?;
+    let path = opts.dir.join(cache_name(&stem, hash, opts, min));
+    let bytes = pnd_format::write_mixture_protecting(
+        &path,
+        &[texture],
+        &baked.metadata,
+        &baked.elements,
+        &baked.nodes,
+        &WriteOptions::default(),
+    )?;
+    drop(baked);
+    let mixture = Mixture::open(&path)?;
+    let source =
+        MixtureSource { path, baked: true, levels: stored_levels(&mixture), bytes, seconds: start.elapsed().as_secs_f64() };
+    Ok(Resolved { mixture, source, skipped })
+}

@@ -1,0 +1,98 @@
+//! The renderer's mixture cache: lookup beside the texture and in the cache directory, the checks
+//! of a cache file's metadata against its name, and bakes written into the cache.
+
+use std::path::{Path, PathBuf};
+
+use pnd_bake::cache::{CacheOptions, Mismatch, cache_name, resolve};
+use pnd_bake::generate::{Kind, generate, to_rgb16};
+use pnd_bake::{BakeParams, LevelSelection, LoadOptions, NoProgress, NormalMap, WrapMode, bake};
+use pnd_format::{WriteOptions, write_mixture};
+
+/// A 32² bumps map written as `bumps_micro.png` in `dir`, loaded, with its hash.
+fn texture(dir: &Path) -> (PathBuf, NormalMap, u64) {
+    let path = dir.join("bumps_micro.png");
+    pnd_bake::png::write_png(&path, &[], &to_rgb16(&generate(Kind::Bumps, 32, 4))).expect("write map");
+    let (map, report) = NormalMap::load(&path, &LoadOptions::default()).expect("load");
+    (path, map, report.hash)
+}
+
+fn options(dir: &Path) -> CacheOptions {
+    CacheOptions { dir: dir.join("cache"), sigma_r: 0.005, step: 0.5, margin_levels: 0 }
+}
+
+#[test]
+fn bakes_into_the_cache_once_then_reuses_the_file_and_prefers_one_beside_the_texture() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tex, map, hash) = texture(dir.path());
+    let opts = options(dir.path());
+    let first = resolve(&tex, &map, hash, 2, &opts).expect("bake");
+    assert!(first.source.baked && first.skipped.is_empty());
+    assert_eq!(first.source.path, opts.dir.join(cache_name("bumps_micro", hash, &opts, 2)));
+    assert_eq!(first.source.levels, (2..=6).collect::<Vec<_>>(), "levels 2 to the coarsest of a 64² grid");
+    // A request for a coarser level is served by the same file; a finer one needs a new bake.
+    let again = resolve(&tex, &map, hash, 3, &opts).expect("reuse");
+    assert!(!again.source.baked && again.source.path == first.source.path);
+    assert!(resolve(&tex, &map, hash, 1, &opts).expect("finer").source.baked);
+    // A mixture beside the texture wins, whatever it was baked with.
+    let beside = tex.with_extension("pnd");
+    let b = bake(&map, "bumps_micro.png", hash, &BakeParams::default(), &NoProgress).expect("bake");
+    write_mixture(&beside, &b.metadata, &b.elements, &b.nodes, &WriteOptions::default()).expect("write");
+    let used = resolve(&tex, &map, hash, 0, &opts).expect("beside");
+    assert_eq!((used.source.path, used.source.baked), (beside, false));
+}
+
+#[test]
+fn w4_cache_files_whose_bake_parameters_differ_from_their_name_are_not_used() {
+    // Issue 13, W4: a file baked with another step, σr, wrap or set of levels but saved under the
+    // name the cache expects used to be taken on its source hash alone.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tex, map, hash) = texture(dir.path());
+    let opts = options(dir.path());
+    std::fs::create_dir_all(&opts.dir).expect("mkdir");
+    let planted = opts.dir.join(cache_name("bumps_micro", hash, &opts, 0));
+    let right = BakeParams {
+        step: 0.5,
+        sigma_r: 0.005,
+        levels: LevelSelection::Range { min: 0, max: u32::MAX },
+        ..BakeParams::default()
+    };
+    let cases = [
+        ("step", BakeParams { step: 1.0, ..right.clone() }),
+        ("sigma_r", BakeParams { sigma_r: 0.01, ..right.clone() }),
+        ("wrap", BakeParams { wrap: WrapMode::Clamp, ..right.clone() }),
+        ("levels", BakeParams { levels: LevelSelection::Count(2), ..right.clone() }),
+    ];
+    for (what, params) in cases {
+        let b = bake(&map.clone().with_wrap(params.wrap), "bumps_micro.png", hash, &params, &NoProgress).expect("bake");
+        write_mixture(&planted, &b.metadata, &b.elements, &b.nodes, &WriteOptions::default()).expect("plant");
+        let r = resolve(&tex, &map, hash, 0, &opts).expect("resolve");
+        assert!(r.source.baked, "{what}: the planted file was used");
+        assert_eq!(r.skipped.len(), 1, "{what}: {:?}", r.skipped);
+        let ok = match (&r.skipped[0].why, what) {
+            (Mismatch::Param { name, .. }, _) => *name == what,
+            (Mismatch::Levels { .. }, "levels") => true,
+            _ => false,
+        };
+        assert!(ok, "{what}: {}", r.skipped[0]);
+        assert!(r.skipped[0].to_string().contains("not used"));
+        // The new bake replaced the planted file with one that matches its name.
+        let again = resolve(&tex, &map, hash, 0, &opts).expect("reuse");
+        assert!(!again.source.baked && again.skipped.is_empty(), "{what}");
+    }
+}
+
+#[test]
+fn a_changed_texture_does_not_match_the_cached_hash() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tex, map, hash) = texture(dir.path());
+    let opts = options(dir.path());
+    resolve(&tex, &map, hash, 0, &opts).expect("bake");
+    let r = resolve(&tex, &map, hash ^ 1, 0, &opts).expect("other hash");
+    assert!(r.source.baked, "a file of another hash has another name");
+    // A file beside the texture of another hash is reported and skipped.
+    let beside = tex.with_extension("pnd");
+    std::fs::copy(&r.source.path, &beside).expect("copy");
+    let r = resolve(&tex, &map, hash, 0, &opts).expect("resolve");
+    assert!(matches!(r.skipped[0].why, Mismatch::Hash { .. }), "{}", r.skipped[0]);
+    assert!(!r.source.baked && r.source.path != beside);
+}
