@@ -1,7 +1,7 @@
 //! `render`: path-traced images of ASE scenes, with glinty microstructure materials evaluated
 //! from baked position-normal mixtures.
 //!
-//! Pipeline: a [`scene::Scene`] (from [`ase`]) is posed at a frame into an
+//! Pipeline: a [`scene::Scene`] (from [`ase_scene`], re-exported as [`ase`]) is posed at a frame into an
 //! [`integrator::FrameScene`] (meshes, [`bvh::Accel`], [`light::LightSet`],
 //! [`camera::PinholeCamera`]); [`integrator::Integrator`] traces paths, building a
 //! [`bsdf::Bsdf`] per hit from the material and the [`geometry::SurfaceInteraction`] (with its
@@ -16,7 +16,7 @@
 //! assert!(film.mean().is_finite());
 //! ```
 
-pub mod ase;
+pub use ase_scene as ase;
 pub mod bsdf;
 pub mod bvh;
 pub mod camera;

@@ -12,7 +12,7 @@ use std::sync::{Arc, RwLock};
 
 use glam::{Vec2, Vec4};
 
-use crate::scene::{TextureMap, UvTransform};
+use crate::scene::TextureMap;
 
 /// How a texture's stored values map to the values the renderer uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -96,22 +96,6 @@ impl Texture {
         let top = self.texel(xa, ya).lerp(self.texel(xb, ya), fx);
         let bottom = self.texel(xa, yb).lerp(self.texel(xb, yb), fx);
         top.lerp(bottom, fy)
-    }
-}
-
-impl UvTransform {
-    /// 3ds Max's bitmap coordinate transform (`*UVW_U/V_OFFSET`, `*UVW_U/V_TILING`,
-    /// `*UVW_ANGLE` in radians): about the tile centre (0.5, 0.5), rotate the coordinates by
-    /// +angle (counter-clockwise with v up, so the image turns clockwise), scale by the tiling,
-    /// and shift by minus the offset (a positive offset moves the image towards +u/+v).
-    /// The rotation direction and pivot are checked against assimp's baked image
-    /// `expected/UVTransform_ScaleUV2x_Rotate45.png` (`tests/ase_textures.rs`); the offset sign
-    /// follows the 3ds Max UI and is not checked by an image (see docs/ase.md).
-    pub fn apply(&self, uv: Vec2) -> Vec2 {
-        let (s, c) = self.angle.sin_cos();
-        let d = uv - Vec2::splat(0.5);
-        let r = Vec2::new(c * d.x - s * d.y, s * d.x + c * d.y);
-        r * self.tiling + Vec2::splat(0.5) - self.offset
     }
 }
 
@@ -203,17 +187,6 @@ mod tests {
         assert!((c.x - 0.21404).abs() < 1e-4 && c.w == 0.5, "{c}");
         let d = Texture::from_texels(1, 1, mid, TextureEncoding::Linear).sample(Vec2::ZERO);
         assert_eq!(d, Vec4::splat(0.5));
-    }
-
-    #[test]
-    fn uv_transform_identity_offset_tiling_and_rotation_about_the_centre() {
-        let p = Vec2::new(0.8, 0.3);
-        assert_eq!(UvTransform::default().apply(p), p);
-        let t = UvTransform { offset: Vec2::new(0.1, 0.2), tiling: Vec2::new(2.0, 3.0), angle: 0.0 };
-        assert!((t.apply(p) - Vec2::new(0.5 + 0.6 - 0.1, 0.5 - 0.6 - 0.2)).length() < 1e-6);
-        let r = UvTransform { angle: std::f32::consts::FRAC_PI_2, ..UvTransform::default() };
-        assert!((r.apply(Vec2::splat(0.5)) - Vec2::splat(0.5)).length() < 1e-6, "the centre is fixed");
-        assert!((r.apply(Vec2::new(1.0, 0.5)) - Vec2::new(0.5, 1.0)).length() < 1e-6);
     }
 
     #[test]

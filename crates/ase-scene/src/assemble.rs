@@ -6,10 +6,10 @@ use std::path::Path;
 
 use glam::{Mat3, Vec3};
 
-use super::error::{AseError, ErrorKind};
-use super::normals::{self, NormalSpace};
-use super::parser::{NodeTm, RawAnimation, RawCamera, RawGeom, RawLight, RawMap, RawMaterial, RawScene};
-use super::paths;
+use crate::error::{AseError, ErrorKind};
+use crate::normals::{self, NormalSpace};
+use crate::parser::{NodeTm, RawAnimation, RawCamera, RawGeom, RawLight, RawMap, RawMaterial, RawScene};
+use crate::paths;
 use crate::scene::{Camera, Key, Material, Mesh, Motion, OmniLight, Scene, TextureMap, Triangle};
 
 /// Field of view used when a camera has no `*CAMERA_FOV` (3ds Max's default, 45°).

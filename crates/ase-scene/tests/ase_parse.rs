@@ -3,9 +3,10 @@
 
 use std::path::Path;
 
+use ase_scene as ase;
+use ase_scene::Scene;
+use ase_scene::{AseError, ErrorKind};
 use glam::{Vec2, Vec3};
-use render::ase::{self, AseError, ErrorKind};
-use render::scene::Scene;
 
 fn parse(text: &str) -> Scene {
     ase::parse_str(text, Path::new("test.ase")).unwrap_or_else(|e| panic!("should parse: {e}"))
@@ -118,7 +119,7 @@ fn material_keywords_and_maps_are_read_and_multi_sub_materials_are_flattened() {
 fn missing_or_dangling_material_ref_uses_one_default_material() {
     let s = parse(&format!("{MATERIALS}{}{}", geom("a", ""), geom("b", "*MATERIAL_REF 9")));
     assert_eq!(s.materials.len(), 4);
-    assert_eq!(s.materials[3], render::scene::Material::default());
+    assert_eq!(s.materials[3], ase_scene::Material::default());
     assert!(s.meshes.iter().all(|m| m.triangles[0].material == 3));
     assert!(s.warnings.iter().any(|w| w.contains("*MATERIAL_REF 9")));
 }
@@ -185,7 +186,7 @@ fn object_space_file_normals_are_rotated_by_the_node_tm() {
     }
 }
 
-fn camera(rows: &str) -> render::scene::Camera {
+fn camera(rows: &str) -> ase_scene::Camera {
     let text = format!(
         "*CAMERAOBJECT {{ *NODE_NAME \"Camera01\" *CAMERA_TYPE Free
         *NODE_TM {{ *NODE_NAME \"Camera01\" {rows} }}

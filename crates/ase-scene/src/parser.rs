@@ -11,9 +11,9 @@ use std::path::Path;
 
 use glam::{Vec2, Vec3};
 
-use super::error::{AseError, ErrorKind};
-use super::lexer::{Lexer, Token, TokenKind};
-use super::normals::NormalEntry;
+use crate::error::{AseError, ErrorKind};
+use crate::lexer::{Lexer, Token, TokenKind};
+use crate::normals::NormalEntry;
 use crate::scene::{FrameInfo, Material, UvTransform};
 
 /// Deepest nesting of recursively parsed blocks (`*GROUP`, `*SUBMATERIAL`, `*MAP_GENERIC`).

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
+use ase_scene as ase;
 use proptest::prelude::*;
-use render::ase;
 
 const VALID: &str = r#"*3DSMAX_ASCIIEXPORT 200
 *SCENE { *SCENE_FIRSTFRAME 0 *SCENE_LASTFRAME 10 *SCENE_TICKSPERFRAME 160 *SCENE_BACKGROUND_STATIC 0.1 0.2 0.3 }

@@ -7,7 +7,7 @@
 
 use std::borrow::Cow;
 
-use super::error::ErrorKind;
+use crate::error::ErrorKind;
 
 /// Decodes the bytes of an ASE file to text: UTF-16LE/BE when a byte-order mark says so, UTF-8
 /// (with or without BOM), and anything else as Latin-1 (what 3ds Max writes for names).

@@ -90,12 +90,12 @@ fn generate(n: usize, objects: usize) -> String {
 fn bench(c: &mut Criterion) {
     let text = generate(317, 4);
     let path = Path::new("generated.ase");
-    let scene = render::ase::parse_str(&text, path).expect("generated scene parses");
+    let scene = ase_scene::parse_str(&text, path).expect("generated scene parses");
     let faces: usize = scene.meshes.iter().map(|m| m.triangles.len()).sum();
     let t = Instant::now();
     let reps = 3;
     for _ in 0..reps {
-        black_box(render::ase::parse_str(black_box(&text), path).expect("parses"));
+        black_box(ase_scene::parse_str(black_box(&text), path).expect("parses"));
     }
     let secs = t.elapsed().as_secs_f64() / reps as f64;
     println!(
@@ -108,7 +108,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("ase_parse");
     g.sample_size(10);
     g.throughput(Throughput::Bytes(text.len() as u64));
-    g.bench_function("200k_faces_textured", |b| b.iter(|| render::ase::parse_str(black_box(&text), path).expect("parses")));
+    g.bench_function("200k_faces_textured", |b| b.iter(|| ase_scene::parse_str(black_box(&text), path).expect("parses")));
     g.finish();
 }
 

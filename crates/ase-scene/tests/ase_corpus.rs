@@ -4,9 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
+use ase_scene as ase;
+use ase_scene::AseError;
+use ase_scene::Scene;
 use glam::Vec3;
-use render::ase::{self, AseError};
-use render::scene::Scene;
 
 const CORPUS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/corpus/ase");
 
@@ -89,7 +90,7 @@ fn every_corpus_file_parses_or_fails_with_file_line_and_column() {
     assert!(parsed >= files.len() - 1, "only {parsed} of {} corpus files parsed", files.len());
 }
 
-fn geometric(m: &render::scene::Mesh, t: &render::scene::Triangle) -> Vec3 {
+fn geometric(m: &ase_scene::Mesh, t: &ase_scene::Triangle) -> Vec3 {
     let p = t.v.map(|i| m.positions[i as usize]);
     (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero()
 }
@@ -211,7 +212,7 @@ fn object_without_material_ref_gets_the_grey_default_material() {
     let Some(s) = load("darkradiant/testcube_without_material_ref.ase") else { return };
     let m = s.meshes[0].triangles[0].material as usize;
     assert_eq!(m, s.materials.len() - 1);
-    assert_eq!(s.materials[m], render::scene::Material::default());
+    assert_eq!(s.materials[m], ase_scene::Material::default());
 }
 
 #[test]

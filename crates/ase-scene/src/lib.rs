@@ -1,0 +1,62 @@
+//! A reader for ASE ("3ds Max ASCII Scene Export") files: `*KEYWORD value... { ... }` text to a
+//! [`Scene`] of plain data, with no opinion on how it is rendered.
+//!
+//! Principal items:
+//! - [`load`], [`parse_bytes`], [`parse_str`]: a file, its bytes (UTF-8, Latin-1, or UTF-16 with a
+//!   byte-order mark) or its text to a [`Scene`], or an [`AseError`] naming file, line and column.
+//! - [`Scene`] and its parts ([`scene`]): world-space triangle [`Mesh`]es with UVs and per-corner
+//!   normals (from `*MESH_NORMALS` or smoothing groups), 3ds Max Standard [`Material`]s as parsed
+//!   (colours, shine, transparency, bitmaps resolved beside the file), [`OmniLight`]s,
+//!   [`Camera`]s and the [`Motion`] tracks of animated nodes.
+//! - [`summary`]: counts of a loaded scene (text or JSON through serde).
+//!
+//! What is supported, the conventions and how each exporter quirk is handled are documented in
+//! `docs/ase.md`.
+//!
+//! ```
+//! let text = r#"*3DSMAX_ASCIIEXPORT 200
+//! *MATERIAL_LIST { *MATERIAL_COUNT 1 *MATERIAL 0 { *MATERIAL_NAME "steel" *MATERIAL_DIFFUSE 0.5 0.5 0.5 } }
+//! *GEOMOBJECT { *NODE_NAME "floor" *MESH { *MESH_NUMVERTEX 3 *MESH_NUMFACES 1
+//!     *MESH_VERTEX_LIST { *MESH_VERTEX 0 0 0 0 *MESH_VERTEX 1 1 0 0 *MESH_VERTEX 2 0 1 0 }
+//!     *MESH_FACE_LIST { *MESH_FACE 0: A: 0 B: 1 C: 2 *MESH_MTLID 0 } } *MATERIAL_REF 0 }"#;
+//! let scene = ase_scene::parse_str(text, std::path::Path::new("floor.ase"))?;
+//! assert_eq!(scene.meshes[0].triangles.len(), 1);
+//! assert_eq!(scene.materials[scene.meshes[0].triangles[0].material as usize].name, "steel");
+//! println!("{}", ase_scene::summary(&scene));
+//! # Ok::<(), ase_scene::AseError>(())
+//! ```
+
+mod assemble;
+mod error;
+mod lexer;
+mod normals;
+mod parser;
+mod paths;
+pub mod scene;
+mod summary;
+
+use std::path::Path;
+
+pub use assemble::orthonormal_frame;
+pub use error::{AseError, ErrorKind};
+pub use paths::resolve as resolve_bitmap;
+pub use scene::{Camera, FrameInfo, Key, Material, Mesh, Motion, OmniLight, Scene, TextureMap, Triangle, UvTransform};
+pub use summary::{SceneSummary, summary};
+
+/// Reads and parses an ASE file (UTF-8, Latin-1, or UTF-16 with a byte-order mark).
+pub fn load(path: &Path) -> Result<Scene, AseError> {
+    let bytes = std::fs::read(path).map_err(|source| AseError::Io { file: path.to_path_buf(), source })?;
+    parse_bytes(&bytes, path)
+}
+
+/// Parses ASE bytes; `path` names the file in messages and anchors relative texture paths.
+pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<Scene, AseError> {
+    let text = lexer::decode(bytes).map_err(|kind| AseError::Parse { file: path.to_path_buf(), line: 1, column: 1, kind })?;
+    parse_str(&text, path)
+}
+
+/// Parses ASE text; `path` names the file in messages and anchors relative texture paths.
+pub fn parse_str(text: &str, path: &Path) -> Result<Scene, AseError> {
+    let raw = parser::Parser::new(text, path).parse()?;
+    assemble::assemble(raw, path)
+}
