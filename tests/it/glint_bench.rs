@@ -1,5 +1,6 @@
 //! Measurements of docs/glints.md on the bundled demo (not a test):
-//! - equal-time comparison: RMSE of `pndf` and of `classic` against a long reference, over a
+//! - equal-time comparison: RMSE (`render::metrics::rmse`, per channel) of `pndf` and of
+//!   `classic` against a long reference, over a
 //!   ladder of sample counts, interpolated at equal wall time, and the time each method needs
 //!   to reach the other's error (log–log interpolation of its own ladder);
 //! - render-time overhead of `pndf` (and `classic`) over `smooth` at equal spp.
@@ -10,24 +11,18 @@
 use std::error::Error;
 use std::time::Instant;
 
-use glam::Vec3;
 use render::film::Film;
-use render::integrator::{FrameScene, Integrator, PixelFilter, RenderSettings};
-use render::microstructure::{CacheOptions, NdfMethod, prepare};
-
-fn luminance(c: Vec3) -> f64 {
-    c.dot(Vec3::new(0.2126, 0.7152, 0.0722)) as f64
-}
-
-fn rmse(a: &Film, b: &Film) -> f64 {
-    let n = a.pixels.len() as f64;
-    (a.pixels.iter().zip(&b.pixels).map(|(x, y)| (luminance(*x) - luminance(*y)).powi(2)).sum::<f64>() / n).sqrt()
-}
+use render::filter::PixelFilter;
+use render::frame::FrameScene;
+use render::metrics::rmse;
+use render::microstructure::{CacheOptions, NdfMethod};
+use render::pipeline::PreparedScene;
+use render::settings::{GlintSettings, RenderSettings};
 
 /// Renders and returns the film and the wall time in seconds.
-fn timed(fs: &FrameScene, s: &RenderSettings) -> (Film, f64) {
+fn timed(prepared: &PreparedScene, fs: &FrameScene, s: &RenderSettings) -> (Film, f64) {
     let t = Instant::now();
-    let (film, _) = Integrator::new(fs, s).render(&|_| {});
+    let (film, _) = prepared.render(fs, s, &|_| {});
     (film, t.elapsed().as_secs_f64())
 }
 
@@ -46,23 +41,28 @@ fn main() -> Result<(), Box<dyn Error>> {
     let demo = pnd_integration::repo_root().join("examples/demo/demo.ase");
     let scene = render::ase::load(&demo)?;
     let base = RenderSettings { width, height, filter: PixelFilter::Gaussian { sigma: 0.3 }, ..RenderSettings::default() };
-    let mut fs = FrameScene::new(&scene, scene.frames.first, &base);
     let dir = tempfile::tempdir()?;
     let opts = CacheOptions { dir: dir.path().to_path_buf(), ..CacheOptions::for_scene(&demo) };
     let t = Instant::now();
-    let (micro, notes) = prepare(&scene, &fs, &base, &opts)?;
+    let prepared = PreparedScene::new(&scene, scene.frames.first, &base, &opts)?;
     println!("prepare (bake) {:.2} s", t.elapsed().as_secs_f64());
-    for n in notes {
+    for n in &prepared.notes {
         println!("  {n}");
     }
-    fs.microstructure = micro;
-    let with = |ndf: NdfMethod, spp: u32, seed: u64| RenderSettings { ndf, spp, seed, ..base.clone() };
+    let fs = prepared.pose(scene.frames.first, &base);
+    let with = |ndf: NdfMethod, spp: u32, seed: u64| RenderSettings {
+        spp,
+        seed,
+        glints: GlintSettings { ndf, ..base.glints },
+        ..base.clone()
+    };
+    let timed = |s: &RenderSettings| timed(&prepared, &fs, s);
 
     // Overhead at equal spp.
     let spp = 8;
-    let (_, ts) = timed(&fs, &with(NdfMethod::Smooth, spp, 1));
-    let (_, tp) = timed(&fs, &with(NdfMethod::Pndf, spp, 1));
-    let (_, tc) = timed(&fs, &with(NdfMethod::Classic, spp, 1));
+    let (_, ts) = timed(&with(NdfMethod::Smooth, spp, 1));
+    let (_, tp) = timed(&with(NdfMethod::Pndf, spp, 1));
+    let (_, tc) = timed(&with(NdfMethod::Classic, spp, 1));
     println!(
         "{width}x{height} at {spp} spp: smooth {ts:.2} s, pndf {tp:.2} s ({:.2}x smooth), classic {tc:.2} s ({:.2}x smooth)",
         tp / ts,
@@ -71,8 +71,8 @@ fn main() -> Result<(), Box<dyn Error>> {
 
     // The reference: pndf and classic converge to the same image (tests/glint_render.rs); the
     // reference is the mean of both at ref_spp, with seeds unused by the ladder.
-    let (rp, trp) = timed(&fs, &with(NdfMethod::Pndf, ref_spp, 99));
-    let (rc, trc) = timed(&fs, &with(NdfMethod::Classic, ref_spp, 98));
+    let (rp, trp) = timed(&with(NdfMethod::Pndf, ref_spp, 99));
+    let (rc, trc) = timed(&with(NdfMethod::Classic, ref_spp, 98));
     let reference = Film { width, height, pixels: rp.pixels.iter().zip(&rc.pixels).map(|(a, b)| 0.5 * (*a + *b)).collect() };
     println!(
         "reference: pndf {ref_spp} spp {trp:.1} s, classic {ref_spp} spp {trc:.1} s; their RMSE to each other {:.5}",
@@ -82,7 +82,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     for ndf in [NdfMethod::Pndf, NdfMethod::Classic] {
         let mut points = Vec::new();
         for spp in [1u32, 2, 4, 8, 16, 32] {
-            let (film, secs) = timed(&fs, &with(ndf, spp, 7));
+            let (film, secs) = timed(&with(ndf, spp, 7));
             let e = rmse(&film, &reference);
             println!("  {ndf:?} {spp:>3} spp: {secs:6.2} s, RMSE {e:.5}");
             points.push((secs, e));

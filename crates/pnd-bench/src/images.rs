@@ -3,7 +3,7 @@
 //! per `gen` kind ([`crate::scenes`]), the time each method needs to reach an RMSE threshold, the
 //! `pndf`/`smooth` time ratio at equal spp, and image-level stability (grazing views and a
 //! sub-texel footprint) with dropped non-finite samples and fireflies, all through the render
-//! library (`render::microstructure::render_frame`, mixtures baked into a temporary cache).
+//! library (`render::pipeline::render_frame`, mixtures baked into a temporary cache).
 //!
 //! The reference is `classic` at a high spp with another seed: `classic` averages point-sampled
 //! lobes over each pixel's hit points and so converges to the pixel footprint's P-NDF image
@@ -15,9 +15,11 @@ use std::time::Instant;
 
 use glam::Vec3;
 use render::film::Film;
-use render::integrator::{RenderSettings, RenderStats};
+use render::integrator::RenderStats;
+use render::metrics::{fireflies, mean_luminance, rmse};
 use render::microstructure::{CacheOptions, DEFAULT_STEP, NdfMethod};
 use render::scene::Scene;
+use render::settings::{GlintSettings, RenderSettings};
 use serde::Serialize;
 
 use crate::config::Config;
@@ -127,47 +129,6 @@ pub struct ImageResults {
     pub stability: Vec<StabilityImageRow>,
 }
 
-fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
-}
-
-/// Pixels brighter than 10× the median luminance of their 5×5 neighbourhood (clipped at the
-/// borders), counting only pixels above a floor of 1e-3 of the image mean so black regions do
-/// not count noise.
-pub fn fireflies(film: &Film) -> u64 {
-    let (w, h) = (film.width as i64, film.height as i64);
-    let lum: Vec<f32> = film.pixels.iter().map(|&p| luminance(p)).collect();
-    let floor = 1e-3 * lum.iter().sum::<f32>() / lum.len().max(1) as f32;
-    let mut count = 0;
-    let mut win = Vec::with_capacity(25);
-    for y in 0..h {
-        for x in 0..w {
-            win.clear();
-            for dy in -2..=2 {
-                for dx in -2..=2 {
-                    let (xx, yy) = (x + dx, y + dy);
-                    if xx >= 0 && yy >= 0 && xx < w && yy < h {
-                        win.push(lum[(yy * w + xx) as usize]);
-                    }
-                }
-            }
-            win.sort_by(f32::total_cmp);
-            let median = win[win.len() / 2];
-            let v = lum[(y * w + x) as usize];
-            if v > floor && v > 10.0 * median {
-                count += 1;
-            }
-        }
-    }
-    count
-}
-
-/// RMSE of `a` against `b` over every channel of every pixel.
-pub fn rmse(a: &Film, b: &Film) -> f64 {
-    let sum: f64 = a.pixels.iter().zip(&b.pixels).map(|(p, q)| (*p - *q).length_squared() as f64).sum();
-    (sum / (3 * a.pixels.len().max(1)) as f64).sqrt()
-}
-
 /// The generated error-versus-time scenes: one quad per kind of `cfg.kinds`.
 pub fn quad_scenes(cfg: &Config) -> Vec<QuadScene> {
     cfg.kinds
@@ -241,10 +202,10 @@ impl<'a> Renderer<'a> {
 
     /// As [`Renderer::render`] from mixtures baked at level-0 step `step` (texels).
     fn render_at_step(&self, ndf: NdfMethod, step: f32, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
-        let s = RenderSettings { spp, ndf, seed, ..self.base.clone() };
+        let s = RenderSettings { spp, seed, glints: GlintSettings { ndf, ..self.base.glints }, ..self.base.clone() };
         let opts = CacheOptions { step, ..self.opts.clone() };
         let t = Instant::now();
-        let (film, stats, _) = render::microstructure::render_frame(&self.scene, self.scene.frames.first, &s, &opts)
+        let (film, stats, _) = render::pipeline::render_frame(&self.scene, self.scene.frames.first, &s, &opts)
             .map_err(|e| format!("{}: {e}", self.scene.source.display()))?;
         let seconds = t.elapsed().as_secs_f64();
         Ok((masked(&film, &self.mask), stats, seconds))
@@ -296,10 +257,6 @@ fn write_png(cfg: &Config, name: &str, film: &Film, log: &mut dyn FnMut(&str)) -
         log(&format!("images: wrote {}", path.display()));
     }
     Ok(())
-}
-
-fn mean_luminance(film: &Film) -> f64 {
-    luminance(film.mean()) as f64
 }
 
 /// Seconds at which the curve `(seconds, rmse)` (in spp order) first reaches `threshold`:
@@ -458,22 +415,6 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<ImageResults, Stri
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_lone_bright_pixel_is_a_firefly_and_a_bright_block_is_not() {
-        let mut f = Film { width: 9, height: 9, pixels: vec![Vec3::splat(0.1); 81] };
-        assert_eq!(fireflies(&f), 0);
-        f.pixels[40] = Vec3::splat(5.0);
-        assert_eq!(fireflies(&f), 1);
-        for y in 0..9 {
-            for x in 0..5 {
-                f.pixels[y * 9 + x] = Vec3::splat(5.0);
-            }
-        }
-        assert_eq!(fireflies(&f), 0);
-        let g = Film { width: 9, height: 9, pixels: vec![Vec3::splat(0.3); 81] };
-        assert!((rmse(&f, &f)).abs() < 1e-12 && rmse(&g, &Film { pixels: vec![Vec3::splat(0.1); 81], ..g.clone() }) > 0.19);
-    }
 
     #[test]
     fn time_to_rmse_interpolates_in_log_log_and_reports_unreached_thresholds() {

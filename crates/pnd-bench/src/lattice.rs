@@ -25,7 +25,7 @@
 //!   from the single top block, pruning blocks outside the query's u-rectangle or whose s-box
 //!   excludes `s`.
 
-use pnd_format::{Element, WrapMode};
+use pnd_format::{Element, Sym2, WrapMode};
 use pnd_query::contribution::{self, FootprintParams, Posterior, R_U, S_TEST};
 
 use crate::reference::SGrid;
@@ -39,6 +39,21 @@ pub struct Fp {
     /// The whole-period limit `P → ∞` pnd-query takes when the footprint covers a full period
     /// in every direction: `W = w`, `Σ_u = Σh`.
     pub whole_period: bool,
+}
+
+impl Fp {
+    /// The footprint as a lattice method sees it: pnd-query's effective covariance at level 0 and
+    /// its whole-period rule (Repeat maps whose footprint covers a period in every direction).
+    pub fn from_query(q: &pnd_query::Query<'_, '_>, f: &pnd_query::Footprint, wrap: WrapMode) -> Fp {
+        let cov = q.effective_cov();
+        let mut center = [f.center.x, f.center.y];
+        let repeat = wrap == WrapMode::Repeat;
+        if repeat {
+            center = center.map(|c| c - c.floor());
+        }
+        let lmin = Sym2::from_array(cov).eigenvalues().0;
+        Fp { center, cov, whole_period: repeat && lmin >= 1.0 }
+    }
 }
 
 /// The posterior of `e` under footprint params `(center, cov, whole_period)`, or `None` beyond the
@@ -106,13 +121,6 @@ pub struct Lattice {
     pyramid: Vec<(u32, u32, Vec<SBox>)>,
 }
 
-/// `Σh = Pu⁻¹` as (xx, xy, yy).
-fn sigma_h(e: &Element) -> (f32, f32, f32) {
-    let p = e.u_prec;
-    let inv = 1.0 / (p[0] * p[2] - p[1] * p[1]);
-    (p[2] * inv, -p[1] * inv, p[0] * inv)
-}
-
 /// pnd-query's exact s-extent of the element for any footprint
 /// (`pnd_query::contribution::element_extent`, with its proof that it bounds every posterior):
 /// the bound the BVH's node boxes are refitted from, so the pyramid and the BVH prune by the
@@ -127,8 +135,8 @@ fn exact_box(e: &Element) -> SBox {
 /// The authors' s-box: `s_i ± (|J row k| · 3σh + 4σr)` per component, σh the element's larger
 /// spatial standard deviation.
 fn authors_box(e: &Element) -> SBox {
-    let (hxx, _, hyy) = sigma_h(e);
-    let sh = hxx.max(hyy).sqrt();
+    let h = e.sigma_h();
+    let sh = h.xx.max(h.yy).sqrt();
     let sr = (1.0 / e.s_prec).sqrt();
     let j = e.jacobian;
     let ex = (j[0] * j[0] + j[1] * j[1]).sqrt() * 3.0 * sh + 4.0 * sr;
@@ -178,8 +186,8 @@ impl Lattice {
         let authors: Vec<SBox> = elements.iter().map(authors_box).collect();
         let mut max_sigma_h2 = [0.0f32; 2];
         for e in &elements {
-            let (hxx, _, hyy) = sigma_h(e);
-            max_sigma_h2 = [max_sigma_h2[0].max(hxx), max_sigma_h2[1].max(hyy)];
+            let h = e.sigma_h();
+            max_sigma_h2 = [max_sigma_h2[0].max(h.xx), max_sigma_h2[1].max(h.yy)];
         }
         let mut pyramid = vec![(cols, rows, exact.clone())];
         while let Some((c, r, boxes)) = pyramid.last() {
@@ -406,7 +414,7 @@ mod tests {
     fn fp_of(view: &MixtureView<'_>, center: Vec2, sigma: f32) -> (Footprint, Fp) {
         let f = Footprint::isotropic_texels(center, sigma, view.width, view.height);
         let q = view.query(&f, &QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0 }).expect("query");
-        (f, crate::queries::lattice_fp(&q, &f, view.wrap))
+        (f, Fp::from_query(&q, &f, view.wrap))
     }
 
     #[test]

@@ -6,15 +6,16 @@ use std::time::Instant;
 use glam::Vec2;
 use pnd_bake::generate::Kind;
 use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
-use pnd_format::WrapMode;
-use pnd_query::{Footprint, LevelChoice, MixtureView, Query, QueryOptions, QueryStats};
+use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions, QueryStats};
 use rand_core::{RngCore, SeedableRng};
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::Config;
 use crate::lattice::{Fp, Lattice, LatticeStats, Method};
-use crate::reference::{Reference, SGrid, reference, relative_l1};
+use render::metrics::relative_l1;
+
+use crate::reference::{Reference, SGrid, reference};
 
 /// Intrinsic roughness of every mixture baked by the suite: wide enough that the comparison grid
 /// (spacing ≤ σr at the footprints where lobes are distinct) resolves each lobe.
@@ -49,20 +50,6 @@ pub fn methods() -> Vec<QueryMethod> {
         QueryMethod::Lattice("min-max pyramid", Method::Pyramid),
         QueryMethod::Lattice("exhaustive", Method::Exhaustive),
     ]
-}
-
-/// The footprint as a lattice method sees it: pnd-query's effective covariance at level 0 and
-/// its whole-period rule (Repeat maps whose footprint covers a period in every direction).
-pub fn lattice_fp(q: &Query<'_, '_>, f: &Footprint, wrap: WrapMode) -> Fp {
-    let cov = q.effective_cov();
-    let mut center = [f.center.x, f.center.y];
-    let repeat = wrap == WrapMode::Repeat;
-    if repeat {
-        center = center.map(|c| c - c.floor());
-    }
-    let mean = 0.5 * (cov[0] + cov[2]);
-    let lmin = mean - (0.25 * (cov[0] - cov[2]).powi(2) + cov[1] * cov[1]).sqrt();
-    Fp { center, cov, whole_period: repeat && lmin >= 1.0 }
 }
 
 /// A gen-kind map as a [`NormalMap`] (Repeat wrap).
@@ -184,7 +171,7 @@ pub fn time_method(
             }
             QueryMethod::Lattice(_, m) => {
                 let q = view.query(f, &l0).map_err(|e| e.to_string())?;
-                let fp = lattice_fp(&q, f, view.wrap);
+                let fp = Fp::from_query(&q, f, view.wrap);
                 sink += lattice.eval(*m, &fp, [s.x, s.y], &mut lstats);
             }
         }
@@ -238,7 +225,7 @@ pub fn eval_on_grid(
         QueryMethod::Lattice(_, m) => {
             let l0 = QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0 };
             let q = view.query(f, &l0).map_err(|e| e.to_string())?;
-            Ok(lattice.eval_grid(*m, &lattice_fp(&q, f, view.wrap), grid))
+            Ok(lattice.eval_grid(*m, &Fp::from_query(&q, f, view.wrap), grid))
         }
     }
 }

@@ -254,13 +254,6 @@ pub fn reference(map: &NormalMap, center: [f32; 2], cov_texels: [f64; 3], sigma_
     Reference { grid: SGrid { x0: x0 as f32, y0: y0 as f32, dx: dx as f32, nx, ny }, d, samples }
 }
 
-/// Relative L1 distance `Σ|D − D_ref| / Σ D_ref` over the same grid points.
-pub fn relative_l1(d: &[f64], d_ref: &[f64]) -> f64 {
-    let num: f64 = d.iter().zip(d_ref).map(|(a, b)| (a - b).abs()).sum();
-    let den: f64 = d_ref.iter().sum();
-    if den > 0.0 { num / den } else { f64::NAN }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -311,6 +304,6 @@ mod tests {
             }
         }
         assert!((left - right).abs() < 0.02 && (left + right - 1.0).abs() < 1e-6, "left {left} right {right}");
-        assert_eq!(relative_l1(&r.d, &r.d), 0.0);
+        assert_eq!(render::metrics::relative_l1(&r.d, &r.d), 0.0);
     }
 }

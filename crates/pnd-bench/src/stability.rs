@@ -82,7 +82,7 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<StabilityRow>,
                     let d = eval_on_grid(&view, &lattice, m, f, g)?;
                     checked += d.len() as u64;
                     bad += d.iter().filter(|v| !v.is_finite()).count() as u64;
-                    err += crate::reference::relative_l1(&d, d_ref);
+                    err += render::metrics::relative_l1(&d, d_ref);
                     let (b, c) = nonfinite_samples(&view, f, opts, cfg.seed + k as u64, 256)?;
                     bad += b;
                     checked += c;

@@ -66,7 +66,7 @@ impl Real for f64 {
 }
 
 /// The symmetric matrix `[[xx, xy], [xy, yy]]`, stored as `(xx, xy, yy)` like
-/// [`crate::Element::u_prec`] and every covariance array of the pnd crates.
+/// `Element::u_prec` and every covariance array of the pnd crates.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sym2<T> {
     pub xx: T,

@@ -1,5 +1,6 @@
-//! The `render` command line: argument structs (clap derive), their resolution into
-//! [`RenderSettings`], and the render/info commands.
+//! The `render` command line: argument structs (clap derive, with value parsers so that a bad
+//! flag exits with status 2 before any work), their resolution into [`RenderSettings`], and the
+//! render/info commands, which run frames through [`crate::pipeline`].
 //!
 //! To add a flag: add a field to [`RenderArgs`] and map it in [`RenderArgs::settings`] (or read
 //! it in [`run_render`]).
@@ -8,11 +9,16 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use clap::builder::PossibleValue;
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use pnd_format::atomic::{TargetError, check_target, same_file};
 
-use crate::integrator::{FrameScene, Integrator, PixelFilter, RenderSettings, Strategy};
+use crate::film::ImageFile;
+use crate::filter::PixelFilter;
 use crate::microstructure::{CacheOptions, MicroError, NdfMethod, ShadingNormal};
+use crate::pipeline::PreparedScene;
 use crate::sampler::PixelPattern;
+use crate::settings::{GlintSettings, RenderSettings, Strategy};
 
 /// `render SCENE.ase -o OUT.png [options]` or `render info SCENE.ase [--json]`.
 #[derive(Parser, Debug)]
@@ -36,38 +42,48 @@ pub enum Command {
     },
 }
 
-/// Specular model of microstructure materials.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum NdfArg {
-    /// Footprint P-NDF from the baked mixture (glints).
-    Pndf,
-    /// The normal-map normal at each hit with a Gaussian lobe of σr.
-    Classic,
-    /// A plain Beckmann lobe of the map's overall roughness.
-    Smooth,
+/// The standard deviation, in pixels, of `--filter gaussian`.
+pub const GAUSSIAN_FILTER_SIGMA: f32 = 0.3;
+
+/// The command line's filters: `gaussian` (σ = [`GAUSSIAN_FILTER_SIGMA`]) and `box`.
+impl ValueEnum for PixelFilter {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[PixelFilter::Gaussian { sigma: GAUSSIAN_FILTER_SIGMA }, PixelFilter::Box]
+    }
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(match self {
+            PixelFilter::Gaussian { .. } => PossibleValue::new("gaussian").help("Gaussian of standard deviation 0.3 pixel"),
+            PixelFilter::Box => PossibleValue::new("box").help("Uniform over the pixel"),
+        })
+    }
 }
 
-/// Normal of the cosine terms of microstructure materials.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ShadingNormalArg {
-    Mixture,
-    Geometric,
+/// A finite number greater than 0.
+fn positive(text: &str) -> Result<f32, String> {
+    match text.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a positive number, got {text:?}")),
+    }
 }
 
-/// Pixel reconstruction filter.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum FilterArg {
-    /// Gaussian of standard deviation 0.3 pixel.
-    Gaussian,
-    /// Uniform over the pixel.
-    Box,
+/// `A..B` (inclusive, A ≤ B) or `A`.
+pub fn parse_frames(s: &str) -> Result<(u32, u32), String> {
+    let err = || format!("expected A..B or A with A <= B, got {s:?}");
+    let num = |t: &str| t.trim().parse::<u32>().map_err(|_| err());
+    let (a, b) = match s.split_once("..") {
+        Some((a, b)) => (num(a)?, num(b)?),
+        None => (num(s)?, num(s)?),
+    };
+    if a > b { Err(err()) } else { Ok((a, b)) }
 }
 
-/// Sub-pixel sample placement.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SamplerArg {
-    Jitter,
-    Uniform,
+/// Parses `--pnd-step`: a number of texels in [1/8, 8] (below 1/8 level 0 alone would hold 64
+/// elements per texel).
+pub fn parse_step(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && (0.125..=8.0).contains(&v) => Ok(v),
+        _ => Err(format!("--pnd-step must be a number of texels between 0.125 and 8, got {s:?}")),
+    }
 }
 
 /// Options of the render command.
@@ -83,16 +99,19 @@ pub struct RenderArgs {
     /// Also write linear float EXR here.
     #[arg(long)]
     pub exr: Option<PathBuf>,
-    #[arg(long, default_value_t = 640)]
+    /// Image width in pixels (at least 1).
+    #[arg(long, default_value_t = 640, value_parser = clap::value_parser!(u32).range(1..))]
     pub width: u32,
-    #[arg(long, default_value_t = 480)]
+    /// Image height in pixels (at least 1).
+    #[arg(long, default_value_t = 480, value_parser = clap::value_parser!(u32).range(1..))]
     pub height: u32,
-    /// Samples per pixel (the default keeps the bundled demo, glints included, under two
-    /// minutes on two cores).
-    #[arg(long, default_value_t = 8)]
+    /// Samples per pixel (at least 1; the default keeps the bundled demo, glints included, under
+    /// two minutes on two cores).
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..))]
     pub spp: u32,
-    #[arg(long, value_enum, default_value_t = SamplerArg::Jitter)]
-    pub sampler: SamplerArg,
+    /// Sub-pixel sample placement.
+    #[arg(long, value_enum, default_value_t = PixelPattern::Jitter)]
+    pub sampler: PixelPattern,
     /// Maximum number of bounces on a path (1 = direct lighting).
     #[arg(long, default_value_t = 8)]
     pub max_depth: u32,
@@ -104,43 +123,46 @@ pub struct RenderArgs {
     pub no_mis: bool,
     /// Radius of the spherical area lights replacing omni lights [default: 1% of the scene's
     /// bounding-box diagonal].
-    #[arg(long)]
+    #[arg(long, value_parser = positive)]
     pub light_radius: Option<f32>,
-    /// Index of refraction of transparent materials.
-    #[arg(long, default_value_t = 1.5)]
+    /// Index of refraction of transparent materials (positive).
+    #[arg(long, default_value_t = 1.5, value_parser = positive)]
     pub ior: f32,
-    /// Clamp each sample's radiance to this maximum channel value (biased; off by default).
-    #[arg(long)]
+    /// Clamp each sample's radiance to this maximum channel value (positive; biased; off by
+    /// default).
+    #[arg(long, value_parser = positive)]
     pub clamp: Option<f32>,
     /// Frame range `A..B` (inclusive) or a single frame `A` [default: the scene's first frame].
-    #[arg(long)]
-    pub frames: Option<String>,
-    /// Worker threads [default: all cores].
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[arg(long, value_parser = parse_frames)]
+    pub frames: Option<(u32, u32)>,
+    /// Worker threads (at least 1) [default: all cores].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub threads: Option<u32>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Exposure in stops applied before sRGB encoding of the PNG.
     #[arg(long, default_value_t = 0.0)]
     pub exposure: f32,
     /// Specular model of microstructure materials (bump maps whose file stem ends in `micro`).
-    #[arg(long, value_enum, default_value_t = NdfArg::Pndf)]
-    pub ndf: NdfArg,
+    #[arg(long, value_enum, default_value_t = NdfMethod::Pndf)]
+    pub ndf: NdfMethod,
     /// Normal used by the cosine terms of microstructure materials. `geometric` (the macro normal)
     /// is the microfacet model the P-NDF and classic methods share, and the two converge to the
     /// same image; `mixture` (the footprint's mean normal for pndf, the map normal at the hit for
     /// classic) makes them differ at grazing views (docs/glints.md).
-    #[arg(long, value_enum, default_value_t = ShadingNormalArg::Geometric)]
-    pub shading_normal: ShadingNormalArg,
-    /// Pixel filter (its spread is also the footprint of microstructure materials).
-    #[arg(long, value_enum, default_value_t = FilterArg::Gaussian)]
-    pub filter: FilterArg,
+    #[arg(long, value_enum, default_value_t = ShadingNormal::Geometric)]
+    pub shading_normal: ShadingNormal,
+    /// Pixel filter (its spread is also the footprint of microstructure materials). The library
+    /// default is `box`; the command line's is the Gaussian the glint measurements use.
+    #[arg(long, value_enum, default_value_t = PixelFilter::Gaussian { sigma: GAUSSIAN_FILTER_SIGMA })]
+    pub filter: PixelFilter,
     /// Directory for baked mixtures [default: .pnd-cache/ beside the scene].
     #[arg(long)]
     pub pnd_cache: Option<PathBuf>,
     /// Level-0 element step, in texels, of the mixtures the renderer bakes into --pnd-cache
     /// (0.5: four elements per texel, accurate on grooved maps; 1: a quarter of the elements and
-    /// bake memory, blurrier grooves). A `<stem>.pnd` beside the texture is used as it was baked.
+    /// bake memory, blurrier grooves; `pnd-build bake` defaults to 1, the paper's choice). A
+    /// `<stem>.pnd` beside the texture is used as it was baked.
     #[arg(long, default_value_t = crate::microstructure::DEFAULT_STEP, value_parser = parse_step)]
     pub pnd_step: f32,
     /// Octaves added to the P-NDF level choice (positive = coarser levels: faster, blurrier
@@ -164,36 +186,18 @@ pub enum CliError {
     Ase(#[from] crate::ase::AseError),
     #[error(transparent)]
     Film(#[from] crate::film::FilmError),
-    #[error("invalid --frames {0:?}: expected A..B or A with A <= B")]
-    Frames(String),
-    #[error("invalid argument: {0}")]
-    Invalid(String),
+    #[error(transparent)]
+    Target(#[from] TargetError),
+    #[error("{}: given as both -o and --exr; refusing to write one over the other", path.display())]
+    SameOutput { path: PathBuf },
     #[error("cannot start the thread pool: {0}")]
-    Threads(String),
+    Threads(#[from] rayon::ThreadPoolBuildError),
+    #[error("cannot print JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("{0}")]
+    Usage(&'static str),
     #[error(transparent)]
     Micro(#[from] MicroError),
-}
-
-/// Parses `A..B` (inclusive) or `A`.
-pub fn parse_frames(s: &str) -> Result<(u32, u32), CliError> {
-    let err = || CliError::Frames(s.to_string());
-    let (a, b) = match s.split_once("..") {
-        Some((a, b)) => (a.trim().parse().map_err(|_| err())?, b.trim().parse().map_err(|_| err())?),
-        None => {
-            let a = s.trim().parse().map_err(|_| err())?;
-            (a, a)
-        }
-    };
-    if a > b { Err(err()) } else { Ok((a, b)) }
-}
-
-/// Parses `--pnd-step`: a number of texels in [1/8, 8] (below 1/8 level 0 alone would hold 64
-/// elements per texel).
-pub fn parse_step(s: &str) -> Result<f32, String> {
-    match s.trim().parse::<f32>() {
-        Ok(v) if v.is_finite() && (0.125..=8.0).contains(&v) => Ok(v),
-        _ => Err(format!("--pnd-step must be a number of texels between 0.125 and 8, got {s:?}")),
-    }
 }
 
 /// `out.png` → `out_0007.png`.
@@ -207,32 +211,13 @@ pub fn numbered(path: &Path, frame: u32) -> PathBuf {
 }
 
 impl RenderArgs {
-    /// The integrator settings these arguments ask for.
-    pub fn settings(&self) -> Result<RenderSettings, CliError> {
-        if self.width == 0 || self.height == 0 || self.spp == 0 {
-            return Err(CliError::Invalid("--width, --height and --spp must be positive".into()));
-        }
-        if !(self.ior.is_finite() && self.ior > 0.0) {
-            return Err(CliError::Invalid("--ior must be a positive number".into()));
-        }
-        if let Some(r) = self.light_radius
-            && !(r.is_finite() && r > 0.0)
-        {
-            return Err(CliError::Invalid("--light-radius must be a positive number".into()));
-        }
-        if let Some(c) = self.clamp
-            && (c.is_nan() || c <= 0.0)
-        {
-            return Err(CliError::Invalid("--clamp must be positive".into()));
-        }
-        Ok(RenderSettings {
+    /// The integrator settings these arguments ask for (every value was validated by its parser).
+    pub fn settings(&self) -> RenderSettings {
+        RenderSettings {
             width: self.width,
             height: self.height,
             spp: self.spp,
-            pattern: match self.sampler {
-                SamplerArg::Jitter => PixelPattern::Jitter,
-                SamplerArg::Uniform => PixelPattern::Uniform,
-            },
+            pattern: self.sampler,
             max_depth: self.max_depth,
             direct_only: self.direct_only,
             strategy: if self.no_mis { Strategy::LightOnly } else { Strategy::Mis },
@@ -241,22 +226,14 @@ impl RenderArgs {
             clamp: self.clamp,
             seed: self.seed,
             tile_size: 16,
-            filter: match self.filter {
-                FilterArg::Gaussian => PixelFilter::Gaussian { sigma: 0.3 },
-                FilterArg::Box => PixelFilter::Box,
+            filter: self.filter,
+            glints: GlintSettings {
+                ndf: self.ndf,
+                shading_normal: self.shading_normal,
+                level_bias: self.pndf_level_bias,
+                pixel_reuse: !self.no_pndf_pixel_reuse,
             },
-            ndf: match self.ndf {
-                NdfArg::Pndf => NdfMethod::Pndf,
-                NdfArg::Classic => NdfMethod::Classic,
-                NdfArg::Smooth => NdfMethod::Smooth,
-            },
-            shading_normal: match self.shading_normal {
-                ShadingNormalArg::Mixture => ShadingNormal::Mixture,
-                ShadingNormalArg::Geometric => ShadingNormal::Geometric,
-            },
-            pndf_level_bias: self.pndf_level_bias,
-            pndf_pixel_reuse: !self.no_pndf_pixel_reuse,
-        })
+        }
     }
 }
 
@@ -267,7 +244,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             let s = crate::ase::load(&scene)?;
             let summary = crate::ase::summary(&s);
             if json {
-                println!("{}", serde_json::to_string(&summary).map_err(|e| CliError::Invalid(e.to_string()))?);
+                println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!("{summary}");
             }
@@ -280,62 +257,73 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     }
 }
 
+/// The image files of `frame`: the PNG and the EXR, if asked for.
+fn outputs(args: &RenderArgs, output: &Path, frame: u32, numbered_out: bool) -> (PathBuf, Option<PathBuf>) {
+    let name = |p: &Path| if numbered_out { numbered(p, frame) } else { p.to_path_buf() };
+    (name(output), args.exr.as_deref().map(name))
+}
+
 /// Loads the scene and renders the requested frames.
 pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
-    let settings = args.settings()?;
+    let settings = args.settings();
     let Some(scene_path) = &args.scene else {
-        return Err(CliError::Invalid("a scene is required".into()));
+        return Err(CliError::Usage("a scene is required"));
     };
     let output = match &args.output {
         Some(o) => o.clone(),
         None if args.bake_only => PathBuf::new(),
-        None => return Err(CliError::Invalid("-o OUT.png is required".into())),
+        None => return Err(CliError::Usage("-o OUT.png is required")),
     };
     let scene = crate::ase::load(scene_path)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let (first, last, numbered_out) = match &args.frames {
-        Some(f) => {
-            let (a, b) = parse_frames(f)?;
-            (a, b, true)
-        }
-        None => (scene.frames.first, scene.frames.first, false),
+    let ((first, last), numbered_out) = match args.frames {
+        Some(range) => (range, true),
+        None => ((scene.frames.first, scene.frames.first), false),
     };
+    if !args.bake_only {
+        // Refused before any work: an output that is the scene, or -o and --exr the same file.
+        for frame in first..=last {
+            let (png, exr) = outputs(args, &output, frame, numbered_out);
+            check_target(&png, &[scene_path])?;
+            if let Some(exr) = exr {
+                check_target(&exr, &[scene_path])?;
+                if same_file(&png, &exr) {
+                    return Err(CliError::SameOutput { path: exr });
+                }
+            }
+        }
+    }
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = args.threads {
-        pool = pool.num_threads(n.max(1));
+        pool = pool.num_threads(n as usize);
     }
-    let pool = pool.build().map_err(|e| CliError::Threads(e.to_string()))?;
-    let (materials, texture_warnings) = FrameScene::load_materials(&scene);
-    for w in &texture_warnings {
+    let pool = pool.build()?;
+    let mut cache = CacheOptions::for_scene(scene_path);
+    if let Some(dir) = &args.pnd_cache {
+        cache.dir = dir.clone();
+    }
+    cache.step = args.pnd_step;
+    // Materials: textures loaded, microstructure mixtures found or baked for the footprints of
+    // the first rendered frame, before any rendering.
+    let start = Instant::now();
+    let prepared = pool.install(|| PreparedScene::new(&scene, first, &settings, &cache))?;
+    for w in &prepared.texture_warnings {
         eprintln!("warning: {w}");
     }
-    // Microstructure materials: footprints estimated at the first rendered frame, mixtures found
-    // or baked before any rendering.
-    let mut micro = Vec::new();
-    if scene.materials.iter().any(|m| m.bump_map.as_ref().is_some_and(crate::microstructure::is_microstructure_map)) {
-        let start = Instant::now();
-        let fs = FrameScene::with_materials(&scene, first, &settings, materials.clone());
-        let mut opts = CacheOptions::for_scene(scene_path);
-        if let Some(dir) = &args.pnd_cache {
-            opts.dir = dir.clone();
-        }
-        opts.step = args.pnd_step;
-        let (m, notes) = pool.install(|| crate::microstructure::prepare(&scene, &fs, &settings, &opts))?;
-        for n in &notes {
-            eprintln!("{n}");
-        }
+    for n in &prepared.notes {
+        eprintln!("{n}");
+    }
+    if prepared.has_microstructure() {
         eprintln!("microstructure ready in {:.2} s", start.elapsed().as_secs_f64());
-        micro = m;
     }
     if args.bake_only {
         return Ok(());
     }
     for frame in first..=last {
         let start = Instant::now();
-        let mut fs = FrameScene::with_materials(&scene, frame, &settings, materials.clone());
-        fs.microstructure = micro.clone();
+        let fs = prepared.pose(frame, &settings);
         for w in &fs.warnings {
             eprintln!("warning: {w}");
         }
@@ -351,9 +339,8 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         } else {
             None
         };
-        let integrator = Integrator::new(&fs, &settings);
         let (film, stats) = pool.install(|| {
-            integrator.render(&|n| {
+            prepared.render(&fs, &settings, &|n| {
                 if let Some(b) = &bar {
                     b.inc(n);
                 }
@@ -362,10 +349,10 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         if let Some(b) = &bar {
             b.finish_and_clear();
         }
-        let png = if numbered_out { numbered(&output, frame) } else { output.clone() };
-        film.write_png(&png, args.exposure)?;
-        if let Some(exr) = &args.exr {
-            film.write_exr(&if numbered_out { numbered(exr, frame) } else { exr.clone() })?;
+        let (png, exr) = outputs(args, &output, frame, numbered_out);
+        film.write(&png, ImageFile::Png { exposure: args.exposure }, &[scene_path])?;
+        if let Some(exr) = &exr {
+            film.write(exr, ImageFile::Exr, &[scene_path])?;
         }
         let secs = start.elapsed().as_secs_f64();
         if stats.nonfinite_samples > 0 {
@@ -378,13 +365,14 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
             stats.rays,
             stats.rays as f64 / secs.max(1e-9) / 1e6
         );
-        let lookups = stats.pndf_camera_gathers + stats.pndf_camera_reuses;
+        let m = stats.materials;
+        let lookups = m.pndf_camera_gathers + m.pndf_camera_reuses;
         if lookups > 0 {
             eprintln!(
                 "frame {frame}: camera-vertex P-NDF candidate lists: {} gathered, {} reused from the pixel's first sample ({:.1}%)",
-                stats.pndf_camera_gathers,
-                stats.pndf_camera_reuses,
-                100.0 * stats.pndf_camera_reuses as f64 / lookups as f64
+                m.pndf_camera_gathers,
+                m.pndf_camera_reuses,
+                100.0 * m.pndf_camera_reuses as f64 / lookups as f64
             );
         }
     }
@@ -397,8 +385,8 @@ mod tests {
 
     #[test]
     fn frame_ranges_parse_inclusively_and_reject_reversed_ranges() {
-        assert_eq!(parse_frames("3..7").unwrap(), (3, 7));
-        assert_eq!(parse_frames("5").unwrap(), (5, 5));
+        assert_eq!(parse_frames("3..7"), Ok((3, 7)));
+        assert_eq!(parse_frames("5"), Ok((5, 5)));
         assert!(parse_frames("7..3").is_err());
         assert!(parse_frames("a..b").is_err());
         assert_eq!(numbered(Path::new("dir/out.png"), 7), PathBuf::from("dir/out_0007.png"));
@@ -407,7 +395,7 @@ mod tests {
     #[test]
     fn command_line_parses_render_and_info_forms() {
         let cli = Cli::try_parse_from(["render", "s.ase", "-o", "o.png", "--spp", "4", "--no-mis", "--frames", "1..2"]).unwrap();
-        let s = cli.render.settings().unwrap();
+        let s = cli.render.settings();
         assert_eq!((s.spp, s.strategy), (4, Strategy::LightOnly));
         let cli = Cli::try_parse_from(["render", "info", "s.ase", "--json"]).unwrap();
         assert!(matches!(cli.command, Some(Command::Info { json: true, .. })));
@@ -418,7 +406,7 @@ mod tests {
     fn pnd_step_defaults_to_half_a_texel_and_rejects_out_of_range_values() {
         let cli = Cli::try_parse_from(["render", "s.ase", "-o", "o.png"]).unwrap();
         assert_eq!(cli.render.pnd_step, crate::microstructure::DEFAULT_STEP);
-        assert_eq!(cli.render.settings().unwrap().shading_normal, ShadingNormal::Geometric);
+        assert_eq!(cli.render.settings().glints.shading_normal, ShadingNormal::Geometric);
         let cli = Cli::try_parse_from(["render", "s.ase", "-o", "o.png", "--pnd-step", "1"]).unwrap();
         assert_eq!(cli.render.pnd_step, 1.0);
         for bad in ["0", "-1", "0.1", "9", "nan", "inf", "x"] {

@@ -1,11 +1,13 @@
 //! The image being rendered and its output: linear RGB pixels, sRGB-encoded PNG with an exposure,
-//! linear float EXR, both written atomically (temporary file in the target folder, then rename).
+//! linear float EXR, both written atomically ([`pnd_format::atomic`]: temporary file in the
+//! target folder, then rename; the command's inputs are never replaced).
 
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use glam::Vec3;
-use image::{ImageFormat, Rgb32FImage, RgbImage};
+use image::{ImageError, ImageFormat, Rgb32FImage, RgbImage};
+use pnd_format::atomic::{AtomicError, write_atomic};
 
 /// A linear RGB image, row-major from the top-left pixel.
 #[derive(Clone, Debug, PartialEq)]
@@ -15,13 +17,17 @@ pub struct Film {
     pub pixels: Vec<Vec3>,
 }
 
-/// Errors writing an image.
-#[derive(Debug, thiserror::Error)]
-pub enum FilmError {
-    #[error("cannot write {path}: {source}")]
-    Io { path: String, source: std::io::Error },
-    #[error("cannot encode {path}: {source}")]
-    Encode { path: String, source: image::ImageError },
+/// Errors writing an image: the target refused, an I/O failure or the encoder's error, each
+/// naming the file.
+pub type FilmError = AtomicError<ImageError>;
+
+/// The file formats a film is written as.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ImageFile {
+    /// 8-bit sRGB PNG, each channel multiplied by 2^exposure first.
+    Png { exposure: f32 },
+    /// Linear 32-bit float EXR.
+    Exr,
 }
 
 /// The sRGB transfer function (IEC 61966-2-1).
@@ -63,38 +69,28 @@ impl Film {
         img
     }
 
+    /// Writes the film as `file` to `path` atomically, refusing to replace any of `inputs` (the
+    /// files the command read).
+    pub fn write(&self, path: &Path, file: ImageFile, inputs: &[&Path]) -> Result<(), FilmError> {
+        write_atomic(path, inputs, |f| {
+            let mut w = BufWriter::new(f);
+            match file {
+                ImageFile::Png { exposure } => self.to_srgb8(exposure).write_to(&mut w, ImageFormat::Png)?,
+                ImageFile::Exr => self.to_rgb32f().write_to(&mut w, ImageFormat::OpenExr)?,
+            }
+            w.flush().map_err(ImageError::IoError)
+        })
+    }
+
     /// Writes the sRGB PNG atomically.
     pub fn write_png(&self, path: &Path, exposure: f32) -> Result<(), FilmError> {
-        let img = self.to_srgb8(exposure);
-        write_atomic(path, |w| img.write_to(w, ImageFormat::Png))
+        self.write(path, ImageFile::Png { exposure }, &[])
     }
 
     /// Writes the linear float EXR atomically.
     pub fn write_exr(&self, path: &Path) -> Result<(), FilmError> {
-        let img = self.to_rgb32f();
-        write_atomic(path, |w| img.write_to(w, ImageFormat::OpenExr))
+        self.write(path, ImageFile::Exr, &[])
     }
-}
-
-fn write_atomic(
-    path: &Path,
-    encode: impl FnOnce(&mut BufWriter<&mut std::fs::File>) -> Result<(), image::ImageError>,
-) -> Result<(), FilmError> {
-    let name = path.display().to_string();
-    let io = |source| FilmError::Io { path: name.clone(), source };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(io)?;
-    {
-        let mut w = BufWriter::new(tmp.as_file_mut());
-        encode(&mut w).map_err(|source| FilmError::Encode { path: name.clone(), source })?;
-        std::io::Write::flush(&mut w).map_err(io)?;
-    }
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
 }
 
 #[cfg(test)]

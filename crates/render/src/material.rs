@@ -1,132 +1,136 @@
-//! A scene material with its textures loaded: what [`crate::bsdf::Bsdf::at`] turns into a
-//! BSDF at each hit.
+//! Material dispatch: the scene's materials as the integrator sees them, each turned into a BSDF
+//! at a hit by [`SurfaceMaterial::bsdf`]. The integrator only calls this interface; what a
+//! microstructure material does with the vertex and the pixel's scratch state is its own
+//! business ([`crate::microstructure`]).
 
 use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 
-use crate::geometry::{Frame, SurfaceInteraction};
-use crate::scene::{Material, TextureMap, UvTransform};
-use crate::texture::{Texture, TextureCache, TextureEncoding};
+use crate::bsdf::{Bsdf, ShadingContext};
+use crate::geometry::SurfaceInteraction;
+use crate::microstructure::{Microstructure, PixelNdfCache};
+use crate::scene::{Material, Scene};
+use crate::settings::RenderSettings;
+use crate::standard::SceneMaterial;
+use crate::texture::TextureCache;
 
-/// A texture with the map's amount and UV transform.
+/// One material of the scene, ready to shade.
 #[derive(Clone, Debug)]
-pub struct BoundTexture {
-    pub texture: Arc<Texture>,
-    pub amount: f32,
-    pub uv: UvTransform,
+pub enum SurfaceMaterial {
+    /// A 3ds Max Standard material with its textures.
+    Standard(SceneMaterial),
+    /// A microstructure material: the Standard material's parameters, with the specular
+    /// distribution from its normal map's mixture (docs/glints.md).
+    Microstructure { base: SceneMaterial, micro: Arc<Microstructure> },
 }
 
-impl BoundTexture {
-    fn bind(cache: &TextureCache, map: &Option<TextureMap>, encoding: TextureEncoding) -> Option<BoundTexture> {
-        let map = map.as_ref()?;
-        let texture = cache.get(map, encoding)?;
-        let amount = if map.amount.is_finite() { map.amount } else { 1.0 };
-        Some(BoundTexture { texture, amount, uv: map.uv })
-    }
-
-    pub fn rgb(&self, uv: Vec2) -> Vec3 {
-        self.texture.sample(self.uv.apply(uv)).truncate()
-    }
-
-    /// Height (mean of RGB) for bump mapping.
-    pub fn height(&self, uv: Vec2) -> f32 {
-        let c = self.rgb(uv);
-        (c.x + c.y + c.z) / 3.0
-    }
+/// State a material keeps across the camera samples of one pixel (the P-NDF candidate list of
+/// microstructure materials). The integrator owns one per worker and starts it afresh per pixel,
+/// so images do not depend on the order in which threads take pixels.
+#[derive(Debug, Default)]
+pub struct PixelScratch {
+    ndf: PixelNdfCache,
 }
 
-/// A material and its loaded maps. Maps whose file is missing are `None` (the loader warned).
-#[derive(Clone, Debug)]
-pub struct SceneMaterial {
-    pub params: Material,
-    pub diffuse_map: Option<BoundTexture>,
-    pub bump_map: Option<BoundTexture>,
+/// Work counted by the materials over a render.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MaterialStats {
+    /// Camera-vertex P-NDF candidate lists gathered (one BVH traversal each) and reused from an
+    /// earlier sample of the same pixel.
+    pub pndf_camera_gathers: u64,
+    pub pndf_camera_reuses: u64,
 }
 
-impl SceneMaterial {
-    pub fn new(params: Material, cache: &TextureCache) -> Self {
-        let diffuse_map = BoundTexture::bind(cache, &params.diffuse_map, TextureEncoding::Srgb);
-        let bump_map = BoundTexture::bind(cache, &params.bump_map, TextureEncoding::Linear);
-        SceneMaterial { params, diffuse_map, bump_map }
-    }
-
-    /// A material without textures.
-    pub fn plain(params: Material) -> Self {
-        SceneMaterial { params, diffuse_map: None, bump_map: None }
-    }
-
-    /// Diffuse reflectance at `uv`: 3ds Max blends the map over the colour by the map amount,
-    /// Rd = lerp(colour, map, amount).
-    pub fn diffuse_at(&self, uv: Vec2) -> Vec3 {
-        match &self.diffuse_map {
-            Some(t) => self.params.diffuse.lerp(t.rgb(uv), t.amount.clamp(0.0, 1.0)),
-            None => self.params.diffuse,
+impl std::ops::Add for MaterialStats {
+    type Output = MaterialStats;
+    fn add(self, o: MaterialStats) -> MaterialStats {
+        MaterialStats {
+            pndf_camera_gathers: self.pndf_camera_gathers + o.pndf_camera_gathers,
+            pndf_camera_reuses: self.pndf_camera_reuses + o.pndf_camera_reuses,
         }
     }
+}
 
-    /// The shading frame at `si`, with the bump map applied in tangent space: the height map h
-    /// gives per-texel slopes (central differences one texel apart), and the tangent-space
-    /// normal is normalize(−a·∂h/∂x, −a·∂h/∂y, 1) with a = the map amount — the usual
-    /// bump-to-normal-map conversion — expressed in the frame (t along ∂p/∂u, b towards ∂p/∂v,
-    /// n = interpolated normal).
-    pub fn shading_frame(&self, si: &SurfaceInteraction) -> Frame {
-        let Some(bump) = &self.bump_map else { return si.shading };
-        let f = si.shading;
-        let (w, h) = (bump.texture.width.max(1) as f32, bump.texture.height.max(1) as f32);
-        let tiling = bump.uv.tiling.abs().max(Vec2::splat(1e-6));
-        let eu = Vec2::new(0.5 / (w * tiling.x), 0.0);
-        let ev = Vec2::new(0.0, 0.5 / (h * tiling.y));
-        let su = bump.height(si.uv + eu) - bump.height(si.uv - eu);
-        let sv = bump.height(si.uv + ev) - bump.height(si.uv - ev);
-        let b_sign = if f.b.dot(si.dpdv) < 0.0 { -1.0 } else { 1.0 };
-        let local = Vec3::new(-bump.amount * su, -bump.amount * sv * b_sign, 1.0);
-        let n = f.to_world(local).normalize_or(f.n);
-        if !n.is_finite() {
-            return f;
-        }
-        Frame::from_normal_tangent(n, si.dpdu)
+impl PixelScratch {
+    /// Forgets what the previous pixel stored (the counts are kept).
+    pub fn start_pixel(&mut self) {
+        self.ndf.clear();
+    }
+
+    /// What the materials counted so far.
+    pub fn stats(&self) -> MaterialStats {
+        MaterialStats { pndf_camera_gathers: self.ndf.gathered, pndf_camera_reuses: self.ndf.reused }
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::geometry::Frame;
-    use glam::Vec4;
+impl SurfaceMaterial {
+    /// The BSDF at `si` and, when the material's cosine terms use another normal than the BSDF's
+    /// own (a microstructure's mixture normal), that normal. `film_offset` is the camera
+    /// sample's offset from its pixel centre at the camera vertex, `None` after a bounce.
+    pub fn bsdf(
+        &self,
+        si: &SurfaceInteraction,
+        settings: &RenderSettings,
+        ctx: &ShadingContext,
+        film_offset: Option<Vec2>,
+        scratch: &mut PixelScratch,
+    ) -> (Bsdf, Option<Vec3>) {
+        match self {
+            SurfaceMaterial::Standard(m) => (m.bsdf(si, ctx), None),
+            SurfaceMaterial::Microstructure { base, micro } => {
+                micro.bsdf(base, si, &settings.glints, settings.filter.sigma(), film_offset, ctx, Some(&mut scratch.ndf))
+            }
+        }
+    }
+}
 
-    #[test]
-    fn bump_ramp_tilts_the_normal_against_the_height_gradient() {
-        // Heights 0, 0.25, 0.5, 0.75 along u: slope 0.25 per texel.
-        let texels = (0..4).map(|i| Vec4::new(0.25 * i as f32, 0.25 * i as f32, 0.25 * i as f32, 1.0)).collect();
-        let tex = Arc::new(Texture::from_texels(4, 1, texels, TextureEncoding::Linear));
-        let m = SceneMaterial {
-            params: Material::default(),
-            diffuse_map: None,
-            bump_map: Some(BoundTexture { texture: tex, amount: 1.0, uv: UvTransform::default() }),
-        };
-        let si = SurfaceInteraction {
-            p: Vec3::ZERO,
-            n_geometric: Vec3::Z,
-            shading: Frame::from_normal_tangent(Vec3::Z, Vec3::X),
-            uv: Vec2::new(0.5, 0.5),
-            dpdu: Vec3::X,
-            dpdv: Vec3::Y,
-            dndu: Vec3::ZERO,
-            dndv: Vec3::ZERO,
-            wo: Vec3::Z,
-            dpdx: Vec3::ZERO,
-            dpdy: Vec3::ZERO,
-            duvdx: Vec2::ZERO,
-            duvdy: Vec2::ZERO,
-            has_differentials: false,
-            material: 0,
-            mesh: 0,
-            triangle: 0,
-        };
-        let f = m.shading_frame(&si);
-        let expect = Vec3::new(-0.25, 0.0, 1.0).normalize();
-        assert!((f.n - expect).length() < 1e-5, "{}", f.n);
-        assert!(f.t.dot(f.n).abs() < 1e-6 && f.t.x > 0.9);
+/// The scene's materials by index, with a default for triangles whose index is out of range.
+#[derive(Clone, Debug)]
+pub struct MaterialTable {
+    materials: Arc<[SurfaceMaterial]>,
+    default: SurfaceMaterial,
+}
+
+impl MaterialTable {
+    /// The scene's materials as Standard materials, their textures loaded once; returns the
+    /// texture loader's warnings.
+    pub fn load(scene: &Scene) -> (MaterialTable, Vec<String>) {
+        let cache = TextureCache::new();
+        let materials =
+            scene.materials.iter().map(|m| SurfaceMaterial::Standard(SceneMaterial::new(m.clone(), &cache))).collect();
+        let default = SurfaceMaterial::Standard(SceneMaterial::plain(Material::default()));
+        (MaterialTable { materials, default }, cache.warnings())
+    }
+
+    /// The table with material `i` made a microstructure material wherever `micro[i]` is given
+    /// ([`crate::microstructure::prepare`]).
+    pub fn with_microstructure(self, micro: &[Option<Arc<Microstructure>>]) -> MaterialTable {
+        let materials = self
+            .materials
+            .iter()
+            .enumerate()
+            .map(|(i, m)| match (m, micro.get(i).and_then(Option::as_ref)) {
+                (SurfaceMaterial::Standard(base), Some(micro)) => {
+                    SurfaceMaterial::Microstructure { base: base.clone(), micro: Arc::clone(micro) }
+                }
+                _ => m.clone(),
+            })
+            .collect();
+        MaterialTable { materials, default: self.default }
+    }
+
+    /// Material `index`, or the default material when there is none.
+    #[inline]
+    pub fn get(&self, index: u32) -> &SurfaceMaterial {
+        self.materials.get(index as usize).unwrap_or(&self.default)
+    }
+
+    /// The microstructure materials, in index order.
+    pub fn microstructure(&self) -> impl Iterator<Item = &Microstructure> {
+        self.materials.iter().filter_map(|m| match m {
+            SurfaceMaterial::Microstructure { micro, .. } => Some(&**micro),
+            SurfaceMaterial::Standard(_) => None,
+        })
     }
 }

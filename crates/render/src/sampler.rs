@@ -10,7 +10,7 @@ use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg32;
 
 /// How the sub-pixel position of each sample is chosen.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum PixelPattern {
     /// Stratified: sample `i` of `n` falls in stratum `i` of a ⌈√n⌉×⌈√n⌉ grid (strata are
     /// visited in a per-pixel random permutation when `n` is not a square), jittered inside it.

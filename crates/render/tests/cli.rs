@@ -110,3 +110,105 @@ fn w4_a_cache_file_baked_with_other_parameters_is_not_used() {
     assert!(o.status.success() && stderr.contains("not used") && stderr.contains("step") && stderr.contains("baked"), "{stderr}");
     assert_eq!(pnd_format::Mixture::open(&files[0]).unwrap().metadata().step, 0.5, "re-baked at the requested step");
 }
+
+fn refused(o: &std::process::Output, name: &str, what: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.starts_with("error: ") && err.contains(name) && err.contains(what), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+}
+
+/// The tiny scene in a temporary directory, and the directory.
+fn scene_dir() -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.ase");
+    std::fs::write(&scene, SCENE).unwrap();
+    (dir, scene)
+}
+
+const SMALL: [&str; 6] = ["--width", "4", "--height", "3", "--spp", "1"];
+
+#[test]
+fn d3_render_refuses_to_write_over_its_scene() {
+    let (_dir, scene) = scene_dir();
+    let s = scene.to_str().unwrap();
+    refused(&run(&[&[s, "-o", s][..], &SMALL].concat()), "s.ase", "an input of this command");
+    refused(&run(&[&[s, "-o", "/tmp/unused-d3.png", "--exr", s][..], &SMALL].concat()), "s.ase", "an input of this command");
+    assert_eq!(std::fs::read_to_string(&scene).unwrap(), SCENE, "the scene is untouched");
+}
+
+#[test]
+fn d4_render_refuses_the_same_file_for_png_and_exr() {
+    let (dir, scene) = scene_dir();
+    let a = dir.path().join("a.png");
+    let o = run(&[&[scene.to_str().unwrap(), "-o", a.to_str().unwrap(), "--exr", a.to_str().unwrap()][..], &SMALL].concat());
+    refused(&o, "a.png", "both -o and --exr");
+    assert!(!a.exists(), "nothing rendered or written");
+    // Numbered frames of one name collide as well.
+    let o = run(&[
+        &[scene.to_str().unwrap(), "-o", a.to_str().unwrap(), "--exr", a.to_str().unwrap(), "--frames", "1..2"][..],
+        &SMALL,
+    ]
+    .concat());
+    refused(&o, "a_0001.png", "both -o and --exr");
+}
+
+#[test]
+fn d5_render_refuses_a_fifo_or_a_directory_as_output() {
+    let (dir, scene) = scene_dir();
+    let fifo = dir.path().join("fifo");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let sub = dir.path().join("sub.png");
+    std::fs::create_dir(&sub).unwrap();
+    let out = dir.path().join("o.png");
+    for (t, kind) in [(&fifo, "a fifo"), (&sub, "a directory")] {
+        let t = t.to_str().unwrap();
+        refused(&run(&[&[scene.to_str().unwrap(), "-o", t][..], &SMALL].concat()), t, kind);
+        refused(&run(&[&[scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--exr", t][..], &SMALL].concat()), t, kind);
+    }
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo() && sub.is_dir());
+}
+
+#[test]
+fn d7_rendered_images_get_the_mode_of_a_plain_create() {
+    use std::os::unix::fs::PermissionsExt;
+    let (dir, scene) = scene_dir();
+    let (png, exr) = (dir.path().join("o.png"), dir.path().join("o.exr"));
+    let args = [&[scene.to_str().unwrap(), "-o", png.to_str().unwrap(), "--exr", exr.to_str().unwrap()][..], &SMALL].concat();
+    let with_umask = |mask: &str| {
+        Command::new("sh")
+            .arg("-c")
+            .arg(format!("umask {mask} && exec \"$0\" \"$@\""))
+            .arg(env!("CARGO_BIN_EXE_render"))
+            .args(&args)
+            .output()
+            .unwrap()
+    };
+    let mode = |p: &std::path::Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert!(with_umask("022").status.success());
+    assert_eq!((mode(&png), mode(&exr)), (0o644, 0o644));
+    // Overwriting keeps the files' mode whatever the umask.
+    assert!(with_umask("077").status.success());
+    assert_eq!((mode(&png), mode(&exr)), (0o644, 0o644));
+}
+
+#[test]
+fn bad_flag_values_exit_with_status_2_before_reading_the_scene() {
+    for bad in [
+        &["--width", "0"][..],
+        &["--spp", "0"],
+        &["--ior", "-1"],
+        &["--light-radius", "nan"],
+        &["--clamp", "0"],
+        &["--frames", "3..1"],
+        &["--threads", "0"],
+        &["--ndf", "glossy"],
+        &["--filter", "mitchell"],
+        &["--pnd-step", "0.01"],
+    ] {
+        let o = run(&[&["/nonexistent/x.ase", "-o", "/tmp/never.png"][..], bad].concat());
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stderr).starts_with("error:"));
+    }
+}

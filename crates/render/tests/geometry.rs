@@ -5,10 +5,19 @@ use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg32;
 use render::bvh::Accel;
 use render::camera::PinholeCamera;
+use render::film::Film;
 use render::geometry::Ray;
-use render::integrator::{RenderSettings, render_frame};
+use render::microstructure::CacheOptions;
 use render::scene::{Camera, Material, Scene};
+use render::settings::RenderSettings;
 use render::testing::uv_sphere;
+
+/// Renders frame 0 (these scenes have no microstructure material, so no file is written).
+fn render_frame(scene: &Scene, frame: u32, settings: &RenderSettings) -> (Film, render::integrator::RenderStats) {
+    let cache = CacheOptions::for_scene(&scene.source);
+    let (film, stats, _) = render::pipeline::render_frame(scene, frame, settings, &cache).expect("render");
+    (film, stats)
+}
 
 fn uniform(rng: &mut Pcg32) -> f32 {
     (rng.next_u32() >> 8) as f32 / 16_777_216.0

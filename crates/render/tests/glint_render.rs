@@ -8,9 +8,12 @@ use std::path::{Path, PathBuf};
 use glam::{Vec2, Vec3};
 use pnd_bake::generate::{Kind, generate, to_rgb16};
 use render::film::Film;
-use render::integrator::{PixelFilter, RenderSettings};
-use render::microstructure::{CacheOptions, NdfMethod, ShadingNormal, render_frame};
+use render::filter::PixelFilter;
+use render::metrics::{fireflies, luminance};
+use render::microstructure::{CacheOptions, NdfMethod, ShadingNormal};
+use render::pipeline::render_frame;
 use render::scene::{Material, Mesh, OmniLight, Scene, TextureMap, Triangle, UvTransform};
+use render::settings::{GlintSettings, RenderSettings};
 use render::testing::{look_at_camera, quad, uv_sphere};
 
 fn write_map(dir: &Path, name: &str, kind: Kind, size: u32, seed: u64) -> PathBuf {
@@ -59,8 +62,7 @@ fn settings(ndf: NdfMethod, spp: u32, seed: u64) -> RenderSettings {
         spp,
         max_depth: 3,
         seed,
-        ndf,
-        shading_normal: ShadingNormal::Geometric,
+        glints: GlintSettings { ndf, shading_normal: ShadingNormal::Geometric, ..GlintSettings::default() },
         filter: PixelFilter::Gaussian { sigma: 0.3 },
         light_radius: Some(0.15),
         ..RenderSettings::default()
@@ -69,37 +71,6 @@ fn settings(ndf: NdfMethod, spp: u32, seed: u64) -> RenderSettings {
 
 fn cache(dir: &Path) -> CacheOptions {
     CacheOptions { dir: dir.join("cache"), ..CacheOptions::for_scene(&dir.join("scene.ase")) }
-}
-
-fn luminance(c: Vec3) -> f32 {
-    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
-}
-
-/// Pixels brighter than 10× the median luminance of their 5×5 neighbourhood (and not black).
-fn fireflies(film: &Film) -> usize {
-    let (w, h) = (film.width as i64, film.height as i64);
-    let lum: Vec<f32> = film.pixels.iter().map(|&c| luminance(c)).collect();
-    let mut count = 0;
-    for y in 0..h {
-        for x in 0..w {
-            let mut n: Vec<f32> = Vec::with_capacity(25);
-            for dy in -2..=2 {
-                for dx in -2..=2 {
-                    let (xx, yy) = (x + dx, y + dy);
-                    if (0..w).contains(&xx) && (0..h).contains(&yy) {
-                        n.push(lum[(yy * w + xx) as usize]);
-                    }
-                }
-            }
-            n.sort_by(f32::total_cmp);
-            let median = n[n.len() / 2];
-            let v = lum[(y * w + x) as usize];
-            if v > 0.0 && v > 10.0 * median {
-                count += 1;
-            }
-        }
-    }
-    count
 }
 
 fn assert_finite(label: &str, scene: &Scene, dir: &Path) {
@@ -315,10 +286,11 @@ fn camera_samples_of_a_pixel_share_one_pndf_list_without_changing_the_image() {
         let mut films = Vec::new();
         let (mut gathers, mut reuses) = (0, 0);
         for seed in 0..runs {
-            let s = RenderSettings { max_depth: 1, pndf_pixel_reuse: reuse, ..settings(NdfMethod::Pndf, spp, 2000 + seed) };
+            let base = settings(NdfMethod::Pndf, spp, 2000 + seed);
+            let s = RenderSettings { max_depth: 1, glints: GlintSettings { pixel_reuse: reuse, ..base.glints }, ..base };
             let (film, stats, _) = render_frame(&scene, 0, &s, &cache(dir.path())).expect("render");
-            gathers += stats.pndf_camera_gathers;
-            reuses += stats.pndf_camera_reuses;
+            gathers += stats.materials.pndf_camera_gathers;
+            reuses += stats.materials.pndf_camera_reuses;
             films.push(film);
         }
         (pixel_mean_and_variance(&films), gathers, reuses)
@@ -337,4 +309,25 @@ fn camera_samples_of_a_pixel_share_one_pndf_list_without_changing_the_image() {
     );
     assert!(rel < 0.02, "means differ by {rel}");
     assert!(rmse <= bound, "per-pixel differences exceed the noise: RMSE {rmse} > {bound}");
+}
+
+#[test]
+fn the_mixture_prepared_holds_the_level_pnd_query_reads_at_the_finest_footprint_seen() {
+    // prepare asks pnd-query's level rule which level the smallest camera footprint reads and
+    // bakes from there (less the margin); the query must then read exactly that level there.
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), "bumps_micro.png", Kind::Bumps, 128, 5);
+    let scene = glint_scene(&map);
+    let s = settings(NdfMethod::Pndf, 1, 0);
+    let opts = cache(dir.path());
+    let prepared = render::pipeline::PreparedScene::new(&scene, 0, &s, &opts).expect("prepare");
+    let micro = prepared.materials.microstructure().next().expect("one microstructure material");
+    let fs = prepared.pose(0, &s);
+    let maps = std::collections::HashMap::from([(micro.material, (micro.uv, micro.size()))]);
+    let sizes = render::microstructure::estimate_footprints(&fs, &maps, s.filter.sigma(), (48, 36));
+    let (lo, _) = sizes[&micro.material];
+    let fp = pnd_query::Footprint::isotropic_texels(Vec2::new(0.5, 0.5), lo, micro.size().0, micro.size().1);
+    let read = micro.view.query(&fp, &pnd_query::QueryOptions::default()).expect("query").level();
+    assert!(read >= 1, "a footprint of {lo} texels reads a coarse level");
+    assert_eq!(micro.source.levels.first().copied(), Some(read - opts.margin_levels), "levels {:?}", micro.source.levels);
 }

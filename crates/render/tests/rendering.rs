@@ -4,9 +4,20 @@
 mod common;
 
 use glam::Vec3;
-use render::integrator::{FrameScene, Integrator, RenderSettings, Strategy, render_frame};
+use render::film::Film;
+use render::integrator::RenderStats;
+use render::microstructure::CacheOptions;
+use render::pipeline::PreparedScene;
 use render::scene::{Material, OmniLight, Scene};
+use render::settings::{RenderSettings, Strategy};
 use render::testing::{cornell_like_scene, look_at_camera, quad, uv_sphere};
+
+/// Renders frame `frame` (these scenes have no microstructure material, so no file is written).
+fn render_frame(scene: &Scene, frame: u32, settings: &RenderSettings) -> (Film, RenderStats) {
+    let cache = CacheOptions::for_scene(&scene.source);
+    let (film, stats, _) = render::pipeline::render_frame(scene, frame, settings, &cache).expect("render");
+    (film, stats)
+}
 
 fn furnace_scene(material: Material) -> Scene {
     Scene {
@@ -106,15 +117,16 @@ fn light_bsdf_and_mis_sampling_converge_to_the_same_image() {
 fn images_are_bit_identical_for_one_and_two_threads() {
     let scene = cornell_like_scene();
     let settings = RenderSettings { width: 40, height: 24, spp: 3, tile_size: 8, ..Default::default() };
-    let fs = FrameScene::new(&scene, 0, &settings);
+    let prepared = PreparedScene::new(&scene, 0, &settings, &CacheOptions::for_scene(&scene.source)).unwrap();
+    let fs = prepared.pose(0, &settings);
     let render_with = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| Integrator::new(&fs, &settings).render(&|_| {}))
+        pool.install(|| prepared.render(&fs, &settings, &|_| {}))
     };
     let (a, sa) = render_with(1);
     let (b, sb) = render_with(2);
     assert_eq!(sa, sb);
-    let bits = |f: &render::film::Film| f.pixels.iter().flat_map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+    let bits = |f: &Film| f.pixels.iter().flat_map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>();
     assert_eq!(bits(&a), bits(&b));
     assert!(a.mean().max_element() > 0.0, "the test scene must not be black");
 }

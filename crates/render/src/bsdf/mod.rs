@@ -1,6 +1,6 @@
-//! The BSDF at a surface point: the material's lobes in a shading frame, built per hit by
-//! [`Bsdf::at`] from (material, interaction, context) — the one place where a material becomes
-//! a scattering function, so footprint-dependent materials plug in here.
+//! The BSDF at a surface point: a material's lobes in a shading frame, built per hit from the
+//! material's parameters ([`Bsdf::from_parameters`]); materials (`standard`, `microstructure`)
+//! choose the frame and, for glints, replace the specular lobe's distribution.
 //!
 //! Interface after pbrt-v4's `BSDF`: world-space [`Bsdf::f`], [`Bsdf::sample_f`] (explicit
 //! uniforms in, `Option` out, never NaN) and [`Bsdf::pdf`], the exact density of `sample_f`.
@@ -14,8 +14,8 @@ pub use lobes::{
 
 use glam::Vec3;
 
-use crate::geometry::{Frame, SurfaceInteraction};
-use crate::material::SceneMaterial;
+use crate::geometry::Frame;
+use crate::metrics::luminance;
 use crate::ndf::{Beckmann, Ndf};
 use crate::scene::Material;
 
@@ -63,10 +63,6 @@ pub fn shine_to_alpha(shine: f32) -> f32 {
     (2.0 / (n + 2.0)).sqrt()
 }
 
-fn luminance(c: Vec3) -> f32 {
-    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
-}
-
 /// A material's lobes in a shading frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bsdf {
@@ -81,26 +77,12 @@ pub struct Bsdf {
 }
 
 impl Bsdf {
-    /// The BSDF of `material` at `si`:
+    /// The BSDF of `material` in `frame`:
     /// - Rd = diffuse colour, F0 = specular colour × shine strength, both clamped to [0, 1];
     /// - opaque part: Torrance–Sparrow (Beckmann α = [`shine_to_alpha`], Schlick F from F0,
     ///   Smith G) plus, when F0 > 0, Ashikhmin–Shirley's coupled diffuse with Rs = F0, else
     ///   plain Lambert; this mix conserves energy (docs/rendering.md);
     /// - transparency t blends in a rough dielectric (index `ctx.ior`, same α) with weight t.
-    ///
-    /// Textures: the diffuse map sets Rd ([`SceneMaterial::diffuse_at`]), the bump map tilts the
-    /// mean normal ([`SceneMaterial::shading_frame`]).
-    pub fn at(material: &SceneMaterial, si: &SurfaceInteraction, ctx: &ShadingContext) -> Bsdf {
-        let frame = material.shading_frame(si);
-        if material.diffuse_map.is_some() {
-            let params = Material { diffuse: material.diffuse_at(si.uv), ..material.params.clone() };
-            Self::from_parameters(&params, frame, ctx)
-        } else {
-            Self::from_parameters(&material.params, frame, ctx)
-        }
-    }
-
-    /// [`Bsdf::at`] for a given shading frame.
     pub fn from_parameters(material: &Material, frame: Frame, ctx: &ShadingContext) -> Bsdf {
         let sanitize = |c: Vec3| if c.is_finite() { c.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ZERO };
         let rd = sanitize(material.diffuse);

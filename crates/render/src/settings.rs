@@ -1,0 +1,115 @@
+//! Everything that controls a render, as plain data: the image and sampling settings, the light
+//! transport strategy, and the settings of microstructure materials grouped apart
+//! ([`GlintSettings`]). The command line resolves its flags into these.
+
+use crate::filter::PixelFilter;
+use crate::sampler::PixelPattern;
+
+/// How direct light is estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Strategy {
+    /// Light sampling and BSDF sampling weighted by the power heuristic (β = 2).
+    #[default]
+    Mis,
+    /// Light sampling only (`--no-mis`): emitters hit by BSDF-sampled rays are ignored after
+    /// the camera vertex.
+    LightOnly,
+    /// BSDF sampling only: no next-event estimation (for convergence tests).
+    BsdfOnly,
+}
+
+/// Everything that controls a render.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub pattern: PixelPattern,
+    /// Maximum number of scattering events on a path (1 = direct lighting).
+    pub max_depth: u32,
+    /// Only direct lighting (same as `max_depth = 1`).
+    pub direct_only: bool,
+    pub strategy: Strategy,
+    /// Radius of the spherical lights replacing omni lights; `None` = 1% of the diagonal of the
+    /// scene's bounding box.
+    pub light_radius: Option<f32>,
+    pub ior: f32,
+    /// Clamp each sample's radiance to this maximum channel value (biased; off by default).
+    pub clamp: Option<f32>,
+    pub seed: u64,
+    /// Side of the square image tiles scheduled on the thread pool.
+    pub tile_size: u32,
+    /// Reconstruction filter of the camera samples (and the pixel footprint of microstructure
+    /// materials).
+    pub filter: PixelFilter,
+    /// How microstructure materials are shaded.
+    pub glints: GlintSettings,
+}
+
+/// The settings of microstructure materials (glints); other materials ignore them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GlintSettings {
+    /// Specular model (`--ndf`).
+    pub ndf: NdfMethod,
+    /// Normal of the cosine terms (`--shading-normal`).
+    pub shading_normal: ShadingNormal,
+    /// Octaves added to pnd-query's level choice for P-NDF queries (`--pndf-level-bias`;
+    /// positive = coarser levels, fewer elements per query).
+    pub level_bias: f32,
+    /// The camera samples of a pixel share one P-NDF candidate list when their footprints match
+    /// (`--no-pndf-pixel-reuse` turns it off).
+    pub pixel_reuse: bool,
+}
+
+impl Default for GlintSettings {
+    fn default() -> Self {
+        GlintSettings { ndf: NdfMethod::Pndf, shading_normal: ShadingNormal::Geometric, level_bias: 0.0, pixel_reuse: true }
+    }
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 640,
+            height: 480,
+            spp: 16,
+            pattern: PixelPattern::Jitter,
+            max_depth: 8,
+            direct_only: false,
+            strategy: Strategy::Mis,
+            light_radius: None,
+            ior: 1.5,
+            clamp: None,
+            seed: 0,
+            tile_size: 16,
+            filter: PixelFilter::Box,
+            glints: GlintSettings::default(),
+        }
+    }
+}
+
+/// Which specular model a microstructure material uses (`--ndf`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum NdfMethod {
+    /// The footprint P-NDF from the baked mixture.
+    #[default]
+    Pndf,
+    /// Per camera sample: the bilinear normal-map normal at the hit and a Gaussian lobe of σr.
+    Classic,
+    /// A plain Beckmann lobe of the microstructure's overall roughness (no glints).
+    Smooth,
+}
+
+/// Which normal the cosine terms of a microstructure BSDF use (`--shading-normal`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ShadingNormal {
+    /// The footprint's contribution-weighted mean normal (P-NDF), the map normal (classic). The
+    /// classic method's map normal is correlated with the facets that reflect (n ≈ h), the
+    /// footprint mean is not, so at grazing views the two methods converge to different images
+    /// (pnd-bench: P-NDF 1.13× and 1.21× the classic image's mean at 80° and 85°).
+    Mixture,
+    /// The interpolated geometric (macro) normal: the macro-surface microfacet model of the
+    /// P-NDF (Yan et al. 2016, eq. 1 with D = D_P), which the classic method converges to as well.
+    #[default]
+    Geometric,
+}

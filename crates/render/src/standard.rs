@@ -1,0 +1,151 @@
+//! A 3ds Max Standard material with its textures loaded, and the BSDF it is at a hit
+//! ([`SceneMaterial::bsdf`]).
+
+use std::sync::Arc;
+
+use glam::{Vec2, Vec3};
+
+use crate::bsdf::{Bsdf, ShadingContext};
+use crate::geometry::{Frame, SurfaceInteraction};
+use crate::scene::{Material, TextureMap, UvTransform};
+use crate::texture::{Texture, TextureCache, TextureEncoding};
+
+/// A texture with the map's amount and UV transform.
+#[derive(Clone, Debug)]
+pub struct BoundTexture {
+    pub texture: Arc<Texture>,
+    pub amount: f32,
+    pub uv: UvTransform,
+}
+
+impl BoundTexture {
+    fn bind(cache: &TextureCache, map: &Option<TextureMap>, encoding: TextureEncoding) -> Option<BoundTexture> {
+        let map = map.as_ref()?;
+        let texture = cache.get(map, encoding)?;
+        let amount = if map.amount.is_finite() { map.amount } else { 1.0 };
+        Some(BoundTexture { texture, amount, uv: map.uv })
+    }
+
+    pub fn rgb(&self, uv: Vec2) -> Vec3 {
+        self.texture.sample(self.uv.apply(uv)).truncate()
+    }
+
+    /// Height (mean of RGB) for bump mapping.
+    pub fn height(&self, uv: Vec2) -> f32 {
+        let c = self.rgb(uv);
+        (c.x + c.y + c.z) / 3.0
+    }
+}
+
+/// A material and its loaded maps. Maps whose file is missing are `None` (the loader warned).
+#[derive(Clone, Debug)]
+pub struct SceneMaterial {
+    pub params: Material,
+    pub diffuse_map: Option<BoundTexture>,
+    pub bump_map: Option<BoundTexture>,
+}
+
+impl SceneMaterial {
+    pub fn new(params: Material, cache: &TextureCache) -> Self {
+        let diffuse_map = BoundTexture::bind(cache, &params.diffuse_map, TextureEncoding::Srgb);
+        let bump_map = BoundTexture::bind(cache, &params.bump_map, TextureEncoding::Linear);
+        SceneMaterial { params, diffuse_map, bump_map }
+    }
+
+    /// A material without textures.
+    pub fn plain(params: Material) -> Self {
+        SceneMaterial { params, diffuse_map: None, bump_map: None }
+    }
+
+    /// Diffuse reflectance at `uv`: 3ds Max blends the map over the colour by the map amount,
+    /// Rd = lerp(colour, map, amount).
+    pub fn diffuse_at(&self, uv: Vec2) -> Vec3 {
+        match &self.diffuse_map {
+            Some(t) => self.params.diffuse.lerp(t.rgb(uv), t.amount.clamp(0.0, 1.0)),
+            None => self.params.diffuse,
+        }
+    }
+
+    /// The BSDF of this material at `si` ([`Bsdf::from_parameters`]): the diffuse map sets Rd
+    /// ([`SceneMaterial::diffuse_at`]), the bump map tilts the mean normal
+    /// ([`SceneMaterial::shading_frame`]).
+    pub fn bsdf(&self, si: &SurfaceInteraction, ctx: &ShadingContext) -> Bsdf {
+        let frame = self.shading_frame(si);
+        Bsdf::from_parameters(&self.params_at(si.uv), frame, ctx)
+    }
+
+    /// The material's parameters at `uv`: its own, with the diffuse colour from the diffuse map
+    /// when it has one.
+    pub fn params_at(&self, uv: Vec2) -> std::borrow::Cow<'_, Material> {
+        if self.diffuse_map.is_some() {
+            std::borrow::Cow::Owned(Material { diffuse: self.diffuse_at(uv), ..self.params.clone() })
+        } else {
+            std::borrow::Cow::Borrowed(&self.params)
+        }
+    }
+
+    /// The shading frame at `si`, with the bump map applied in tangent space: the height map h
+    /// gives per-texel slopes (central differences one texel apart), and the tangent-space
+    /// normal is normalize(−a·∂h/∂x, −a·∂h/∂y, 1) with a = the map amount — the usual
+    /// bump-to-normal-map conversion — expressed in the frame (t along ∂p/∂u, b towards ∂p/∂v,
+    /// n = interpolated normal).
+    pub fn shading_frame(&self, si: &SurfaceInteraction) -> Frame {
+        let Some(bump) = &self.bump_map else { return si.shading };
+        let f = si.shading;
+        let (w, h) = (bump.texture.width.max(1) as f32, bump.texture.height.max(1) as f32);
+        let tiling = bump.uv.tiling.abs().max(Vec2::splat(1e-6));
+        let eu = Vec2::new(0.5 / (w * tiling.x), 0.0);
+        let ev = Vec2::new(0.0, 0.5 / (h * tiling.y));
+        let su = bump.height(si.uv + eu) - bump.height(si.uv - eu);
+        let sv = bump.height(si.uv + ev) - bump.height(si.uv - ev);
+        let b_sign = if f.b.dot(si.dpdv) < 0.0 { -1.0 } else { 1.0 };
+        let local = Vec3::new(-bump.amount * su, -bump.amount * sv * b_sign, 1.0);
+        let n = f.to_world(local).normalize_or(f.n);
+        if !n.is_finite() {
+            return f;
+        }
+        Frame::from_normal_tangent(n, si.dpdu)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Frame;
+    use glam::Vec4;
+
+    #[test]
+    fn bump_ramp_tilts_the_normal_against_the_height_gradient() {
+        // Heights 0, 0.25, 0.5, 0.75 along u: slope 0.25 per texel.
+        let texels = (0..4).map(|i| Vec4::new(0.25 * i as f32, 0.25 * i as f32, 0.25 * i as f32, 1.0)).collect();
+        let tex = Arc::new(Texture::from_texels(4, 1, texels, TextureEncoding::Linear));
+        let m = SceneMaterial {
+            params: Material::default(),
+            diffuse_map: None,
+            bump_map: Some(BoundTexture { texture: tex, amount: 1.0, uv: UvTransform::default() }),
+        };
+        let si = SurfaceInteraction {
+            p: Vec3::ZERO,
+            n_geometric: Vec3::Z,
+            shading: Frame::from_normal_tangent(Vec3::Z, Vec3::X),
+            uv: Vec2::new(0.5, 0.5),
+            dpdu: Vec3::X,
+            dpdv: Vec3::Y,
+            dndu: Vec3::ZERO,
+            dndv: Vec3::ZERO,
+            wo: Vec3::Z,
+            dpdx: Vec3::ZERO,
+            dpdy: Vec3::ZERO,
+            duvdx: Vec2::ZERO,
+            duvdy: Vec2::ZERO,
+            has_differentials: false,
+            material: 0,
+            mesh: 0,
+            triangle: 0,
+        };
+        let f = m.shading_frame(&si);
+        let expect = Vec3::new(-0.25, 0.0, 1.0).normalize();
+        assert!((f.n - expect).length() < 1e-5, "{}", f.n);
+        assert!(f.t.dot(f.n).abs() < 1e-6 && f.t.x > 0.9);
+    }
+}
