@@ -10,6 +10,7 @@ use pnd_bake::generate::{Kind, generate, to_rgb16};
 use pnd_bake::{BakeParams, LevelSelection, NoProgress, WriteOptions, bake_file};
 use serde::{Deserialize, Serialize};
 
+use crate::error::BenchError;
 use crate::queries::SIGMA_R;
 
 /// Which levels and encoding a bake stores.
@@ -53,7 +54,7 @@ pub fn vmhwm_kib() -> u64 {
 }
 
 /// The child side: bakes `input` into `output` (σr = [`SIGMA_R`], step 1) and returns its report.
-pub fn child(input: &Path, output: &Path, compress: bool, levels: Option<(u32, u32)>) -> Result<ChildReport, String> {
+pub fn child(input: &Path, output: &Path, compress: bool, levels: Option<(u32, u32)>) -> Result<ChildReport, BenchError> {
     let params = BakeParams {
         sigma_r: SIGMA_R,
         levels: match levels {
@@ -64,7 +65,7 @@ pub fn child(input: &Path, output: &Path, compress: bool, levels: Option<(u32, u
     };
     let write = WriteOptions { zstd_level: compress.then_some(3) };
     let t = Instant::now();
-    let summary = bake_file(input, output, &params, &write, &NoProgress).map_err(|e| e.to_string())?;
+    let summary = bake_file(input, output, &params, &write, &NoProgress)?;
     let seconds = t.elapsed().as_secs_f64();
     let elements = summary.levels.iter().map(|l| l.elements.count).sum();
     Ok(ChildReport { seconds, bytes: summary.bytes, vmhwm_kib: vmhwm_kib(), elements })
@@ -82,12 +83,12 @@ pub struct BakeRow {
 }
 
 /// Bakes a `bumps` map of every size in `sizes` in every variant, running `exe bake-child`.
-pub fn run(exe: &Path, sizes: &[u32], seed: u64, log: &mut dyn FnMut(&str)) -> Result<Vec<BakeRow>, String> {
-    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+pub fn run(exe: &Path, sizes: &[u32], seed: u64, log: &mut dyn FnMut(&str)) -> Result<Vec<BakeRow>, BenchError> {
+    let dir = tempfile::tempdir().map_err(BenchError::TempDir)?;
     let mut rows = Vec::new();
     for &size in sizes {
         let input = dir.path().join(format!("bumps-{size}.png"));
-        pnd_bake::png::write_png(&input, &[], &to_rgb16(&generate(Kind::Bumps, size, seed))).map_err(|e| e.to_string())?;
+        pnd_bake::png::write_png(&input, &[], &to_rgb16(&generate(Kind::Bumps, size, seed)))?;
         for v in VARIANTS {
             let output = dir.path().join("out.pnd");
             let mut cmd = Command::new(exe);
@@ -98,11 +99,12 @@ pub fn run(exe: &Path, sizes: &[u32], seed: u64, log: &mut dyn FnMut(&str)) -> R
             if let Some((min, max)) = v.levels {
                 cmd.arg("--min-level").arg(min.to_string()).arg("--max-level").arg(max.to_string());
             }
-            let out = cmd.output().map_err(|e| format!("{}: {e}", exe.display()))?;
+            let out = cmd.output().map_err(crate::error::io(exe))?;
             if !out.status.success() {
-                return Err(format!("bake-child {size}² {}: {}", v.name, String::from_utf8_lossy(&out.stderr).trim()));
+                let stderr = String::from_utf8_lossy(&out.stderr).trim().to_string();
+                return Err(BenchError::Child { exe: exe.to_path_buf(), size, variant: v.name, stderr });
             }
-            let r: ChildReport = serde_json::from_slice(&out.stdout).map_err(|e| format!("bake-child output: {e}"))?;
+            let r: ChildReport = serde_json::from_slice(&out.stdout).map_err(BenchError::ChildOutput)?;
             let _ = std::fs::remove_file(&output);
             log(&format!(
                 "bake: {size}² {}: {:.2} s, peak {:.0} MiB, {} bytes",

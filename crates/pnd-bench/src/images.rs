@@ -23,6 +23,7 @@ use render::settings::{GlintSettings, RenderSettings};
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::error::BenchError;
 use crate::queries::kind_name;
 use crate::scenes::{self, QuadScene};
 
@@ -179,8 +180,8 @@ struct Renderer<'a> {
 }
 
 impl<'a> Renderer<'a> {
-    fn new(path: &Path, cfg: &Config, cache: &'a CacheOptions, light_radius: Option<f32>) -> Result<Self, String> {
-        let scene = render::ase::load(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    fn new(path: &Path, cfg: &Config, cache: &'a CacheOptions, light_radius: Option<f32>) -> Result<Self, BenchError> {
+        let scene = render::ase::load(path)?;
         let (width, height) = cfg.image_size;
         let base = RenderSettings { width, height, light_radius, ..RenderSettings::default() };
         let mask =
@@ -191,29 +192,28 @@ impl<'a> Renderer<'a> {
     /// Renders with `ndf` at `spp` and `seed` from mixtures of the default step; returns the film
     /// (pixels of [`emitter_mask`] black), counters and seconds (including the cache lookup of
     /// the mixtures).
-    fn render(&self, ndf: NdfMethod, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
+    fn render(&self, ndf: NdfMethod, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), BenchError> {
         self.render_at_step(ndf, self.opts.step, spp, seed)
     }
 
     /// As [`Renderer::render`] with `model`'s method and mixture step.
-    fn render_model(&self, model: &Model, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
+    fn render_model(&self, model: &Model, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), BenchError> {
         self.render_at_step(model.ndf, model.step, spp, seed)
     }
 
     /// As [`Renderer::render`] from mixtures baked at level-0 step `step` (texels).
-    fn render_at_step(&self, ndf: NdfMethod, step: f32, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), String> {
+    fn render_at_step(&self, ndf: NdfMethod, step: f32, spp: u32, seed: u64) -> Result<(Film, RenderStats, f64), BenchError> {
         let s = RenderSettings { spp, seed, glints: GlintSettings { ndf, ..self.base.glints }, ..self.base.clone() };
         let opts = CacheOptions { step, ..self.opts.clone() };
         let t = Instant::now();
-        let (film, stats, _) = render::pipeline::render_frame(&self.scene, self.scene.frames.first, &s, &opts)
-            .map_err(|e| format!("{}: {e}", self.scene.source.display()))?;
+        let (film, stats, _) = render::pipeline::render_frame(&self.scene, self.scene.frames.first, &s, &opts)?;
         let seconds = t.elapsed().as_secs_f64();
         Ok((masked(&film, &self.mask), stats, seconds))
     }
 
     /// Bakes (or finds) the mixtures of every step of [`MODELS`] before anything is timed: one
     /// untimed 1-spp `pndf` render per step.
-    fn warm_up(&self) -> Result<(), String> {
+    fn warm_up(&self) -> Result<(), BenchError> {
         self.render(NdfMethod::Pndf, 1, REF_SEED + 1)?;
         for m in MODELS.iter().filter(|m| m.ndf == NdfMethod::Pndf && m.step != self.opts.step) {
             self.render_model(m, 1, REF_SEED + 1)?;
@@ -249,11 +249,11 @@ fn masked(film: &Film, mask: &[bool]) -> Film {
     Film { pixels, ..film.clone() }
 }
 
-fn write_png(cfg: &Config, name: &str, film: &Film, log: &mut dyn FnMut(&str)) -> Result<(), String> {
+fn write_png(cfg: &Config, name: &str, film: &Film, log: &mut dyn FnMut(&str)) -> Result<(), BenchError> {
     if let Some(dir) = &cfg.image_png_dir {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(crate::error::io(dir))?;
         let path = dir.join(format!("{name}.png"));
-        film.write_png(&path, 0.0).map_err(|e| e.to_string())?;
+        film.write_png(&path, 0.0)?;
         log(&format!("images: wrote {}", path.display()));
     }
     Ok(())
@@ -282,7 +282,7 @@ fn sweep(
     r: &Renderer,
     cfg: &Config,
     log: &mut dyn FnMut(&str),
-) -> Result<(Vec<ImageRow>, ImageSummary), String> {
+) -> Result<(Vec<ImageRow>, ImageSummary), BenchError> {
     r.warm_up()?;
     let (reference, _, ref_seconds) = r.render(NdfMethod::Classic, cfg.image_ref_spp, REF_SEED)?;
     log(&format!("images: {name}: reference ({} spp classic) in {ref_seconds:.1} s", cfg.image_ref_spp));
@@ -343,7 +343,7 @@ fn stability_case(
     r: &Renderer,
     cfg: &Config,
     log: &mut dyn FnMut(&str),
-) -> Result<Vec<StabilityImageRow>, String> {
+) -> Result<Vec<StabilityImageRow>, BenchError> {
     r.warm_up()?;
     let ref_spp = cfg.image_stability_ref_spp;
     let (reference, _, ref_seconds) = r.render(NdfMethod::Classic, ref_spp, REF_SEED)?;
@@ -386,8 +386,8 @@ fn stability_case(
 /// for every model of [`MODELS`] at every spp of `cfg.image_spps`), then every case of
 /// [`stability_cases`]. Scenes and maps are written to a temporary directory, mixtures are baked
 /// into a temporary cache.
-pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<ImageResults, String> {
-    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<ImageResults, BenchError> {
+    let dir = tempfile::tempdir().map_err(BenchError::TempDir)?;
     let mut cache = CacheOptions::for_scene(&cfg.scene);
     cache.dir = dir.path().join("cache");
     let mut out = ImageResults::default();

@@ -13,7 +13,7 @@
 //! let exe = std::path::Path::new("target/release/pnd-bench");
 //! let out = std::path::Path::new("/tmp/results");
 //! pnd_bench::run_group(pnd_bench::Group::Queries, &cfg, out, exe, &mut |l| eprintln!("{l}"))?;
-//! # Ok::<(), String>(())
+//! # Ok::<(), pnd_bench::BenchError>(())
 //! ```
 
 // `!(a <= b)` is how the closed form rejects NaN along with out-of-range values.
@@ -21,6 +21,7 @@
 
 pub mod bakebench;
 pub mod config;
+pub mod error;
 pub mod images;
 pub mod lattice;
 pub mod plot;
@@ -31,4 +32,5 @@ pub mod scenes;
 pub mod stability;
 
 pub use config::Config;
+pub use error::BenchError;
 pub use report::{Group, run_group};

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use pnd_bench::{Config, Group, run_group};
+use pnd_bench::{BenchError, Config, Group, run_group};
 
 /// Speed-against-accuracy benchmarks: CSV files and SVG charts for docs/results.md.
 #[derive(Debug, Parser)]
@@ -92,7 +92,7 @@ enum Cmd {
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = run(&cli) {
-        eprintln!("pnd-bench: {e}");
+        eprintln!("error: {e}");
         std::process::exit(1);
     }
 }
@@ -102,12 +102,12 @@ fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg").unwrap_or_default().split_whitespace().take(3).collect::<Vec<_>>().join(" ")
 }
 
-fn run(cli: &Cli) -> Result<(), String> {
+fn run(cli: &Cli) -> Result<(), BenchError> {
     if let Cmd::BakeChild { input, output, compress, min_level, max_level } = &cli.command {
         let levels =
             (min_level.is_some() || max_level.is_some()).then(|| (min_level.unwrap_or(0), max_level.unwrap_or(u32::MAX)));
         let r = pnd_bench::bakebench::child(input, output, *compress, levels)?;
-        println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+        println!("{}", serde_json::to_string(&r)?);
         return Ok(());
     }
     let mut cfg = if cli.tiny {
@@ -137,7 +137,7 @@ fn run(cli: &Cli) -> Result<(), String> {
         Cmd::Images => vec![Group::Images],
         _ => vec![Group::Queries, Group::Bake, Group::Stability, Group::Images],
     };
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let exe = std::env::current_exe().map_err(|source| BenchError::Io { path: "pnd-bench".into(), source })?;
     let start = std::time::Instant::now();
     let load_start = load_average();
     for g in groups {
@@ -166,8 +166,8 @@ fn run(cli: &Cli) -> Result<(), String> {
     );
     let path = cli.out.join("machine.txt");
     // One record per run, appended, so a run of one group keeps the record of the others.
-    let mut f =
-        std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    std::io::Write::write_all(&mut f, format!("{machine}\n").as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    let io = |source| BenchError::Io { path: path.clone(), source };
+    let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(io)?;
+    std::io::Write::write_all(&mut f, format!("{machine}\n").as_bytes()).map_err(io)?;
     Ok(())
 }

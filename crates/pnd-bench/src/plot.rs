@@ -5,6 +5,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use crate::error::BenchError;
+
 /// One curve: its legend name, points `(x, y)` (both > 0) and an optional text per point.
 #[derive(Clone, Debug, Default)]
 pub struct Series {
@@ -64,12 +66,12 @@ fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// Draws `panels` in a `rows × cols` layout into the SVG file `path`.
-pub fn draw(path: &Path, title: &str, rows: usize, cols: usize, panels: &[Panel]) -> Result<(), String> {
+pub fn draw(path: &Path, title: &str, rows: usize, cols: usize, panels: &[Panel]) -> Result<(), BenchError> {
     let size = (560 * cols as u32, 430 * rows as u32 + 40);
-    let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let e = |source| BenchError::Plot { path: path.to_path_buf(), source };
     let root = SVGBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|x| e(&x))?;
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(e)?;
     for (area, p) in root.split_evenly((rows, cols)).iter().zip(panels) {
         let pts = || p.series.iter().flat_map(|s| s.points.iter());
         let (x0, x1) = log_range(pts().map(|q| q.0));
@@ -80,7 +82,7 @@ pub fn draw(path: &Path, title: &str, rows: usize, cols: usize, panels: &[Panel]
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(|x| e(&x))?;
+            .map_err(e)?;
         chart
             .configure_mesh()
             .x_desc(p.x_label.as_str())
@@ -89,20 +91,20 @@ pub fn draw(path: &Path, title: &str, rows: usize, cols: usize, panels: &[Panel]
             .y_label_formatter(&tick)
             .label_style(("sans-serif", 12))
             .draw()
-            .map_err(|x| e(&x))?;
+            .map_err(e)?;
         for (i, s) in p.series.iter().enumerate() {
             let color = COLORS[i % COLORS.len()];
             let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|q| q.0 > 0.0 && q.1 > 0.0).collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                .map_err(|x| e(&x))?
+                .map_err(e)?
                 .label(s.name.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
-            chart.draw_series(pts.iter().map(|&q| Circle::new(q, 3, color.filled()))).map_err(|x| e(&x))?;
+            chart.draw_series(pts.iter().map(|&q| Circle::new(q, 3, color.filled()))).map_err(e)?;
             let labelled = s.points.iter().zip(&s.labels).filter(|(q, _)| q.0 > 0.0 && q.1 > 0.0);
             chart
                 .draw_series(labelled.map(|(&q, l)| Text::new(l.clone(), q, ("sans-serif", 11).into_font().color(&color))))
-                .map_err(|x| e(&x))?;
+                .map_err(e)?;
         }
         chart
             .configure_series_labels()
@@ -111,8 +113,8 @@ pub fn draw(path: &Path, title: &str, rows: usize, cols: usize, panels: &[Panel]
             .border_style(BLACK)
             .label_font(("sans-serif", 11))
             .draw()
-            .map_err(|x| e(&x))?;
+            .map_err(e)?;
     }
-    root.present().map_err(|x| e(&x))?;
+    root.present().map_err(e)?;
     Ok(())
 }

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::error::BenchError;
 use crate::lattice::{Fp, Lattice, LatticeStats, Method};
 use render::metrics::relative_l1;
 
@@ -74,21 +75,21 @@ pub struct Prepared {
 
 impl Prepared {
     /// Generates and bakes `kind` at `size²` (all levels, σr = [`SIGMA_R`]).
-    pub fn new(kind: Kind, size: u32, seed: u64) -> Result<Prepared, String> {
+    pub fn new(kind: Kind, size: u32, seed: u64) -> Result<Prepared, BenchError> {
         let map = normal_map(kind, size, seed);
         let t = Instant::now();
         let params = BakeParams { sigma_r: SIGMA_R, ..BakeParams::default() };
-        let baked = bake(&map, &format!("{}.png", kind_name(kind)), 0, &params, &NoProgress).map_err(|e| e.to_string())?;
+        let baked = bake(&map, &format!("{}.png", kind_name(kind)), 0, &params, &NoProgress)?;
         Ok(Prepared { kind, map, baked, bake_seconds: t.elapsed().as_secs_f64() })
     }
 
-    pub fn view(&self) -> Result<MixtureView<'_>, String> {
-        MixtureView::from_parts(&self.baked.metadata, &self.baked.elements, &self.baked.nodes).map_err(|e| e.to_string())
+    pub fn view(&self) -> Result<MixtureView<'_>, BenchError> {
+        Ok(MixtureView::from_parts(&self.baked.metadata, &self.baked.elements, &self.baked.nodes)?)
     }
 
-    pub fn lattice(&self, view: &MixtureView<'_>) -> Result<Lattice, String> {
+    pub fn lattice(&self, view: &MixtureView<'_>) -> Result<Lattice, BenchError> {
         let info = &self.baked.metadata.levels[0];
-        Lattice::new(view.levels()[0].elements(), info.grid[0], info.grid[1], view.wrap).map_err(|e| e.to_string())
+        Ok(Lattice::new(view.levels()[0].elements(), info.grid[0], info.grid[1], view.wrap)?)
     }
 }
 
@@ -118,18 +119,18 @@ pub fn uniform(rng: &mut rand_pcg::Pcg64) -> f32 {
 /// `(footprint, s)` pairs: centres uniform over the texture, `s` drawn from the footprint's
 /// P-NDF by pnd-query's exact sampler at the automatic level (so queries land where D is large,
 /// as they do when shading).
-pub fn workload(view: &MixtureView<'_>, sigma: [f32; 3], n: usize, seed: u64) -> Result<Vec<(Footprint, Vec2)>, String> {
+pub fn workload(view: &MixtureView<'_>, sigma: [f32; 3], n: usize, seed: u64) -> Result<Vec<(Footprint, Vec2)>, BenchError> {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let mut out = Vec::with_capacity(n);
     let mut tries = 0usize;
     while out.len() < n {
         tries += 1;
         if tries > 100 * n + 1000 {
-            return Err("the sampler keeps failing: no s inside the unit disk".into());
+            return Err(BenchError::SamplerFails);
         }
         let c = Vec2::new(uniform(&mut rng), uniform(&mut rng));
         let f = Footprint::anisotropic_texels(c, sigma[0], sigma[1], sigma[2], view.width, view.height);
-        let q = view.query(&f, &QueryOptions::default()).map_err(|e| e.to_string())?;
+        let q = view.query(&f, &QueryOptions::default())?;
         if let Some((s, _)) = q.sample(uniform(&mut rng), uniform(&mut rng), uniform(&mut rng)) {
             out.push((f, s));
         }
@@ -155,7 +156,7 @@ pub fn time_method(
     method: &QueryMethod,
     work: &[(Footprint, Vec2)],
     budget: f64,
-) -> Result<Timing, String> {
+) -> Result<Timing, BenchError> {
     let l0 = QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0 };
     let (mut stats, mut lstats) = (QueryStats::default(), LatticeStats::default());
     let mut sink = 0.0f32;
@@ -165,12 +166,12 @@ pub fn time_method(
     for (f, s) in work {
         match method {
             QueryMethod::Bvh(_, opts) => {
-                let q = view.query(f, opts).map_err(|e| e.to_string())?;
+                let q = view.query(f, opts)?;
                 levels += q.level() as u64;
                 sink += q.eval_with_stats(*s, &mut stats);
             }
             QueryMethod::Lattice(_, m) => {
-                let q = view.query(f, &l0).map_err(|e| e.to_string())?;
+                let q = view.query(f, &l0)?;
                 let fp = Fp::from_query(&q, f, view.wrap);
                 sink += lattice.eval(*m, &fp, [s.x, s.y], &mut lstats);
             }
@@ -210,10 +211,10 @@ pub fn eval_on_grid(
     method: &QueryMethod,
     f: &Footprint,
     grid: &SGrid,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, BenchError> {
     match method {
         QueryMethod::Bvh(_, opts) => {
-            let q = view.query(f, opts).map_err(|e| e.to_string())?;
+            let q = view.query(f, opts)?;
             Ok((0..grid.nx * grid.ny)
                 .into_par_iter()
                 .map(|k| {
@@ -224,14 +225,14 @@ pub fn eval_on_grid(
         }
         QueryMethod::Lattice(_, m) => {
             let l0 = QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0 };
-            let q = view.query(f, &l0).map_err(|e| e.to_string())?;
+            let q = view.query(f, &l0)?;
             Ok(lattice.eval_grid(*m, &Fp::from_query(&q, f, view.wrap), grid))
         }
     }
 }
 
 /// The query table for every kind × footprint × method of `cfg`.
-pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<QueryRow>, String> {
+pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<QueryRow>, BenchError> {
     let mut rows = Vec::new();
     let methods = methods();
     for &kind in &cfg.kinds {

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::bakebench::{self, BakeRow};
 use crate::config::Config;
+use crate::error::BenchError;
 use crate::images::{self, ImageResults, ImageRow, ImageSummary, StabilityImageRow};
 use crate::plot::{Panel, Series, draw};
 use crate::queries::{self, QueryRow};
@@ -130,9 +131,9 @@ impl Csv for StabilityImageRow {
     }
 }
 
-fn write_csv<T: Csv>(path: &Path, rows: &[T]) -> Result<(), String> {
+fn write_csv<T: Csv>(path: &Path, rows: &[T]) -> Result<(), BenchError> {
     if let Some(r) = rows.iter().find(|r| r.fields().split(',').count() != T::HEADER.split(',').count()) {
-        return Err(format!("{}: a field contains a comma: {}", path.display(), r.fields()));
+        return Err(BenchError::CsvField { path: path.to_path_buf(), row: r.fields() });
     }
     let mut s = String::from(T::HEADER);
     s.push('\n');
@@ -140,7 +141,7 @@ fn write_csv<T: Csv>(path: &Path, rows: &[T]) -> Result<(), String> {
         s.push_str(&r.fields());
         s.push('\n');
     }
-    std::fs::write(path, s).map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(path, s).map_err(crate::error::io(path))
 }
 
 /// Distinct values in first-seen order.
@@ -154,7 +155,7 @@ fn distinct<T: PartialEq + Clone>(it: impl Iterator<Item = T>) -> Vec<T> {
     v
 }
 
-fn query_charts(out: &Path, rows: &[QueryRow], map_size: u32) -> Result<(), String> {
+fn query_charts(out: &Path, rows: &[QueryRow], map_size: u32) -> Result<(), BenchError> {
     let kinds = distinct(rows.iter().map(|r| r.kind.clone()));
     let methods = distinct(rows.iter().map(|r| r.method.clone()));
     let panels = |y: &dyn Fn(&QueryRow) -> (f64, f64), x_label: &str, y_label: &str, labels: bool| -> Vec<Panel> {
@@ -201,7 +202,7 @@ fn query_charts(out: &Path, rows: &[QueryRow], map_size: u32) -> Result<(), Stri
     )
 }
 
-fn bake_chart(out: &Path, rows: &[BakeRow]) -> Result<(), String> {
+fn bake_chart(out: &Path, rows: &[BakeRow]) -> Result<(), BenchError> {
     let variants = distinct(rows.iter().map(|r| r.variant.clone()));
     let panel = |title: &str, y_label: &str, y: &dyn Fn(&BakeRow) -> f64| Panel {
         title: title.into(),
@@ -229,7 +230,7 @@ fn bake_chart(out: &Path, rows: &[BakeRow]) -> Result<(), String> {
     )
 }
 
-fn stability_chart(out: &Path, rows: &[StabilityRow]) -> Result<(), String> {
+fn stability_chart(out: &Path, rows: &[StabilityRow]) -> Result<(), BenchError> {
     let keys = distinct(rows.iter().map(|r| (r.kind.clone(), r.method.clone())));
     let panel = |test: &str, title: &str, x_label: &str, x: &dyn Fn(&StabilityRow) -> f64| Panel {
         title: title.into(),
@@ -261,7 +262,7 @@ fn stability_chart(out: &Path, rows: &[StabilityRow]) -> Result<(), String> {
     )
 }
 
-fn image_charts(out: &Path, res: &ImageResults) -> Result<(), String> {
+fn image_charts(out: &Path, res: &ImageResults) -> Result<(), BenchError> {
     let rows = &res.rows;
     let scenes = distinct(rows.iter().map(|r| r.scene.clone()));
     let ndfs = distinct(rows.iter().map(|r| r.ndf.clone()));
@@ -409,8 +410,8 @@ fn image_tables(t: &mut String, res: &ImageResults) {
 /// Runs one group, writes `<group>.csv` (the image group also `images_summary.csv` and
 /// `images_stability.csv`) and its SVG charts into `out`, and returns the table to
 /// print. `exe` is the `pnd-bench` binary (the bake group runs `exe bake-child`).
-pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut dyn FnMut(&str)) -> Result<String, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut dyn FnMut(&str)) -> Result<String, BenchError> {
+    std::fs::create_dir_all(out).map_err(crate::error::io(out))?;
     let mut t = String::new();
     match group {
         Group::Queries => {

@@ -18,6 +18,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::error::BenchError;
+
 use pnd_bake::generate::{Kind, generate, to_rgb16};
 
 /// Side of the quad (world units): large enough that the quad fills the lower image up to the
@@ -86,13 +88,13 @@ pub fn map_name(kind: Kind) -> String {
 /// Writes `scene` as `<dir>/<name>.ase` and its normal map as `<dir>/<kind>_micro.png`
 /// (regenerated each time, so the map always matches the scene's size and seed). Returns the ASE
 /// path.
-pub fn write(dir: &Path, scene: &QuadScene) -> Result<PathBuf, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn write(dir: &Path, scene: &QuadScene) -> Result<PathBuf, BenchError> {
+    std::fs::create_dir_all(dir).map_err(crate::error::io(dir))?;
     let bitmap = map_name(scene.kind);
     let map = dir.join(&bitmap);
-    to_rgb16(&generate(scene.kind, scene.map_size, scene.seed)).save(&map).map_err(|e| format!("{}: {e}", map.display()))?;
+    pnd_bake::png::write_png(&map, &[], &to_rgb16(&generate(scene.kind, scene.map_size, scene.seed)))?;
     let path = dir.join(format!("{}.ase", scene.name));
-    std::fs::write(&path, ase_text(scene, &bitmap)).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(&path, ase_text(scene, &bitmap)).map_err(crate::error::io(&path))?;
     Ok(path)
 }
 

@@ -8,6 +8,7 @@ use pnd_query::QueryOptions;
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::error::BenchError;
 use crate::queries::{Prepared, QueryMethod, eval_on_grid, kind_name, methods, reference_for, time_method, uniform, workload};
 use rand_core::SeedableRng;
 
@@ -34,8 +35,8 @@ fn nonfinite_samples(
     opts: &QueryOptions,
     seed: u64,
     samples: usize,
-) -> Result<(u64, u64), String> {
-    let q = view.query(f, opts).map_err(|e| e.to_string())?;
+) -> Result<(u64, u64), BenchError> {
+    let q = view.query(f, opts)?;
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let (mut bad, mut checked) = (0u64, 0u64);
     for _ in 0..samples {
@@ -52,7 +53,7 @@ fn nonfinite_samples(
     Ok((bad, checked))
 }
 
-pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<StabilityRow>, String> {
+pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<StabilityRow>, BenchError> {
     let chosen: Vec<QueryMethod> = methods()
         .into_iter()
         .filter(|m| matches!(m, QueryMethod::Bvh(n, _) if *n == "level 0 + BVH" || *n == "auto level bias +1"))
@@ -88,7 +89,7 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<StabilityRow>,
                     checked += c;
                 }
                 for (f, s) in &work {
-                    let q = view.query(f, opts).map_err(|e| e.to_string())?;
+                    let q = view.query(f, opts)?;
                     let v = q.eval(Vec2::new(s.x, s.y));
                     checked += 1;
                     bad += u64::from(!v.is_finite());

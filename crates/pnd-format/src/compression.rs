@@ -3,7 +3,7 @@
 use std::io::Read;
 use std::path::Path;
 
-use crate::error::{Result, invalid};
+use crate::error::{FormatError, Result, invalid};
 use crate::header::{Compression, SectionEntry};
 
 /// Output grows in steps of at most this many bytes, so a section that declares a huge `raw_len`
@@ -20,7 +20,9 @@ pub(crate) fn decompress<T: bytemuck::Pod>(path: &Path, section: &str, stored: &
         return Ok(out);
     }
     let bad = |why: String| invalid(path, section, "zstd", why);
-    let mut dec = zstd::stream::read::Decoder::with_buffer(stored).map_err(|e| bad(e.to_string()))?;
+    let undecodable =
+        |source: std::io::Error| FormatError::Decompress { path: path.to_path_buf(), section: section.to_string(), source };
+    let mut dec = zstd::stream::read::Decoder::with_buffer(stored).map_err(undecodable)?;
     let raw_len = n * size;
     let mut out: Vec<T> = Vec::new();
     let mut filled = 0usize;
@@ -34,13 +36,13 @@ pub(crate) fn decompress<T: bytemuck::Pod>(path: &Path, section: &str, stored: &
             Ok(0) => return Err(bad(format!("decompresses to {filled} bytes, fewer than raw_len {raw_len}"))),
             Ok(k) => filled += k,
             Err(err) if err.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(err) => return Err(bad(err.to_string())),
+            Err(err) => return Err(undecodable(err)),
         }
     }
     let mut extra = [0u8; 1];
     match dec.read(&mut extra) {
         Ok(0) => Ok(out),
         Ok(_) => Err(bad(format!("decompresses to more than raw_len {raw_len}"))),
-        Err(err) => Err(bad(err.to_string())),
+        Err(err) => Err(undecodable(err)),
     }
 }

@@ -21,6 +21,12 @@ pub enum FormatError {
     Invalid { path: PathBuf, section: String, field: String, reason: String },
     #[error("{path}: {section}: checksum mismatch (stored {expected:#018x}, computed {found:#018x})")]
     Checksum { path: PathBuf, section: String, expected: u64, found: u64 },
+    /// The metadata section does not decode.
+    #[error("{path}: metadata section: postcard: cannot decode: {source}")]
+    Metadata { path: PathBuf, source: postcard::Error },
+    /// A zstd section does not decompress.
+    #[error("{path}: {section}: zstd: {source}")]
+    Decompress { path: PathBuf, section: String, source: std::io::Error },
     /// The metadata could not be encoded.
     #[error("{path}: cannot encode the metadata: {source}")]
     Encode { path: PathBuf, source: postcard::Error },

@@ -130,7 +130,7 @@ impl Mixture {
             Ok((_, rest)) => {
                 return Err(invalid(path, "metadata section", "postcard", format!("{} bytes after the metadata", rest.len())));
             }
-            Err(e) => return Err(invalid(path, "metadata section", "postcard", format!("cannot decode: {e}"))),
+            Err(source) => return Err(FormatError::Metadata { path: path.to_path_buf(), source }),
         };
         let verify = options.verify_checksums;
         let sums = [

@@ -58,17 +58,25 @@ impl ValueEnum for PixelFilter {
     }
 }
 
+/// A flag value its parser refused (clap prints it and exits with status 2).
+#[derive(Debug, PartialEq, Eq, thiserror::Error)]
+#[error("expected {expected}, got {got:?}")]
+pub struct BadValue {
+    pub expected: &'static str,
+    pub got: String,
+}
+
 /// A finite number greater than 0.
-fn positive(text: &str) -> Result<f32, String> {
+fn positive(text: &str) -> Result<f32, BadValue> {
     match text.trim().parse::<f32>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("expected a positive number, got {text:?}")),
+        _ => Err(BadValue { expected: "a positive number", got: text.to_string() }),
     }
 }
 
 /// `A..B` (inclusive, A ≤ B) or `A`.
-pub fn parse_frames(s: &str) -> Result<(u32, u32), String> {
-    let err = || format!("expected A..B or A with A <= B, got {s:?}");
+pub fn parse_frames(s: &str) -> Result<(u32, u32), BadValue> {
+    let err = || BadValue { expected: "A..B or A with A <= B", got: s.to_string() };
     let num = |t: &str| t.trim().parse::<u32>().map_err(|_| err());
     let (a, b) = match s.split_once("..") {
         Some((a, b)) => (num(a)?, num(b)?),
@@ -79,10 +87,10 @@ pub fn parse_frames(s: &str) -> Result<(u32, u32), String> {
 
 /// Parses `--pnd-step`: a number of texels in [1/8, 8] (below 1/8 level 0 alone would hold 64
 /// elements per texel).
-pub fn parse_step(s: &str) -> Result<f32, String> {
+pub fn parse_step(s: &str) -> Result<f32, BadValue> {
     match s.trim().parse::<f32>() {
         Ok(v) if v.is_finite() && (0.125..=8.0).contains(&v) => Ok(v),
-        _ => Err(format!("--pnd-step must be a number of texels between 0.125 and 8, got {s:?}")),
+        _ => Err(BadValue { expected: "a number of texels between 0.125 and 8", got: s.to_string() }),
     }
 }
 
