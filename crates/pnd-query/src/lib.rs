@@ -12,6 +12,7 @@
 //! - [`FootprintNdf`]: the same P-NDF as a flat list of the footprint's candidate elements, built
 //!   by one traversal ([`Query::footprint_ndf`]), for a shading point that evaluates and samples
 //!   one footprint several times.
+//! - [`FootprintPndf`]: the interface both share (one test suite checks both).
 //! - [`level_for_footprint`]: the level rule of the query (`LEVEL_C`), for a renderer that decides
 //!   which levels to bake.
 //!
@@ -32,12 +33,14 @@
 
 mod candidates;
 pub mod contribution;
+mod distribution;
 mod footprint;
 mod level;
 mod query;
 mod view;
 
 pub use candidates::FootprintNdf;
+pub use distribution::FootprintPndf;
 pub use footprint::Footprint;
 pub use level::{LEVEL_C, LOWER_BOUND, LevelChoice, coarsest_within, level_for_footprint, spacing_limit};
 pub use query::{Query, QueryOptions, QueryStats};

@@ -4,7 +4,7 @@
 mod common;
 
 use common::brute::brute_force;
-use common::integrate;
+use common::integral;
 use glam::Vec2;
 use pnd_bake::generate::{Kind, generate};
 use pnd_bake::{BakeParams, Baked, LevelSelection, NoProgress, NormalMap, bake};
@@ -33,8 +33,10 @@ fn pndf_integrates_to_one_at_every_level_including_edges() {
             for c in [[0.5f32, 0.5], [0.0, 0.999]] {
                 let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
                 let q = v.query(&fp, &QueryOptions { level: LevelChoice::Forced(level.level), ..Default::default() }).expect("q");
-                let integral = integrate([0.0, 0.0], 0.9, 100, |s| q.eval(Vec2::from(s)));
-                assert!((integral - 1.0).abs() < 0.02, "level {} σ = {sigma} at {c:?}: ∫D = {integral}", level.level);
+                for (name, d) in [("tree", &q as &dyn pnd_query::FootprintPndf), ("list", &q.footprint_ndf())] {
+                    let integral = integral(d, 0.9, 100);
+                    assert!((integral - 1.0).abs() < 0.02, "{name}: level {} σ = {sigma} at {c:?}: ∫D = {integral}", level.level);
+                }
             }
         }
     }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Lattice, Uniforms, sampler_chi2_pvalue};
+use common::{Lattice, Uniforms, chi2, sampler_p_value, view};
 use glam::Vec2;
 use pnd_format::WrapMode;
 use pnd_query::{Footprint, FootprintNdf, QueryOptions, QueryStats};
@@ -18,7 +18,7 @@ fn candidate_eval_equals_tree_eval_across_footprints_wraps_and_the_whole_period(
     let mut buf = FootprintNdf::new();
     let mut checked = 0;
     for (lat, wrap) in [(&lat, WrapMode::Repeat), (&lat, WrapMode::Clamp), (&small, WrapMode::Repeat)] {
-        let v = lat.view(wrap);
+        let v = view(lat, wrap);
         for k in 0..30 {
             // Centres near and beyond the edges (period shifts), sizes up to the whole period.
             let c = Vec2::new(rng.next() * 3.0 - 1.0, rng.next() * 3.0 - 1.0);
@@ -56,7 +56,7 @@ fn candidate_eval_equals_tree_eval_across_footprints_wraps_and_the_whole_period(
 #[test]
 fn candidate_sampler_picks_the_tree_samplers_normal_and_reports_pdf_of_its_sample() {
     let lat = Lattice::new(W, 0.5, 0.02);
-    let v = lat.view(WrapMode::Repeat);
+    let v = view(&lat, WrapMode::Repeat);
     let mut rng = Uniforms::new(13);
     let mut n = 0;
     for sigma in [0.3f32, 2.0, 9.0, 100.0] {
@@ -81,15 +81,16 @@ fn candidate_sampler_picks_the_tree_samplers_normal_and_reports_pdf_of_its_sampl
 fn candidate_sampler_matches_its_pdf_by_chi_square() {
     // As `sample_matches_pdf_by_chi_square` in lattice_queries.rs, for the candidate list.
     let lat = Lattice::new(W, 0.5, 0.05);
-    let v = lat.view(WrapMode::Repeat);
+    let v = view(&lat, WrapMode::Repeat);
     let cases = [(0.3f32, [0.31f32, 0.62f32]), (1.5, [0.99, 0.01]), (3.0, [0.5, 0.25])];
-    let alpha = 1.0 - (1.0f64 - 0.01).powf(1.0 / cases.len() as f64);
+    let alpha = chi2::sidak(0.01, cases.len());
     let (cells, r, samples) = (40usize, 0.45f32, 100_000usize);
     let mut rng = Uniforms::new(4048);
     for (sigma, c) in cases {
         let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
         let ndf = v.query(&fp, &QueryOptions::default()).expect("query").footprint_ndf();
-        let p = sampler_chi2_pvalue(&mut rng, cells, r, samples, |a, b, c| ndf.sample(a, b, c).map(|x| x.0), |s| ndf.pdf(s));
+        let p = sampler_p_value(&ndf, &mut rng, cells, r, samples);
+        eprintln!("list sampler, σ = {sigma} at {c:?}: p = {p:.4}");
         assert!(p > alpha, "σ = {sigma} at {c:?}: chi-square p-value {p} < {alpha}");
     }
 }

@@ -3,10 +3,10 @@
 
 mod common;
 
-use common::{Lattice, Uniforms, integrate, sampler_chi2_pvalue};
+use common::{Lattice, Uniforms, check_sample_reports_its_pdf, chi2, integral, sampler_p_value, view};
 use glam::Vec2;
 use pnd_format::WrapMode;
-use pnd_query::{Footprint, QueryOptions};
+use pnd_query::{Footprint, FootprintPndf, QueryOptions};
 
 const W: u32 = 64;
 
@@ -17,13 +17,21 @@ fn pndf_integrates_to_one_from_quarter_texel_to_256_texels_including_edges() {
     let fine = Lattice::new(W, 0.5, 0.02);
     let coarse = Lattice::new(16, 1.0, 0.02);
     for (lat, sigmas) in [(&fine, &[0.25f32, 1.0, 4.0][..]), (&coarse, &[0.25, 16.0, 64.0, 256.0][..])] {
-        let v = lat.view(WrapMode::Repeat);
+        let v = view(lat, WrapMode::Repeat);
         for &sigma in sigmas {
             for c in [[0.5f32, 0.5], [0.0, 0.0], [0.999, 0.3], [-3.2, 7.01]] {
                 let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, lat.width, lat.width);
                 let q = v.query(&fp, &QueryOptions::default()).expect("query");
-                let integral = integrate([0.0, 0.0], 0.45, 100, |s| q.eval(Vec2::from(s)));
-                assert!((integral - 1.0).abs() < 0.02, "σ = {sigma} texels on {}² at {c:?}: ∫D = {integral}", lat.width);
+                // The tree and the candidate list of the same footprint, by the same check.
+                let list = q.footprint_ndf();
+                for (name, d) in [("tree", &q as &dyn FootprintPndf), ("list", &list)] {
+                    let integral = integral(d, 0.45, 100);
+                    assert!(
+                        (integral - 1.0).abs() < 0.02,
+                        "{name}: σ = {sigma} texels on {}² at {c:?}: ∫D = {integral}",
+                        lat.width
+                    );
+                }
             }
         }
     }
@@ -32,7 +40,7 @@ fn pndf_integrates_to_one_from_quarter_texel_to_256_texels_including_edges() {
 #[test]
 fn bvh_pruning_drops_no_element_contribution() {
     let lat = Lattice::new(W, 0.5, 0.02);
-    let v = lat.view(WrapMode::Repeat);
+    let v = view(&lat, WrapMode::Repeat);
     let mut rng = Uniforms::new(7);
     for _ in 0..40 {
         let c = Vec2::new(rng.next() * 1.2 - 0.1, rng.next() * 1.2 - 0.1);
@@ -52,28 +60,23 @@ fn bvh_pruning_drops_no_element_contribution() {
 #[test]
 fn sample_reports_pdf_equal_to_pdf_of_its_sample() {
     let lat = Lattice::new(W, 0.5, 0.02);
-    let v = lat.view(WrapMode::Repeat);
+    let v = view(&lat, WrapMode::Repeat);
     let mut rng = Uniforms::new(11);
-    let mut n = 0;
+    let mut list_rng = Uniforms::new(12);
+    let (mut n, mut n_list) = (0, 0);
     for sigma in [0.3f32, 2.0, 9.0] {
         let fp = Footprint::isotropic_texels(Vec2::new(0.02, 0.97), sigma, W, W);
         let q = v.query(&fp, &QueryOptions::default()).expect("query");
-        for _ in 0..200 {
-            if let Some((s, pdf)) = q.sample(rng.next(), rng.next(), rng.next()) {
-                let again = q.pdf(s);
-                assert!((pdf - again).abs() <= 1e-4 * again, "{pdf} vs {again}");
-                assert!(pdf > 0.0);
-                n += 1;
-            }
-        }
+        n += check_sample_reports_its_pdf(&q, &mut rng, 200, 1e-4);
+        n_list += check_sample_reports_its_pdf(&q.footprint_ndf(), &mut list_rng, 200, 1e-4);
     }
-    assert!(n > 550);
+    assert!(n > 550 && n_list > 550, "{n}, {n_list}");
 }
 
 #[test]
 fn sample_given_total_and_the_fused_weight_reproduce_sample_and_total_weight() {
     let lat = Lattice::new(W, 0.5, 0.02);
-    let v = lat.view(WrapMode::Repeat);
+    let v = view(&lat, WrapMode::Repeat);
     let mut rng = Uniforms::new(23);
     let mut drawn = 0;
     for sigma in [0.3f32, 2.0, 9.0] {
@@ -95,19 +98,51 @@ fn sample_given_total_and_the_fused_weight_reproduce_sample_and_total_weight() {
 
 #[test]
 fn sample_matches_pdf_by_chi_square() {
-    // Chi-square goodness of fit (Mitsuba 3's ChiSquareTest): 40×40 cells over the lobe region,
-    // expected counts from integrating pdf = eval/Z per cell (4×4 midpoints), Šidák-corrected α = 0.01.
+    // Chi-square goodness of fit (pnd_testkit::chi2, after Mitsuba 3's ChiSquareTest): 40×40
+    // cells over the lobe region, expected counts from integrating pdf = eval/Z per cell (4×4
+    // midpoints), Šidák-corrected α = 0.01. The same suite checks the candidate list
+    // (footprint_ndf.rs), and has the power to see a 5% wider σr (below).
     let lat = Lattice::new(W, 0.5, 0.05);
-    let v = lat.view(WrapMode::Repeat);
+    let v = view(&lat, WrapMode::Repeat);
     let cases = [(0.3f32, [0.31f32, 0.62f32]), (1.5, [0.99, 0.01]), (3.0, [0.5, 0.25])];
-    let alpha = 1.0 - (1.0f64 - 0.01).powf(1.0 / cases.len() as f64);
+    let alpha = chi2::sidak(0.01, cases.len());
     let (cells, r, samples) = (40usize, 0.45f32, 100_000usize);
     let mut rng = Uniforms::new(2024);
     for (sigma, c) in cases {
         let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
         let q = v.query(&fp, &QueryOptions::default()).expect("query");
-        let z = q.total_weight();
-        let p = sampler_chi2_pvalue(&mut rng, cells, r, samples, |a, b, c| q.sample(a, b, c).map(|x| x.0), |s| q.eval(s) / z);
+        let p = sampler_p_value(&q, &mut rng, cells, r, samples);
+        eprintln!("tree sampler, σ = {sigma} at {c:?}: p = {p:.4}");
         assert!(p > alpha, "σ = {sigma} at {c:?}: chi-square p-value {p} < {alpha}");
+    }
+}
+
+#[test]
+fn the_sampler_test_rejects_a_sampler_of_a_five_percent_wider_roughness() {
+    // Power of the suite above: the same cells, samples and footprints, the tree's and the
+    // list's samplers of a lattice with σr 5% wider than the density's.
+    let (lat, wide) = (Lattice::new(W, 0.5, 0.05), Lattice::new(W, 0.5, 0.0525));
+    let (v, vw) = (view(&lat, WrapMode::Repeat), view(&wide, WrapMode::Repeat));
+    let cases = [(0.3f32, [0.31f32, 0.62f32]), (1.5, [0.99, 0.01]), (3.0, [0.5, 0.25])];
+    let alpha = chi2::sidak(0.01, cases.len());
+    let mut rng = Uniforms::new(2025);
+    for (sigma, c) in cases {
+        let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
+        let (q, qw) = (v.query(&fp, &QueryOptions::default()).expect("q"), vw.query(&fp, &QueryOptions::default()).expect("q"));
+        let (list, wide_list) = (q.footprint_ndf(), qw.footprint_ndf());
+        for (name, d, wider) in [("tree", &q as &dyn FootprintPndf, &qw as &dyn FootprintPndf), ("list", &list, &wide_list)] {
+            let z = d.total_weight();
+            let p = chi2::plane_p_value(
+                &mut rng,
+                [0.0, 0.0],
+                0.45,
+                40,
+                100_000,
+                |u| wider.sample(u[0], u[1], u[2]).map(|x| x.0),
+                |s| d.eval(s) / z,
+            );
+            eprintln!("{name} sampler of σr × 1.05, σ = {sigma} at {c:?}: p = {p:.3e}");
+            assert!(p < alpha, "{name}: σ = {sigma} at {c:?}: a 5% wider σr passes with p = {p}");
+        }
     }
 }

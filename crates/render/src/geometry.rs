@@ -117,6 +117,32 @@ fn difference_of_products(a: f32, b: f32, c: f32, d: f32) -> f32 {
 }
 
 impl SurfaceInteraction {
+    /// A hit at the origin of the plane z = 0 seen from +z (normal and `wo` +z, shading frame with
+    /// tangent +x), at texture coordinates `uv` with tangents `dpdu`, `dpdv` and one-pixel UV
+    /// differentials of 0.01 along u and v; material, mesh and triangle 0. A fixture for the tests
+    /// of materials.
+    pub fn on_plane(uv: Vec2, dpdu: Vec3, dpdv: Vec3) -> SurfaceInteraction {
+        SurfaceInteraction {
+            p: Vec3::ZERO,
+            n_geometric: Vec3::Z,
+            shading: Frame::from_normal_tangent(Vec3::Z, Vec3::X),
+            uv,
+            dpdu,
+            dpdv,
+            dndu: Vec3::ZERO,
+            dndv: Vec3::ZERO,
+            wo: Vec3::Z,
+            dpdx: Vec3::ZERO,
+            dpdy: Vec3::ZERO,
+            duvdx: Vec2::new(0.01, 0.0),
+            duvdy: Vec2::new(0.0, 0.01),
+            has_differentials: true,
+            material: 0,
+            mesh: 0,
+            triangle: 0,
+        }
+    }
+
     /// Computes `dpdx, dpdy, duvdx, duvdy` from the ray differentials (pbrt-v4
     /// `SurfaceInteraction::ComputeDifferentials`): intersect both offset rays with the tangent
     /// plane at `p`, then solve the 3×2 least-squares system `dp = dpdu du + dpdv dv` through
@@ -261,25 +287,8 @@ mod tests {
     #[test]
     fn differentials_of_a_plane_give_the_pixel_footprint_in_uv() {
         // Plane z = 0 with u = x, v = y; camera rays straight down with origins offset by 0.1.
-        let mut si = SurfaceInteraction {
-            p: Vec3::ZERO,
-            n_geometric: Vec3::Z,
-            shading: Frame::from_normal(Vec3::Z),
-            uv: Vec2::ZERO,
-            dpdu: Vec3::X,
-            dpdv: Vec3::Y,
-            dndu: Vec3::ZERO,
-            dndv: Vec3::ZERO,
-            wo: Vec3::Z,
-            dpdx: Vec3::ZERO,
-            dpdy: Vec3::ZERO,
-            duvdx: Vec2::ZERO,
-            duvdy: Vec2::ZERO,
-            has_differentials: false,
-            material: 0,
-            mesh: 0,
-            triangle: 0,
-        };
+        let mut si = SurfaceInteraction::on_plane(Vec2::ZERO, Vec3::X, Vec3::Y);
+        si.has_differentials = false;
         let ray = Ray {
             origin: Vec3::Z,
             direction: -Vec3::Z,

@@ -111,7 +111,6 @@ impl SceneMaterial {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::Frame;
     use glam::Vec4;
 
     #[test]
@@ -124,25 +123,7 @@ mod tests {
             diffuse_map: None,
             bump_map: Some(BoundTexture { texture: tex, amount: 1.0, uv: UvTransform::default() }),
         };
-        let si = SurfaceInteraction {
-            p: Vec3::ZERO,
-            n_geometric: Vec3::Z,
-            shading: Frame::from_normal_tangent(Vec3::Z, Vec3::X),
-            uv: Vec2::new(0.5, 0.5),
-            dpdu: Vec3::X,
-            dpdv: Vec3::Y,
-            dndu: Vec3::ZERO,
-            dndv: Vec3::ZERO,
-            wo: Vec3::Z,
-            dpdx: Vec3::ZERO,
-            dpdy: Vec3::ZERO,
-            duvdx: Vec2::ZERO,
-            duvdy: Vec2::ZERO,
-            has_differentials: false,
-            material: 0,
-            mesh: 0,
-            triangle: 0,
-        };
+        let si = SurfaceInteraction::on_plane(Vec2::new(0.5, 0.5), Vec3::X, Vec3::Y);
         let f = m.shading_frame(&si);
         let expect = Vec3::new(-0.25, 0.0, 1.0).normalize();
         assert!((f.n - expect).length() < 1e-5, "{}", f.n);

@@ -1,86 +1,37 @@
 //! The Beckmann NDF and the BSDFs: chi-square tests of sampling against the pdf, energy
 //! conservation, agreement of two estimators of the albedo, and reciprocity.
 
-mod common;
-
 use std::f64::consts::PI;
 
 use glam::Vec3;
-use rand_core::{RngCore, SeedableRng};
+use pnd_testkit::stats::mean_and_stderr;
+use pnd_testkit::{Uniforms, chi2};
 use rand_pcg::Pcg32;
 use render::bsdf::{Bsdf, ShadingContext};
 use render::geometry::Frame;
 use render::ndf::{Beckmann, Ndf};
 use render::scene::Material;
 
-fn uniform(rng: &mut Pcg32) -> f32 {
-    (rng.next_u32() >> 8) as f32 / 16_777_216.0
-}
-
-fn dir(theta: f64, phi: f64) -> Vec3 {
-    Vec3::new((theta.sin() * phi.cos()) as f32, (theta.sin() * phi.sin()) as f32, theta.cos() as f32)
-}
-
-/// Histograms `n` samples on a (θ, φ) grid over θ ∈ [0, θmax] and compares with the pdf
-/// integrated over each cell by a 12×6 midpoint rule in (θ, φ) with the sin θ Jacobian. Failed
-/// samples form an extra cell expected to hold n·(1 − ∫pdf).
+/// Chi-square p-value of a direction sampler against its density (`pnd_testkit::chi2::sphere_p_value`,
+/// 200 000 draws from one fixed stream), θ up to `theta_max`.
 fn chi2_directions(
     n: usize,
     theta_max: f64,
-    mut sample: impl FnMut(&mut Pcg32) -> Option<Vec3>,
+    sample: impl FnMut(&mut Uniforms<Pcg32>) -> Option<Vec3>,
     pdf: impl Fn(Vec3) -> f64,
 ) -> f64 {
-    let (nt, np) = (24usize, 48usize);
-    let mut obs = vec![0.0f64; nt * np + 1];
-    let mut rng = Pcg32::seed_from_u64(0x5eed);
-    for _ in 0..n {
-        match sample(&mut rng) {
-            Some(w) => {
-                let theta = (w.z as f64).clamp(-1.0, 1.0).acos();
-                let phi = (w.y as f64).atan2(w.x as f64).rem_euclid(2.0 * PI);
-                let i = ((theta / theta_max * nt as f64) as usize).min(nt - 1);
-                let j = ((phi / (2.0 * PI) * np as f64) as usize).min(np - 1);
-                obs[i * np + j] += 1.0;
-            }
-            None => obs[nt * np] += 1.0,
-        }
-    }
-    let (dt, dp) = (theta_max / nt as f64, 2.0 * PI / np as f64);
-    let (st, sp) = (12usize, 6usize);
-    let mut exp = vec![0.0f64; nt * np + 1];
-    let mut total = 0.0;
-    for i in 0..nt {
-        for j in 0..np {
-            let mut s = 0.0;
-            for a in 0..st {
-                let theta = (i as f64 + (a as f64 + 0.5) / st as f64) * dt;
-                for b in 0..sp {
-                    let phi = (j as f64 + (b as f64 + 0.5) / sp as f64) * dp;
-                    s += pdf(dir(theta, phi)) * theta.sin();
-                }
-            }
-            let cell = s * dt * dp / (st * sp) as f64;
-            exp[i * np + j] = cell * n as f64;
-            total += cell;
-        }
-    }
-    exp[nt * np] = (1.0 - total).max(0.0) * n as f64;
-    common::chi2_p_value(&obs, &exp)
+    chi2::sphere_p_value(&mut Uniforms::pcg32(0x5eed), n, theta_max, sample, pdf)
 }
 
 #[test]
 fn beckmann_sampling_passes_chi_square() {
     let cases: Vec<(f32, f32)> = vec![(0.05, 0.2), (0.2, 0.7), (0.5, 1.3), (1.0, 0.0)];
-    let level = common::sidak(0.01, cases.len());
+    let level = chi2::sidak(0.01, cases.len());
     for (alpha, theta_o) in cases {
         let ndf = Ndf::Beckmann(Beckmann::new(alpha));
         let wo = Vec3::new(theta_o.sin(), 0.0, theta_o.cos());
-        let p = chi2_directions(
-            200_000,
-            PI / 2.0,
-            |rng| ndf.sample(wo, [uniform(rng), uniform(rng), uniform(rng)]).map(|(h, _)| h),
-            |h| ndf.pdf(wo, h) as f64,
-        );
+        let p = chi2_directions(200_000, PI / 2.0, |rng| ndf.sample(wo, rng.next3()).map(|(h, _)| h), |h| ndf.pdf(wo, h) as f64);
+        eprintln!("Beckmann α {alpha}, θo {theta_o}: p = {p:.4}");
         assert!(p > level, "alpha {alpha}, theta_o {theta_o}: p = {p:e} below {level:e}");
     }
 }
@@ -120,7 +71,7 @@ fn full_bsdf_sampling_passes_chi_square() {
     let ctx = ShadingContext { ior: 1.5 };
     let angles = [0.3f32, 1.2];
     let mats = materials();
-    let level = common::sidak(0.01, mats.len() * angles.len());
+    let level = chi2::sidak(0.01, mats.len() * angles.len());
     let fr = Frame::from_normal(Vec3::Z);
     for (name, m) in &mats {
         let bsdf = Bsdf::from_parameters(m, fr, &ctx);
@@ -129,9 +80,10 @@ fn full_bsdf_sampling_passes_chi_square() {
             let p = chi2_directions(
                 200_000,
                 PI,
-                |rng| bsdf.sample_f(wo, uniform(rng), [uniform(rng), uniform(rng), uniform(rng)]).map(|s| s.wi),
+                |rng| bsdf.sample_f(wo, rng.next(), rng.next3()).map(|s| s.wi),
                 |wi| bsdf.pdf(wo, wi) as f64,
             );
+            eprintln!("{name}, θo {t}: p = {p:.4}");
             assert!(p > level, "{name}, theta_o {t}: p = {p:e} below {level:e}");
         }
     }
@@ -149,11 +101,11 @@ fn bsdf_conserves_energy_and_two_albedo_estimators_agree() {
         let bsdf = Bsdf::from_parameters(&m, fr, &ctx);
         for theta in [0.0f32, 0.7, 1.3, 1.55] {
             let wo = fr.to_world(Vec3::new(theta.sin(), 0.0, theta.cos()));
-            let mut rng = Pcg32::seed_from_u64(11);
+            let mut rng = Uniforms::pcg32(11);
             let mut is = Vec::with_capacity(n);
             let mut un = Vec::with_capacity(n);
             for _ in 0..n {
-                let v = match bsdf.sample_f(wo, uniform(&mut rng), [uniform(&mut rng), uniform(&mut rng), uniform(&mut rng)]) {
+                let v = match bsdf.sample_f(wo, rng.next(), rng.next3()) {
                     Some(s) => {
                         assert!(s.f.is_finite() && s.pdf.is_finite() && s.pdf > 0.0);
                         (s.f.max_element() * s.wi.dot(fr.n).abs() / s.pdf) as f64
@@ -161,15 +113,15 @@ fn bsdf_conserves_energy_and_two_albedo_estimators_agree() {
                     None => 0.0,
                 };
                 is.push(v);
-                let z = 1.0 - 2.0 * uniform(&mut rng);
+                let z = 1.0 - 2.0 * rng.next();
                 let r = (1.0 - z * z).max(0.0).sqrt();
-                let phi = 2.0 * std::f32::consts::PI * uniform(&mut rng);
+                let phi = 2.0 * std::f32::consts::PI * rng.next();
                 let wi = Vec3::new(r * phi.cos(), r * phi.sin(), z);
                 let wi = fr.to_world(wi);
                 un.push((bsdf.f(wo, wi).max_element() * wi.dot(fr.n).abs()) as f64 * 4.0 * PI);
             }
-            let (mi, si) = common::mean_and_stderr(&is);
-            let (mu, su) = common::mean_and_stderr(&un);
+            let (mi, si) = mean_and_stderr(&is);
+            let (mu, su) = mean_and_stderr(&un);
             assert!(mi <= 1.0 + 5.0 * si + 1e-3, "{name} θ={theta}: importance albedo {mi} ± {si}");
             assert!(mu <= 1.0 + 5.0 * su + 1e-3, "{name} θ={theta}: uniform albedo {mu} ± {su}");
             let tol = 5.0 * (si * si + su * su).sqrt() + 1e-3;
@@ -182,14 +134,14 @@ fn bsdf_conserves_energy_and_two_albedo_estimators_agree() {
 fn bsdf_is_reciprocal() {
     let ctx = ShadingContext { ior: 1.5 };
     let fr = Frame::from_normal(Vec3::Z);
-    let mut rng = Pcg32::seed_from_u64(3);
+    let mut rng = Uniforms::pcg32(3);
     for (name, m) in materials() {
         let bsdf = Bsdf::from_parameters(&m, fr, &ctx);
         for _ in 0..2000 {
             let mut d = || {
-                let z = 1.0 - 2.0 * uniform(&mut rng);
+                let z = 1.0 - 2.0 * rng.next();
                 let r = (1.0 - z * z).max(0.0).sqrt();
-                let phi = 2.0 * std::f32::consts::PI * uniform(&mut rng);
+                let phi = 2.0 * std::f32::consts::PI * rng.next();
                 Vec3::new(r * phi.cos(), r * phi.sin(), z)
             };
             let (a, b) = (d(), d());
@@ -210,5 +162,21 @@ fn bsdf_is_reciprocal() {
             let err = (l - r).abs().max_element();
             assert!(err <= 1e-3 * l.max_element().max(r.max_element()) + 1e-7, "{name}: f({a}, {b}) = {l} vs {r}");
         }
+    }
+}
+
+#[test]
+fn the_direction_test_rejects_a_sampler_of_a_five_percent_rougher_lobe() {
+    // Power of the chi-square tests above: the same grid and sample count, the Beckmann lobes of
+    // `beckmann_sampling_passes_chi_square` sampled with α 5% larger than the density's.
+    let cases: Vec<(f32, f32)> = vec![(0.05, 0.2), (0.2, 0.7), (0.5, 1.3), (1.0, 0.0)];
+    let level = chi2::sidak(0.01, cases.len());
+    for (alpha, theta_o) in cases {
+        let (ndf, wider) = (Ndf::Beckmann(Beckmann::new(alpha)), Ndf::Beckmann(Beckmann::new(1.05 * alpha)));
+        let wo = Vec3::new(theta_o.sin(), 0.0, theta_o.cos());
+        let p =
+            chi2_directions(200_000, PI / 2.0, |rng| wider.sample(wo, rng.next3()).map(|(h, _)| h), |h| ndf.pdf(wo, h) as f64);
+        eprintln!("Beckmann α {alpha} sampled at 1.05 α, θo {theta_o}: p = {p:.3e}");
+        assert!(p < level, "alpha {alpha}, theta_o {theta_o}: a 5% rougher sampler passes with p = {p:e}");
     }
 }

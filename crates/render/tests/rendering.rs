@@ -1,9 +1,8 @@
 //! End-to-end renders of small code-built scenes: white furnace, agreement of the three
 //! direct-lighting strategies, thread-count independence and finiteness.
 
-mod common;
-
 use glam::Vec3;
+use pnd_testkit::stats::mean_and_stderr;
 use render::film::Film;
 use render::integrator::RenderStats;
 use render::microstructure::CacheOptions;
@@ -43,7 +42,7 @@ fn white_furnace_returns_one_within_noise() {
         let (film, stats) = render_frame(&furnace_scene(white.clone()), 0, &settings);
         assert_eq!(stats.nonfinite_samples, 0);
         let values: Vec<f64> = film.pixels.iter().map(|p| p.x as f64).collect();
-        let (m, se) = common::mean_and_stderr(&values);
+        let (m, se) = mean_and_stderr(&values);
         assert!((m - 1.0).abs() < 4.0 * se + 1e-4, "{strategy:?}: mean {m} ± {se}");
     }
 }
@@ -60,7 +59,7 @@ fn white_furnace_with_glass_returns_one_within_noise() {
     scene.meshes.truncate(1);
     let (film, _) = render_frame(&scene, 0, &settings);
     let values: Vec<f64> = film.pixels.iter().map(|p| p.y as f64).collect();
-    let (m, se) = common::mean_and_stderr(&values);
+    let (m, se) = mean_and_stderr(&values);
     assert!((m - 1.0).abs() < 4.0 * se + 1e-4, "mean {m} ± {se}");
 }
 
@@ -100,7 +99,7 @@ fn light_bsdf_and_mis_sampling_converge_to_the_same_image() {
     };
     let results: Vec<(Strategy, Vec<Vec<f64>>)> =
         [Strategy::Mis, Strategy::LightOnly, Strategy::BsdfOnly].into_iter().map(|s| (s, blocks(s))).collect();
-    let stats = |r: &Vec<Vec<f64>>, b: usize| common::mean_and_stderr(&r.iter().map(|v| v[b]).collect::<Vec<_>>());
+    let stats = |r: &Vec<Vec<f64>>, b: usize| mean_and_stderr(&r.iter().map(|v| v[b]).collect::<Vec<_>>());
     for i in 0..3 {
         for j in i + 1..3 {
             for b in 0..9 {

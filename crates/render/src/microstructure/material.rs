@@ -210,47 +210,25 @@ mod tests {
         assert!(!is_microstructure_map(&map("bump.png")));
     }
 
-    fn plane_hit(uv: Vec2, dpdu: Vec3, dpdv: Vec3) -> SurfaceInteraction {
-        SurfaceInteraction {
-            p: Vec3::ZERO,
-            n_geometric: Vec3::Z,
-            shading: Frame::from_normal(Vec3::Z),
-            uv,
-            dpdu,
-            dpdv,
-            dndu: Vec3::ZERO,
-            dndv: Vec3::ZERO,
-            wo: Vec3::Z,
-            dpdx: Vec3::ZERO,
-            dpdy: Vec3::ZERO,
-            duvdx: Vec2::new(0.01, 0.0),
-            duvdy: Vec2::new(0.0, 0.01),
-            has_differentials: true,
-            material: 0,
-            mesh: 0,
-            triangle: 0,
-        }
-    }
-
     #[test]
     fn texture_frame_follows_the_texture_axes_and_the_v_up_convention() {
         // Plain mapping: x along ∂p/∂u, y along ∂p/∂v; ASE v = 0.9 (near the top of the image)
         // is mixture row coordinate 0.1.
-        let tf = texture_frame(&UvTransform::default(), &plane_hit(Vec2::new(0.1, 0.9), Vec3::X, Vec3::Y));
+        let tf = texture_frame(&UvTransform::default(), &SurfaceInteraction::on_plane(Vec2::new(0.1, 0.9), Vec3::X, Vec3::Y));
         assert!((tf.frame.t - Vec3::X).length() < 1e-6 && (tf.frame.b - Vec3::Y).length() < 1e-6 && !tf.flip_y);
         assert!((tf.u - Vec2::new(0.1, 0.1)).length() < 1e-6, "{:?}", tf.u);
         // v increasing up the image means mixture rows decreasing: du = (du, −dv).
         assert!((tf.a * Vec2::new(0.0, 1.0) - Vec2::new(0.0, -1.0)).length() < 1e-6);
         // Tiling 2 doubles texture-space differentials, not the tangents.
         let tiled = UvTransform { tiling: Vec2::splat(2.0), ..UvTransform::default() };
-        let tf = texture_frame(&tiled, &plane_hit(Vec2::new(0.1, 0.9), Vec3::X, Vec3::Y));
+        let tf = texture_frame(&tiled, &SurfaceInteraction::on_plane(Vec2::new(0.1, 0.9), Vec3::X, Vec3::Y));
         assert!((tf.frame.t - Vec3::X).length() < 1e-6 && (tf.a * Vec2::X - Vec2::new(2.0, 0.0)).length() < 1e-6);
         // A 90° UV rotation: t.x = −(v − ½) + ½ grows towards −∂p/∂v.
         let rot = UvTransform { angle: std::f32::consts::FRAC_PI_2, ..UvTransform::default() };
-        let tf = texture_frame(&rot, &plane_hit(Vec2::new(0.3, 0.3), Vec3::X, Vec3::Y));
+        let tf = texture_frame(&rot, &SurfaceInteraction::on_plane(Vec2::new(0.3, 0.3), Vec3::X, Vec3::Y));
         assert!((tf.frame.t + Vec3::Y).length() < 1e-5, "{:?}", tf.frame.t);
         // A mirrored mapping (v running along −y) flips the frame's y against the texture's +v.
-        let tf = texture_frame(&UvTransform::default(), &plane_hit(Vec2::new(0.3, 0.3), Vec3::X, -Vec3::Y));
+        let tf = texture_frame(&UvTransform::default(), &SurfaceInteraction::on_plane(Vec2::new(0.3, 0.3), Vec3::X, -Vec3::Y));
         assert!(tf.flip_y);
     }
 }
