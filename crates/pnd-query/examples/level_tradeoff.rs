@@ -48,17 +48,8 @@ fn main() {
             let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
             let mut errs = Vec::new();
             for l in v.levels() {
-                let q = v.query(&fp, &QueryOptions { level: LevelChoice::Forced(l.level), ..Default::default() }).expect("q");
-                let cell = 2.0 * r / n as f32;
-                let (mut num, mut den) = (0.0f64, 0.0f64);
-                for y in 0..n {
-                    for x in 0..n {
-                        let s = Vec2::new(-r + (x as f32 + 0.5) * cell, -r + (y as f32 + 0.5) * cell);
-                        num += (q.eval(s) as f64 - reference[y * n + x]).abs();
-                        den += reference[y * n + x];
-                    }
-                }
-                errs.push(format!("{:.3}", num / den));
+                let (_, e) = l1(&v, &fp, LevelChoice::Forced(l.level), &reference, r, n);
+                errs.push(format!("{e:.3}"));
             }
             let mut rules = Vec::new();
             for (name, level) in [
@@ -78,16 +69,7 @@ fn main() {
 /// Relative L1 error of `level` against `reference` on the n×n s-grid over [−r, r]².
 fn l1(v: &MixtureView<'_>, fp: &Footprint, level: LevelChoice, reference: &[f64], r: f32, n: usize) -> (u32, f64) {
     let q = v.query(fp, &QueryOptions { level, ..Default::default() }).expect("q");
-    let cell = 2.0 * r / n as f32;
-    let (mut num, mut den) = (0.0f64, 0.0f64);
-    for y in 0..n {
-        for x in 0..n {
-            let s = Vec2::new(-r + (x as f32 + 0.5) * cell, -r + (y as f32 + 0.5) * cell);
-            num += (q.eval(s) as f64 - reference[y * n + x]).abs();
-            den += reference[y * n + x];
-        }
-    }
-    (q.level(), num / den)
+    (q.level(), brute::relative_l1_error(|s| q.eval(s), reference, r, n))
 }
 
 /// The same errors on a 2048² map at the default σr = 0.005 (the cost benchmark's map), per

@@ -46,17 +46,7 @@ fn pndf_integrates_to_one_at_every_level_including_edges() {
 fn l1_error(v: &MixtureView<'_>, level: u32, reference: &[f64], center: [f32; 2], sigma: f32, r: f32, n: usize) -> f64 {
     let fp = Footprint::isotropic_texels(Vec2::from(center), sigma, W, W);
     let q = v.query(&fp, &QueryOptions { level: LevelChoice::Forced(level), ..Default::default() }).expect("q");
-    let cell = 2.0 * r / n as f32;
-    let (mut num, mut den) = (0.0f64, 0.0f64);
-    for y in 0..n {
-        for x in 0..n {
-            let s = Vec2::new(-r + (x as f32 + 0.5) * cell, -r + (y as f32 + 0.5) * cell);
-            let d = q.eval(s) as f64;
-            num += (d - reference[y * n + x]).abs();
-            den += reference[y * n + x];
-        }
-    }
-    num / den
+    common::brute::relative_l1_error(|s| q.eval(s), reference, r, n)
 }
 
 #[test]

@@ -1,6 +1,22 @@
 //! The brute-force reference P-NDF of a normal map's bilinear field.
 
+use glam::Vec2;
 use pnd_bake::NormalMap;
+
+/// Relative L1 error `Σ|D − D_ref| / Σ D_ref` of `eval` against a [`brute_force`] grid `reference`
+/// (n×n cell centres over [−r, r]²).
+pub fn relative_l1_error(eval: impl Fn(Vec2) -> f32, reference: &[f64], r: f32, n: usize) -> f64 {
+    let cell = 2.0 * r / n as f32;
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for y in 0..n {
+        for x in 0..n {
+            let s = Vec2::new(-r + (x as f32 + 0.5) * cell, -r + (y as f32 + 0.5) * cell);
+            num += (eval(s) as f64 - reference[y * n + x]).abs();
+            den += reference[y * n + x];
+        }
+    }
+    num / den
+}
 
 /// Brute-force P-NDF `D_ref(s) = ∫ Gp(u) Gr(n(u) − s) du` on an n×n s-grid over [−r, r]²:
 /// the bilinear field is sampled every ¼ texel over ±4σ of the footprint, each sample's normal
@@ -36,30 +52,24 @@ pub fn brute_force(m: &NormalMap, w: u32, center: [f32; 2], sigma_tex: f32, sigm
     let kr = (4.0 * sr).ceil() as i64;
     let kern: Vec<f64> = (-kr..=kr).map(|i| (-(i * i) as f64 / (2.0 * sr * sr)).exp()).collect();
     let ksum: f64 = kern.iter().sum();
-    let mut tmp = vec![0.0f64; n * n];
-    for y in 0..n {
-        for x in 0..n {
-            let mut acc = 0.0;
-            for (t, kv) in kern.iter().enumerate() {
-                let xx = x as i64 + t as i64 - kr;
-                if (0..n as i64).contains(&xx) {
-                    acc += kv * hist[y * n + xx as usize];
-                }
-            }
-            tmp[y * n + x] = acc / ksum;
-        }
-    }
+    let along_x = blur(&hist, n, &kern, kr, ksum, (1, n));
+    blur(&along_x, n, &kern, kr, ksum, (n, 1)).into_iter().map(|v| v / (cell * cell)).collect()
+}
+
+/// `src` (n×n, row-major) convolved with `kern` (half-width `kr`, sum `ksum`) along the axis whose
+/// index stride is `stride.0` (the other axis' stride is `stride.1`), normalised by `ksum`.
+fn blur(src: &[f64], n: usize, kern: &[f64], kr: i64, ksum: f64, stride: (usize, usize)) -> Vec<f64> {
     let mut out = vec![0.0f64; n * n];
-    for y in 0..n {
-        for x in 0..n {
+    for b in 0..n {
+        for a in 0..n {
             let mut acc = 0.0;
             for (t, kv) in kern.iter().enumerate() {
-                let yy = y as i64 + t as i64 - kr;
-                if (0..n as i64).contains(&yy) {
-                    acc += kv * tmp[yy as usize * n + x];
+                let k = a as i64 + t as i64 - kr;
+                if (0..n as i64).contains(&k) {
+                    acc += kv * src[b * stride.1 + k as usize * stride.0];
                 }
             }
-            out[y * n + x] = acc / ksum / (cell * cell);
+            out[b * stride.1 + a * stride.0] = acc / ksum;
         }
     }
     out
