@@ -1,9 +1,10 @@
 //! The candidate list ([`pnd_query::FootprintNdf`]) against the tree queries it replaces on a
-//! shading point: same eval, weight and mean normal, a sampler whose density is its eval / Z.
+//! shading point: same eval, weight and mean normal, the same sampler. (Its chi-square and
+//! normalisation tests are the tree's, in lattice_queries.rs and baked_queries.rs.)
 
 mod common;
 
-use common::{Lattice, Uniforms, chi2, sampler_p_value, view};
+use common::{Lattice, Uniforms, view};
 use glam::Vec2;
 use pnd_format::WrapMode;
 use pnd_query::{Footprint, FootprintNdf, QueryOptions, QueryStats};
@@ -75,24 +76,6 @@ fn candidate_sampler_picks_the_tree_samplers_normal_and_reports_pdf_of_its_sampl
         }
     }
     assert!(n > 750);
-}
-
-#[test]
-fn candidate_sampler_matches_its_pdf_by_chi_square() {
-    // As `sample_matches_pdf_by_chi_square` in lattice_queries.rs, for the candidate list.
-    let lat = Lattice::new(W, 0.5, 0.05);
-    let v = view(&lat, WrapMode::Repeat);
-    let cases = [(0.3f32, [0.31f32, 0.62f32]), (1.5, [0.99, 0.01]), (3.0, [0.5, 0.25])];
-    let alpha = chi2::sidak(0.01, cases.len());
-    let (cells, r, samples) = (40usize, 0.45f32, 100_000usize);
-    let mut rng = Uniforms::new(4048);
-    for (sigma, c) in cases {
-        let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
-        let ndf = v.query(&fp, &QueryOptions::default()).expect("query").footprint_ndf();
-        let p = sampler_p_value(&ndf, &mut rng, cells, r, samples);
-        eprintln!("list sampler, σ = {sigma} at {c:?}: p = {p:.4}");
-        assert!(p > alpha, "σ = {sigma} at {c:?}: chi-square p-value {p} < {alpha}");
-    }
 }
 
 #[test]

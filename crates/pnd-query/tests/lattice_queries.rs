@@ -98,22 +98,25 @@ fn sample_given_total_and_the_fused_weight_reproduce_sample_and_total_weight() {
 
 #[test]
 fn sample_matches_pdf_by_chi_square() {
-    // Chi-square goodness of fit (pnd_testkit::chi2, after Mitsuba 3's ChiSquareTest): 40×40
-    // cells over the lobe region, expected counts from integrating pdf = eval/Z per cell (4×4
-    // midpoints), Šidák-corrected α = 0.01. The same suite checks the candidate list
-    // (footprint_ndf.rs), and has the power to see a 5% wider σr (below).
+    // Chi-square goodness of fit (pnd_testkit::chi2, after Mitsuba 3's ChiSquareTest) of the
+    // tree's sampler and of the candidate list's, each with its own stream: 40×40 cells over the
+    // lobe region, expected counts from integrating pdf = eval/Z per cell (4×4 midpoints),
+    // Šidák-corrected α = 0.01 per sampler. It sees a 5% wider σr (below).
     let lat = Lattice::new(W, 0.5, 0.05);
     let v = view(&lat, WrapMode::Repeat);
     let cases = [(0.3f32, [0.31f32, 0.62f32]), (1.5, [0.99, 0.01]), (3.0, [0.5, 0.25])];
     let alpha = chi2::sidak(0.01, cases.len());
     let (cells, r, samples) = (40usize, 0.45f32, 100_000usize);
-    let mut rng = Uniforms::new(2024);
+    let (mut tree_rng, mut list_rng) = (Uniforms::new(2024), Uniforms::new(4048));
     for (sigma, c) in cases {
         let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
         let q = v.query(&fp, &QueryOptions::default()).expect("query");
-        let p = sampler_p_value(&q, &mut rng, cells, r, samples);
-        eprintln!("tree sampler, σ = {sigma} at {c:?}: p = {p:.4}");
-        assert!(p > alpha, "σ = {sigma} at {c:?}: chi-square p-value {p} < {alpha}");
+        let list = q.footprint_ndf();
+        for (name, d, rng) in [("tree", &q as &dyn FootprintPndf, &mut tree_rng), ("list", &list, &mut list_rng)] {
+            let p = sampler_p_value(d, rng, cells, r, samples);
+            eprintln!("{name} sampler, σ = {sigma} at {c:?}: p = {p:.4}");
+            assert!(p > alpha, "{name}: σ = {sigma} at {c:?}: chi-square p-value {p} < {alpha}");
+        }
     }
 }
 
