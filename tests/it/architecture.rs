@@ -594,3 +594,21 @@ fn one_function_performs_atomic_writes() {
     assert_eq!(sites.len(), 1, "renames into place at {sites:?}");
     assert!(files.iter().all(|f| f.ends_with("crates/pnd-format/src/atomic.rs")), "{files:?}");
 }
+
+#[test]
+fn nothing_is_leaked_to_get_a_static_lifetime() {
+    // A mixture that must outlive its users is owned by its view (pnd_query::MixtureView::shared).
+    let meta = metadata();
+    let mut sites = Vec::new();
+    for (_, _, root) in crate_roots(&meta) {
+        for m in read_crate(&root).into_values() {
+            let code = strip(&std::fs::read_to_string(&m.file).unwrap_or_default());
+            for (n, line) in code.lines().enumerate() {
+                if !line.trim_start().starts_with("//") && line.contains("Box::leak(") {
+                    sites.push(format!("{}:{}", m.file.display(), n + 1));
+                }
+            }
+        }
+    }
+    assert!(sites.is_empty(), "Box::leak at {sites:?}");
+}

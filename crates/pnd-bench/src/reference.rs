@@ -16,6 +16,7 @@
 //! Finally D is divided by the sum of the quadrature weights, so `Σ D Δ² = 1`.
 
 use pnd_bake::NormalMap;
+use pnd_format::Sym2;
 use rayon::prelude::*;
 
 /// A regular grid of s-points `(x0 + i·dx, y0 + j·dx)`, `i < nx`, `j < ny`, row-major.
@@ -110,16 +111,11 @@ fn hash01(mut z: u64) -> f64 {
 pub fn reference(map: &NormalMap, center: [f32; 2], cov_texels: [f64; 3], sigma_r: f32) -> Reference {
     let (w, h) = (map.width as f64, map.height as f64);
     let c = [center[0] as f64 * w, center[1] as f64 * h];
-    let [cxx, cxy, cyy] = cov_texels;
-    let det = cxx * cyy - cxy * cxy;
-    let (ixx, ixy, iyy) = (cyy / det, -cxy / det, cxx / det);
-    let norm = 1.0 / (std::f64::consts::TAU * det.sqrt());
-    let sigma_min = {
-        let m = 0.5 * (cxx + cyy);
-        let r = (0.25 * (cxx - cyy).powi(2) + cxy * cxy).sqrt();
-        (m - r).max(1e-12).sqrt()
-    };
-    let half = [4.0 * cxx.sqrt(), 4.0 * cyy.sqrt()];
+    let cov = Sym2::from_array(cov_texels);
+    let inv = cov.inverse();
+    let norm = 1.0 / (std::f64::consts::TAU * cov.det().sqrt());
+    let sigma_min = cov.eigenvalues().0.max(1e-12).sqrt();
+    let half = [4.0 * cov.xx.sqrt(), 4.0 * cov.yy.sqrt()];
     // Bilinear cells [k + ½, k + 1½) between texel centres k and k + 1 (texel units).
     let cells = |a: usize| {
         let lo = ((c[a] - half[a]) - 0.5).floor() as i64;
@@ -186,7 +182,7 @@ pub fn reference(map: &NormalMap, center: [f32; 2], cov_texels: [f64; 3], sigma_
                             let tx = cx as f64 + 0.5 + (a as f64 + hash01(k.wrapping_mul(2))) * du;
                             let ty = cy as f64 + 0.5 + (b as f64 + hash01(k.wrapping_mul(2).wrapping_add(1))) * du;
                             let (ex, ey) = (tx - c[0], ty - c[1]);
-                            let q = ex * ex * ixx + 2.0 * ex * ey * ixy + ey * ey * iyy;
+                            let q = inv.quad_form(ex, ey);
                             let wq = norm * (-0.5 * q).exp() * du * du;
                             samples += 1;
                             if wq < 1e-300 {

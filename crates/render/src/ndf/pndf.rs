@@ -143,9 +143,7 @@ mod tests {
             [0.15 * x.sin(), 0.12 * y.cos(), 1.0]
         });
         let baked = bake(&map, "t", 0, &BakeParams { sigma_r: 0.02, ..BakeParams::default() }, &NoProgress).unwrap();
-        let baked: &'static _ = Box::leak(Box::new(baked));
         let view = MixtureView::from_parts(&baked.metadata, &baked.elements, &baked.nodes).unwrap();
-        let view: &'static MixtureView<'static> = Box::leak(Box::new(view));
         let fp = Footprint::isotropic_texels(Vec2::new(0.4, 0.6), 3.0, 32, 32);
         let q = view.query(&fp, &QueryOptions::default()).unwrap();
         let p = Pndf::new(&q, false, Beckmann::new(0.2));
