@@ -2,7 +2,7 @@
 //! and the renderer's cache of baked mixtures.
 //!
 //! The pipeline: [`NormalMap::load`] decodes a PNG/EXR into projected normals `s = (n.x, n.y)`;
-//! [`bake`] builds level 0 (one curved element per grid point at step h, module [`element`]),
+//! [`bake()`] builds level 0 (one curved element per grid point at step h, module [`element`]),
 //! coarser levels by moment matching 2×2 blocks ([`levels`]) and one 4D BVH per level
 //! ([`bvh`]), returning a [`Baked`] mixture; [`bake_file`] does load + bake + atomic write.
 //! [`generate`] makes the deterministic test maps of `pnd-build gen`; [`cache`] finds, checks

@@ -209,7 +209,7 @@ pub struct BenchReport {
     pub nodes_per_query: f64,
 }
 
-/// Runs `bench` on a view: `queries` footprints centred uniformly over [0,1]², each evaluated at
+/// Runs `bench` on a view: `queries` footprints centred uniformly over `[0, 1]²`, each evaluated at
 /// one s (drawn as `s_mode` says; the draws are not timed). Timing covers `query` + `eval`.
 pub fn bench_view(
     view: &MixtureView<'_>,

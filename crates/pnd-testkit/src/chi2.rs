@@ -29,7 +29,7 @@ use crate::quadrature::integrate;
 /// Cells expected below this many samples are pooled.
 pub const MIN_EXPECTED: f64 = 5.0;
 
-/// The outcome of [`test`].
+/// The outcome of [`test()`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Chi2 {
     pub statistic: f64,
@@ -69,7 +69,7 @@ pub fn test(observed: &[f64], expected: &[f64]) -> Chi2 {
     Chi2 { statistic, dof, p_value, pooled_cells }
 }
 
-/// The p-value of [`test`].
+/// The p-value of [`test()`].
 pub fn p_value(observed: &[f64], expected: &[f64]) -> f64 {
     test(observed, expected).p_value
 }
@@ -156,7 +156,7 @@ pub fn gamma_q(a: f64, x: f64) -> f64 {
 /// `sample` (three uniforms in, `None` for a failed draw) binned on `cells × cells` cells over the
 /// square `[c − r, c + r]²` plus one cell for everything outside and every failed draw; expected
 /// counts from `pdf` integrated per cell by a 4 × 4 midpoint rule, the outside cell taking the
-/// rest of the unit mass. Returns the p-value of [`test`].
+/// rest of the unit mass. Returns the p-value of [`test()`].
 pub fn plane_p_value<R: RngCore>(
     rng: &mut Uniforms<R>,
     c: [f32; 2],
@@ -206,7 +206,7 @@ fn direction(theta: f64, phi: f64) -> Vec3 {
 /// Chi-square test of a sampler of unit directions against its solid-angle density: `samples`
 /// draws of `sample` binned on a 24 × 48 (θ, φ) grid over θ ∈ [0, θmax], expected counts from
 /// `pdf` integrated per cell by a 12 × 6 midpoint rule in (θ, φ) with the sin θ Jacobian, and one
-/// cell for failed draws expected to hold `samples · (1 − ∫pdf)`. Returns the p-value of [`test`].
+/// cell for failed draws expected to hold `samples · (1 − ∫pdf)`. Returns the p-value of [`test()`].
 pub fn sphere_p_value<R: RngCore>(
     rng: &mut Uniforms<R>,
     samples: usize,

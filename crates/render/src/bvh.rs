@@ -126,7 +126,7 @@ pub struct Accel {
 
 impl Accel {
     /// Builds the BVH over all triangles of `meshes` (`BvhBuildParams::medium_build`, over padded
-    /// triangle boxes, see [`PaddedTri`]). Triangles
+    /// triangle boxes, see `PaddedTri`). Triangles
     /// with non-finite vertices are left out.
     pub fn build(meshes: &[Mesh]) -> Self {
         Self::build_with(meshes, BvhBuildParams::medium_build())

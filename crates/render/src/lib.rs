@@ -3,7 +3,7 @@
 //!
 //! Pipeline ([`pipeline`]): a [`scene::Scene`] (from [`ase_scene`], re-exported as [`ase`]) gets
 //! its materials resolved once into a [`material::MaterialTable`] (textures loaded; microstructure
-//! materials' mixtures found or baked by [`microstructure::prepare`]), is posed at a frame into a
+//! materials' mixtures found or baked by [`microstructure::prepare()`]), is posed at a frame into a
 //! [`frame::FrameScene`] (meshes, [`bvh::Accel`], [`light::LightSet`], [`camera::PinholeCamera`]),
 //! and [`integrator::Integrator`] traces paths, asking each hit's [`material::SurfaceMaterial`]
 //! for a [`bsdf::Bsdf`] at the [`geometry::SurfaceInteraction`] (with its ray-differential

@@ -104,7 +104,7 @@ impl MaterialTable {
     }
 
     /// The table with material `i` made a microstructure material wherever `micro[i]` is given
-    /// ([`crate::microstructure::prepare`]).
+    /// ([`crate::microstructure::prepare()`]).
     pub fn with_microstructure(self, micro: &[Option<Arc<Microstructure>>]) -> MaterialTable {
         let materials = self
             .materials

@@ -10,13 +10,13 @@
 //! ([`pnd_bake::cache`]), holding only the levels the scene's footprints need
 //! ([`estimate_footprints`], [`pnd_query::level_for_footprint`]).
 //!
-//! Texture space: ASE coordinates pass through the map's [`UvTransform`] to `t`, and the mixture's
+//! Texture space: ASE coordinates pass through the map's [`crate::scene::UvTransform`] to `t`, and the mixture's
 //! coordinates are `u = (t.x, 1 − t.y)` (its rows run down the image while ASE's v runs up). The
 //! shading frame's x axis is the surface tangent along +t.x and its y axis the tangent along +t.y,
 //! so that the mixture's `s = (n.x, n.y)` (green = up = +t.y) is `(h.x, h.y)` in that frame.
 //!
 //! Modules: [`material`] (the material at a hit: frame, footprint, BSDF), [`pixel_cache`] (the
-//! candidate list a pixel's camera samples share), [`prepare`] (maps, footprints, mixtures).
+//! candidate list a pixel's camera samples share), [`mod@prepare`] (maps, footprints, mixtures).
 
 pub mod material;
 pub mod pixel_cache;

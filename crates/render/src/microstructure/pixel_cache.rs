@@ -10,7 +10,7 @@ use pnd_query::{Footprint, FootprintNdf};
 /// when its footprint centre is within this Mahalanobis distance of the stored one (in the stored
 /// footprint's covariance) and every covariance entry within this fraction of the stored trace. The
 /// footprints of one pixel's camera samples are the pixel's footprint by construction
-/// ([`Microstructure::footprint`] moves each centre back to the pixel centre), so on a plane they
+/// (`Microstructure::footprint` moves each centre back to the pixel centre), so on a plane they
 /// agree to rounding and on curved surfaces to second order in the pixel offset.
 pub const PIXEL_REUSE_TOLERANCE: f32 = 0.05;
 
