@@ -570,19 +570,15 @@ fn library_code_has_no_string_errors() {
     assert!(problems.is_empty(), "string errors in library code:\n{}", problems.join("\n"));
 }
 
-#[test]
-fn one_function_performs_atomic_writes() {
-    let meta = metadata();
+/// `file:line` of every code line (comments left out) of every crate's modules that contains
+/// one of `patterns`, sorted.
+fn code_lines_containing(meta: &serde_json::Value, patterns: &[&str]) -> Vec<String> {
     let mut sites = Vec::new();
-    for (_, _, root) in crate_roots(&meta) {
+    for (_, _, root) in crate_roots(meta) {
         for m in read_crate(&root).into_values() {
             let code = strip(&std::fs::read_to_string(&m.file).unwrap_or_default());
             for (n, line) in code.lines().enumerate() {
-                let t = line.trim_start();
-                if t.starts_with("//") {
-                    continue;
-                }
-                if [".persist(", "persist_noclobber(", "fs::rename(", ".keep()"].iter().any(|p| line.contains(p)) {
+                if !line.trim_start().starts_with("//") && patterns.iter().any(|p| line.contains(p)) {
                     sites.push(format!("{}:{}", m.file.strip_prefix(repo_root()).unwrap_or(&m.file).display(), n + 1));
                 }
             }
@@ -590,25 +586,41 @@ fn one_function_performs_atomic_writes() {
     }
     sites.sort();
     sites.dedup();
-    let files: BTreeSet<String> = sites.iter().map(|s| s.split(':').next().unwrap_or("").to_string()).collect();
+    sites
+}
+
+#[test]
+fn one_function_performs_atomic_writes() {
+    let sites = code_lines_containing(&metadata(), &[".persist(", "persist_noclobber(", "fs::rename(", ".keep()"]);
     assert_eq!(sites.len(), 1, "renames into place at {sites:?}");
-    assert!(files.iter().all(|f| f.ends_with("crates/pnd-format/src/atomic.rs")), "{files:?}");
+    assert!(sites[0].contains("crates/pnd-format/src/atomic.rs:"), "{sites:?}");
 }
 
 #[test]
 fn nothing_is_leaked_to_get_a_static_lifetime() {
     // A mixture that must outlive its users is owned by its view (pnd_query::MixtureView::shared).
-    let meta = metadata();
-    let mut sites = Vec::new();
-    for (_, _, root) in crate_roots(&meta) {
-        for m in read_crate(&root).into_values() {
-            let code = strip(&std::fs::read_to_string(&m.file).unwrap_or_default());
-            for (n, line) in code.lines().enumerate() {
-                if !line.trim_start().starts_with("//") && line.contains("Box::leak(") {
-                    sites.push(format!("{}:{}", m.file.display(), n + 1));
-                }
-            }
-        }
-    }
+    let sites = code_lines_containing(&metadata(), &["Box::leak("]);
     assert!(sites.is_empty(), "Box::leak at {sites:?}");
+}
+
+#[test]
+fn the_cycle_check_sees_imports_doc_links_and_re_exports() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::create_dir_all(p.parent().expect("parent")).expect("mkdir");
+        std::fs::write(p, text).expect("write");
+    };
+    write("lib.rs", "mod a;\nmod b;\nmod c;\nmod d;\npub use d::Thing;\n");
+    // a ⇄ b through a `use` and a doc link.
+    write("a.rs", "use crate::b::B;\npub struct A;\n");
+    write("b.rs", "/// Made from [`crate::a::A`].\npub struct B;\n");
+    // c → d through the root's re-export, d → c by `super::`: a cycle only after resolution.
+    write("c.rs", "use crate::Thing;\npub struct C;\n");
+    write("d/mod.rs", "mod e;\npub use e::Thing;\n");
+    write("d/e.rs", "use super::super::c::C;\npub struct Thing(C);\n");
+    let found = cycles(&graph(&read_crate(&dir.path().join("lib.rs"))));
+    let names: Vec<Vec<String>> = found.iter().map(|c| c.iter().map(|p| name(p)).collect()).collect();
+    assert!(names.contains(&vec!["a".to_string(), "b".to_string()]), "{names:?}");
+    assert!(names.iter().any(|c| c.contains(&"c".to_string()) && c.contains(&"d::e".to_string())), "{names:?}");
 }
