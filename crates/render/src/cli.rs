@@ -101,7 +101,8 @@ pub struct RenderArgs {
     #[arg(required = true)]
     pub scene: Option<PathBuf>,
     /// Output PNG (sRGB, tone-mapped by --exposure). With --frames, frame numbers are inserted
-    /// before the extension (`out_0003.png`).
+    /// before the extension (`out_0003.png`). Written atomically; never the scene, one of its
+    /// textures, the --exr file or an existing non-regular file.
     #[arg(short = 'o', long, required_unless_present = "bake_only")]
     pub output: Option<PathBuf>,
     /// Also write linear float EXR here.
@@ -290,13 +291,20 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         Some(range) => (range, true),
         None => ((scene.frames.first, scene.frames.first), false),
     };
+    // The files the render reads: the scene and every texture it found.
+    let maps = scene
+        .materials
+        .iter()
+        .flat_map(|m| [&m.diffuse_map, &m.specular_map, &m.shine_map, &m.opacity_map, &m.bump_map].into_iter().flatten());
+    let mut inputs: Vec<&Path> = vec![scene_path.as_path()];
+    inputs.extend(maps.filter_map(|t| t.path.as_deref()));
     if !args.bake_only {
-        // Refused before any work: an output that is the scene, or -o and --exr the same file.
+        // Refused before any work: an output that is an input, or -o and --exr the same file.
         for frame in first..=last {
             let (png, exr) = outputs(args, &output, frame, numbered_out);
-            check_target(&png, &[scene_path])?;
+            check_target(&png, &inputs)?;
             if let Some(exr) = exr {
-                check_target(&exr, &[scene_path])?;
+                check_target(&exr, &inputs)?;
                 if same_file(&png, &exr) {
                     return Err(CliError::SameOutput { path: exr });
                 }
@@ -358,9 +366,9 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
             b.finish_and_clear();
         }
         let (png, exr) = outputs(args, &output, frame, numbered_out);
-        film.write(&png, ImageFile::Png { exposure: args.exposure }, &[scene_path])?;
+        film.write(&png, ImageFile::Png { exposure: args.exposure }, &inputs)?;
         if let Some(exr) = &exr {
-            film.write(exr, ImageFile::Exr, &[scene_path])?;
+            film.write(exr, ImageFile::Exr, &inputs)?;
         }
         let secs = start.elapsed().as_secs_f64();
         if stats.nonfinite_samples > 0 {

@@ -135,6 +135,16 @@ fn d3_render_refuses_to_write_over_its_scene() {
     refused(&run(&[&[s, "-o", s][..], &SMALL].concat()), "s.ase", "an input of this command");
     refused(&run(&[&[s, "-o", "/tmp/unused-d3.png", "--exr", s][..], &SMALL].concat()), "s.ase", "an input of this command");
     assert_eq!(std::fs::read_to_string(&scene).unwrap(), SCENE, "the scene is untouched");
+    // Nor over a texture the scene uses.
+    let dir = scene.parent().unwrap();
+    std::fs::write(&scene, micro_scene()).unwrap();
+    let map = dir.join("plate_micro.png");
+    pnd_bake::generate::to_rgb16(&pnd_bake::generate::generate(pnd_bake::generate::Kind::Bumps, 16, 1)).save(&map).unwrap();
+    let before = std::fs::read(&map).unwrap();
+    let cache = dir.join("cache");
+    let args = [s, "-o", map.to_str().unwrap(), "--pnd-cache", cache.to_str().unwrap()];
+    refused(&run(&[&args[..], &SMALL].concat()), "plate_micro.png", "an input of this command");
+    assert_eq!(std::fs::read(&map).unwrap(), before);
 }
 
 #[test]
