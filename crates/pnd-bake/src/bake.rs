@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::bvh::{self, BvhParams};
 use crate::element::{self, FWHM_PER_SIGMA, Grid};
 use crate::error::BakeError;
-use crate::levels;
+use crate::{levels, lobes};
 use crate::normal_map::{LoadOptions, LoadReport, NormalMap};
 
 /// Which mip levels to build and store.
@@ -57,7 +57,28 @@ pub struct BakeParams {
     pub threads: Option<usize>,
     /// Replace NaN/zero normals by +z instead of failing (default true).
     pub repair: bool,
+    /// Most lobes a cell of a coarse level keeps (default [`DEFAULT_MAX_LOBES`]); level k
+    /// keeps at most `min(max_lobes, 2^k)`. 1 selects the single moment-matched Gaussian per
+    /// cell of format 1 (for comparison).
+    pub max_lobes: u32,
+    /// The L1 error a cell's merges may add to its normal distribution, relative to its weight
+    /// (default [`DEFAULT_LOBE_TOLERANCE`]); smaller keeps more lobes.
+    pub lobe_tolerance: f32,
 }
+
+/// Default [`BakeParams::max_lobes`], chosen by measurement (docs/algorithms.md §2).
+pub const DEFAULT_MAX_LOBES: u32 = 16;
+/// Default [`BakeParams::lobe_tolerance`], chosen by measurement (docs/algorithms.md §2).
+pub const DEFAULT_LOBE_TOLERANCE: f32 = 0.03;
+/// Level k's measured error is taken against level `max(0, k − ERROR_STRIDE)` plus that level's
+/// own (docs/algorithms.md §2): the reference cells stay small enough to measure.
+pub const ERROR_STRIDE: usize = 3;
+/// Cells per level whose error is measured, and sample points per cell.
+pub const ERROR_CELLS: usize = 64;
+pub const ERROR_POINTS: usize = 64;
+/// Side, in cells, of the blocks whose normal distributions are compared: the central region of
+/// the smallest footprint a level serves under the automatic rule (σ = 2 cells).
+pub const ERROR_BLOCK: u32 = 4;
 
 impl Default for BakeParams {
     fn default() -> Self {
@@ -70,6 +91,8 @@ impl Default for BakeParams {
             green: GreenAxis::Up,
             threads: None,
             repair: true,
+            max_lobes: DEFAULT_MAX_LOBES,
+            lobe_tolerance: DEFAULT_LOBE_TOLERANCE,
         }
     }
 }
@@ -169,6 +192,12 @@ fn check_params(p: &BakeParams) -> Result<(), BakeError> {
     }
     if !(p.sigma_r.is_finite() && p.sigma_r > 0.0 && p.sigma_r <= 1.0) {
         return Err(BakeError::param("sigma_r", format!("{} must be in (0, 1]", p.sigma_r)));
+    }
+    if p.max_lobes == 0 || p.max_lobes > pnd_format::MAX_LOBES {
+        return Err(BakeError::param("max_lobes", format!("{} must be in 1..={}", p.max_lobes, pnd_format::MAX_LOBES)));
+    }
+    if !(p.lobe_tolerance.is_finite() && p.lobe_tolerance >= 0.0 && p.lobe_tolerance <= 2.0) {
+        return Err(BakeError::param("lobe_tolerance", format!("{} must be in [0, 2]", p.lobe_tolerance)));
     }
     if p.leaf_size == 0 || p.leaf_size > 1 << 16 {
         return Err(BakeError::param("leaf_size", format!("{} must be in 1..=65536", p.leaf_size)));
@@ -287,7 +316,10 @@ fn bake_inner(
     }
     let grids = grids_from((grid.cols, grid.rows));
     let (first, last) = select_levels(params.levels, &grids)?;
-    let computed: u64 = (0..=last).map(|k| grids[k as usize].0 as u64 * grids[k as usize].1 as u64).sum();
+    // Level k holds at most `lobes_cap(k)` lobes per cell.
+    let lobes_cap = |k: u32| if k == 0 { 1 } else { params.max_lobes.min(1u32 << k.min(16)) as u64 };
+    let computed: u64 =
+        (0..=last).map(|k| grids[k as usize].0 as u64 * grids[k as usize].1 as u64 * lobes_cap(k)).sum();
     if computed > MAX_ELEMENTS {
         return Err(BakeError::param(
             "step",
@@ -297,18 +329,37 @@ fn bake_inner(
             ),
         ));
     }
-    let stored: usize = (first..=last).map(|k| grids[k as usize].0 as usize * grids[k as usize].1 as usize).sum();
+    let stored: usize =
+        (first..=last).map(|k| (grids[k as usize].0 as u64 * grids[k as usize].1 as u64 * lobes_cap(k)) as usize).sum();
     let mut stats = BakeStats::default();
 
-    // Memory plan: stored levels go straight into `elements` (capacity reserved, so no
-    // reallocation), already in BVH leaf order. Level 0's tree is built from centroids
-    // (u, s(u)) before any element exists, then its elements are constructed in leaf order and
-    // merged into level 1 through the inverse permutation; a coarser level is merged in grid
-    // order into `prev`, which is gathered into `elements` in leaf order and kept only until
-    // the next level has been merged from it. No level is ever held twice except `prev`.
+    // Memory plan: stored levels go straight into `elements` (capacity reserved for the most
+    // lobes the levels may hold, so no reallocation), already in BVH leaf order. Level 0's tree
+    // is built from centroids (u, s(u)) before any element exists, then its elements are
+    // constructed in leaf order and reached through the inverse permutation; coarser levels
+    // are built in cell order into `window`, which keeps the last `ERROR_STRIDE` levels (the
+    // next level is built from the newest, errors are measured against the oldest), and each is
+    // gathered into `elements` in leaf order when stored.
     let mut elements: Vec<Element> = Vec::with_capacity(stored);
     let mut nodes: Vec<Node> = Vec::new();
     let mut infos: Vec<LevelInfo> = Vec::new();
+    // The levels computed but not stored (all finer than the stored ones), recorded with their
+    // grid and measured error and no elements.
+    let mut infos_unstored: Vec<LevelInfo> = Vec::new();
+    let record_unstored = |k: u32, lobes_max: u32, error: (f64, f64), infos_unstored: &mut Vec<LevelInfo>| {
+        let (cols, rows) = grids[k as usize];
+        infos_unstored.push(LevelInfo {
+            level: k,
+            spacing: pnd_format::level_spacing(params.step, k),
+            grid: [cols, rows],
+            elements: IndexRange { first: 0, count: 0 },
+            nodes: IndexRange { first: 0, count: 0 },
+            depth: 0,
+            lobes_max,
+            error_p50: error.0 as f32,
+            error_p95: error.1.max(error.0) as f32,
+        });
+    };
     let bvh_params = |k: u32| {
         let spacing = [grid.spacing[0] * (1u64 << k) as f32, grid.spacing[1] * (1u64 << k) as f32];
         BvhParams {
@@ -321,7 +372,7 @@ fn bake_inner(
             ],
         }
     };
-    let mut push_level = |k: u32, start: usize, tree: &bvh::Bvh, nodes: &mut Vec<Node>, stats: &mut BakeStats| {
+    let mut push_level = |k: u32, start: usize, count: usize, lobes_max: u32, error: (f64, f64), tree: &bvh::Bvh, nodes: &mut Vec<Node>, stats: &mut BakeStats| {
         let (cols, rows) = grids[k as usize];
         let node_first = nodes.len() as u64;
         nodes.extend_from_slice(&tree.nodes);
@@ -329,11 +380,14 @@ fn bake_inner(
             level: k,
             spacing: pnd_format::level_spacing(params.step, k),
             grid: [cols, rows],
-            elements: IndexRange { first: start as u64, count: cols as u64 * rows as u64 },
+            elements: IndexRange { first: start as u64, count: count as u64 },
             nodes: IndexRange { first: node_first, count: tree.nodes.len() as u64 },
             depth: tree.depth,
+            lobes_max,
+            error_p50: error.0 as f32,
+            error_p95: error.1.max(error.0) as f32,
         });
-        stats.elements_per_level.push(cols as u64 * rows as u64);
+        stats.elements_per_level.push(count as u64);
     };
 
     let n0 = grid.len();
@@ -365,7 +419,7 @@ fn bake_inner(
             inv[g as usize] = j as u32;
         }
         inv0 = Some(inv);
-        push_level(0, 0, &tree, &mut nodes, &mut stats);
+        push_level(0, 0, n0, 1, (0.0, 0.0), &tree, &mut nodes, &mut stats);
         stats.bvh_seconds += topo_s + t.elapsed().as_secs_f64();
     } else {
         let t = Instant::now();
@@ -375,36 +429,104 @@ fn bake_inner(
         progress.finish();
         stats.element_seconds = t.elapsed().as_secs_f64();
         prev = Some(v);
+        record_unstored(0, 1, (0.0, 0.0), &mut infos_unstored);
     }
 
+    // Cells per axis of every level, for mapping a coarse cell onto the finer cells it covers.
+    let sizes_x: Vec<u32> = grids.iter().map(|g| g.0).collect();
+    let sizes_y: Vec<u32> = grids.iter().map(|g| g.1).collect();
+    // Levels 1.. kept for building and measuring (oldest first), with their measured
+    // (median, 95th percentile) error against level 0.
+    let mut window: std::collections::VecDeque<(u32, lobes::CellLobes)> = std::collections::VecDeque::new();
+    let mut errors: Vec<(f64, f64)> = vec![(0.0, 0.0)];
+    let rule = |k: u32| lobes::LobeRule {
+        kmax: lobes_cap(k) as usize,
+        eps: params.lobe_tolerance as f64,
+        min_var: 2.0 * (params.sigma_r as f64).powi(2),
+    };
     for k in 1..=last {
         let (cols, rows) = grids[k as usize - 1];
         let t = Instant::now();
         progress.start(&format!("level {k}"), 1);
-        let fine = match (&prev, &inv0) {
-            (Some(v), _) => levels::Fine::Grid(v),
-            (None, Some(inv)) => levels::Fine::Permuted { elements: &elements[..n0], inv },
-            (None, None) => unreachable!("level {} is kept in one of the two forms", k - 1),
+        let level0 = match (&prev, &inv0) {
+            (Some(v), _) => Some(levels::Fine::Grid(v)),
+            (None, Some(inv)) => Some(levels::Fine::Permuted { elements: &elements[..n0], inv }),
+            (None, None) => None,
         };
-        let v = levels::build_coarser(fine, cols, rows);
-        inv0 = None;
+        let cells_of = |m: u32| -> lobes::FineCells<'_> {
+            if m == 0 {
+                lobes::FineCells::Level0(level0.expect("level 0 is kept while levels 1 to ERROR_STRIDE are built"))
+            } else {
+                let (_, c) = window.iter().find(|(l, _)| *l == m).expect("the window holds the last levels");
+                lobes::FineCells::Lobes(c)
+            }
+        };
+        let fine = cells_of(k - 1);
+        let cl = if params.max_lobes == 1 {
+            let single = match fine {
+                lobes::FineCells::Level0(f) => levels::build_coarser(f, cols, rows),
+                lobes::FineCells::Lobes(c) => levels::build_coarser(levels::Fine::Grid(&c.elements), cols, rows),
+            };
+            lobes::CellLobes::single(single)
+        } else {
+            lobes::build_coarser_lobes(fine, cols, rows, &rule(k))
+        };
+        // The measured error: cells of level k against the level-j cells they replace, plus
+        // level j's own.
+        let j = (k as usize).saturating_sub(ERROR_STRIDE) as u32;
+        let reference = cells_of(j);
+        let (ck, rk) = grids[k as usize];
+        let cols_j = grids[j as usize].0 as usize;
+        let block = ERROR_BLOCK.min(ck).min(rk);
+        let mut errs: Vec<f64> = lobes::sampled_cells(ck - block + 1, rk - block + 1, ERROR_CELLS)
+            .par_iter()
+            .map(|&(bi, bj)| {
+                let (mut refs, mut test) = (Vec::new(), Vec::new());
+                for cy in bj..bj + block {
+                    for cx in bi..bi + block {
+                        test.extend_from_slice(cl.cell(cy as usize * ck as usize + cx as usize));
+                        for y in lobes::covered(cy, k as usize, j as usize, &sizes_y) {
+                            for x in lobes::covered(cx, k as usize, j as usize, &sizes_x) {
+                                refs.extend_from_slice(reference.cell(y as usize * cols_j + x as usize));
+                            }
+                        }
+                    }
+                }
+                lobes::mixture_l1(&refs, &test, ERROR_POINTS)
+            })
+            .collect();
+        errs.sort_by(f64::total_cmp);
+        let quantile = |p: f64| errs.get(((errs.len().max(1) - 1) as f64 * p).round() as usize).copied().unwrap_or(0.0);
+        let (e50, e95) = errors[j as usize];
+        errors.push((quantile(0.5) + e50, quantile(0.95) + e95));
         progress.advance(1);
         progress.finish();
         stats.level_seconds += t.elapsed().as_secs_f64();
-        stats.elements_built += v.len() as u64;
-        if k >= first {
+        stats.elements_built += cl.elements.len() as u64;
+        if k < first {
+            record_unstored(k, cl.max_lobes(), errors[k as usize], &mut infos_unstored);
+        } else {
             let t = Instant::now();
             progress.start(&format!("BVH level {k}"), 1);
-            let tree = bvh::build(&v, bvh_params(k));
+            let v = &cl.elements;
+            let tree = bvh::build(v, bvh_params(k));
             let start = elements.len();
             elements.resize(start + v.len(), Element::default());
             elements[start..].par_iter_mut().zip(tree.order.par_iter()).for_each(|(e, &g)| *e = v[g as usize]);
-            push_level(k, start, &tree, &mut nodes, &mut stats);
+            push_level(k, start, v.len(), cl.max_lobes(), errors[k as usize], &tree, &mut nodes, &mut stats);
             progress.advance(1);
             progress.finish();
             stats.bvh_seconds += t.elapsed().as_secs_f64();
         }
-        prev = Some(v);
+        window.push_back((k, cl));
+        while window.len() > ERROR_STRIDE {
+            window.pop_front();
+        }
+        if k as usize >= ERROR_STRIDE {
+            // Level 0 is no longer a reference nor a source.
+            prev = None;
+            inv0 = None;
+        }
     }
     drop(prev);
 
@@ -420,7 +542,7 @@ fn bake_inner(
             version: env!("CARGO_PKG_VERSION").to_string(),
             params: builder_params(params, first, last),
         },
-        levels: infos,
+        levels: infos_unstored.into_iter().chain(infos).collect(),
     };
     Ok(Baked { metadata, elements, nodes, stats })
 }
@@ -442,6 +564,8 @@ fn builder_params(p: &BakeParams, first: u32, last: u32) -> Vec<(String, String)
         ("wrap".into(), p.wrap.name().to_string()),
         ("green".into(), p.green.name().to_string()),
         ("repair".into(), p.repair.to_string()),
+        ("max_lobes".into(), p.max_lobes.to_string()),
+        ("lobe_tolerance".into(), p.lobe_tolerance.to_string()),
     ]
 }
 

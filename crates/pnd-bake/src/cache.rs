@@ -117,14 +117,15 @@ pub struct Resolved {
 }
 
 /// The cache file name for a texture's `stem`, its hash, the bake parameters and the finest
-/// stored level: `<stem>-<hash>-r<σr>-h<step>-L<k>.pnd`. Every cache file holds all levels from
+/// stored level: `<stem>-<hash>-r<σr>-h<step>-k<lobes>-e<tolerance>-L<k>.pnd`. Every cache file holds all levels from
 /// its finest to the coarsest, so a file with a finer or equal finest level serves any request.
 pub fn cache_name(stem: &str, hash: u64, opts: &CacheOptions, min_level: u32) -> String {
     format!("{}{min_level}.pnd", name_prefix(stem, hash, opts))
 }
 
 fn name_prefix(stem: &str, hash: u64, opts: &CacheOptions) -> String {
-    format!("{stem}-{hash:016x}-r{}-h{}-L", opts.sigma_r, opts.step)
+    let p = opts.params(0);
+    format!("{stem}-{hash:016x}-r{}-h{}-k{}-e{}-L", opts.sigma_r, opts.step, p.max_lobes, p.lobe_tolerance)
 }
 
 /// The stored level indices of a mixture.
@@ -153,10 +154,13 @@ fn check_cache_file(meta: &Metadata, map: &NormalMap, opts: &CacheOptions, first
     param("step", meta.step.to_string(), wanted.step.to_string())?;
     param("wrap", meta.wrap.name().into(), WrapMode::Repeat.name().into())?;
     param("green", meta.green.name().into(), GreenAxis::Up.name().into())?;
+    let builder = |name: &str| meta.builder.params.iter().find(|(n, _)| n == name).map(|(_, v)| v.clone()).unwrap_or_default();
+    param("max_lobes", builder("max_lobes"), wanted.max_lobes.to_string())?;
+    param("lobe_tolerance", builder("lobe_tolerance"), wanted.lobe_tolerance.to_string())?;
     param("size", format!("{}x{}", meta.source.width, meta.source.height), format!("{}x{}", map.width, map.height))?;
     let grids = level_grids(map.width, map.height, opts.step);
     let coarsest = grids.len() as u32 - 1;
-    let stored: Vec<u32> = meta.levels.iter().map(|l| l.level).collect();
+    let stored: Vec<u32> = meta.levels.iter().filter(|l| l.elements.count > 0).map(|l| l.level).collect();
     let contiguous = stored.iter().copied().eq(first..=coarsest);
     let grids_match = meta.levels.iter().all(|l| grids.get(l.level as usize) == Some(&(l.grid[0], l.grid[1])));
     if !(contiguous && grids_match) {

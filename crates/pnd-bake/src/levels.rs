@@ -1,23 +1,25 @@
-//! Coarser mip levels: each element of level k+1 moment-matches the 2×2 block of level-k
-//! elements it replaces (a trailing odd row or column joins the last block, giving 3×2, 2×3
-//! or 3×3 blocks), so level k+1 has `⌊cols/2⌋ × ⌊rows/2⌋` elements.
+//! Coarser mip levels: cell (I, J) of level k+1 replaces the 2×2 block of level-k cells
+//! `2I, 2I+1` × `2J, 2J+1` (a trailing odd row or column joins the last block, giving 3×2, 2×3
+//! or 3×3 blocks), so level k+1 has `⌊cols/2⌋ × ⌊rows/2⌋` cells. This module holds the
+//! moment form of elements and the single-lobe merge (`--lobes 1`: one moment-matched Gaussian
+//! per cell); the `lobes` module builds the default multi-lobe cells.
 
 use pnd_format::{Element, Sym2};
 use rayon::prelude::*;
 
 /// The 4D Gaussian of an element in moment form, f64, positions relative to `origin`.
 #[derive(Clone, Copy, Debug)]
-struct Moments {
-    w: f64,
+pub(crate) struct Moments {
+    pub w: f64,
     /// Mean `(u_x, u_y, s_x, s_y)`, u relative to the block origin.
-    mean: [f64; 4],
+    pub mean: [f64; 4],
     /// Covariance, row-major 4×4.
-    cov: [[f64; 4]; 4],
+    pub cov: [[f64; 4]; 4],
 }
 
 /// Moments of `e`: `Σuu = Pu⁻¹`, `Σsu = J Σuu`, `Σss = τ⁻¹ I + J Σuu Jᵀ` (the element is a
 /// Gaussian u-marginal times a Gaussian `s | u ~ N(s_i + J δu, τ⁻¹ I)`).
-fn moments(e: &Element, origin: [f64; 2]) -> Moments {
+pub(crate) fn moments(e: &Element, origin: [f64; 2]) -> Moments {
     let h = e.sigma_h_f64();
     let suu = [[h.xx, h.xy], [h.xy, h.yy]];
     let j = [[e.jacobian[0] as f64, e.jacobian[1] as f64], [e.jacobian[2] as f64, e.jacobian[3] as f64]];
@@ -97,7 +99,7 @@ pub fn coarser_grid(cols: u32, rows: u32) -> (u32, u32) {
 
 /// Columns (or rows) of level k covered by block `b` of `n` blocks over `fine` cells: `2b, 2b+1`,
 /// plus `2b+2` for the last block when `fine` is odd.
-fn span(b: u32, n: u32, fine: u32) -> std::ops::Range<u32> {
+pub(crate) fn span(b: u32, n: u32, fine: u32) -> std::ops::Range<u32> {
     let end = if b + 1 == n { fine } else { 2 * b + 2 };
     2 * b..end
 }
@@ -111,8 +113,8 @@ pub enum Fine<'a> {
     Permuted { elements: &'a [Element], inv: &'a [u32] },
 }
 
-impl Fine<'_> {
-    fn get(&self, g: usize) -> &Element {
+impl<'a> Fine<'a> {
+    pub(crate) fn get(&self, g: usize) -> &'a Element {
         match self {
             Fine::Grid(e) => &e[g],
             Fine::Permuted { elements, inv } => &elements[inv[g] as usize],

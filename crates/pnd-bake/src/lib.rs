@@ -33,11 +33,13 @@ pub mod element;
 pub mod error;
 pub mod generate;
 pub mod levels;
+pub mod lobes;
 pub mod normal_map;
 pub mod png;
 
 pub use bake::{
-    AUTO_MIN_ELEMENTS, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, LevelSelection, MAX_ELEMENTS, NoProgress,
+    AUTO_MIN_ELEMENTS, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, DEFAULT_LOBE_TOLERANCE, DEFAULT_MAX_LOBES,
+    LevelSelection, MAX_ELEMENTS, NoProgress,
     Progress, bake, bake_file, level_grids,
 };
 pub use error::BakeError;

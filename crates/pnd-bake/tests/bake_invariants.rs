@@ -87,11 +87,16 @@ fn one_and_two_threads_give_identical_mixtures() {
 fn level_range_stores_only_the_requested_levels() {
     let baked =
         bake_with(&bumps(64, 64), &BakeParams { levels: LevelSelection::Range { min: 1, max: 99 }, ..BakeParams::default() });
-    let levels: Vec<u32> = baked.metadata.levels.iter().map(|l| l.level).collect();
+    let stored: Vec<u32> = baked.metadata.levels.iter().filter(|l| l.elements.count > 0).map(|l| l.level).collect();
     // 64 → 32 → … → 1: levels 1..=6 (level 6 is 1×1; max is clamped to it).
-    assert_eq!(levels, vec![1, 2, 3, 4, 5, 6]);
-    assert_eq!(baked.metadata.levels[0].elements.count, 32 * 32);
-    assert_eq!(baked.metadata.levels[0].elements.first, 0);
+    assert_eq!(stored, vec![1, 2, 3, 4, 5, 6]);
+    // Level 0 was built (every level is built from it) and is recorded without elements.
+    let l0 = &baked.metadata.levels[0];
+    assert!(l0.level == 0 && l0.elements.count == 0 && l0.nodes.count == 0 && l0.grid == [64, 64], "{l0:?}");
+    let l1 = &baked.metadata.levels[1];
+    assert_eq!(l1.grid, [32, 32]);
+    assert!(l1.elements.count >= 32 * 32 && l1.elements.count <= 32 * 32 * l1.lobes_max as u64, "{l1:?}");
+    assert_eq!(l1.elements.first, 0);
 }
 
 /// Mixture density at (u, s) from the elements whose u lies within 4 texels (the rest are

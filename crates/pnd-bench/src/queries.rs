@@ -41,9 +41,9 @@ impl QueryMethod {
 
 /// The methods of the query charts, in legend order.
 pub fn methods() -> Vec<QueryMethod> {
-    let auto = |b: f32| QueryOptions { level: LevelChoice::Auto, level_bias: b };
+    let auto = |b: f32| QueryOptions { level: LevelChoice::Auto, level_bias: b, ..QueryOptions::default() };
     vec![
-        QueryMethod::Bvh("level 0 + BVH", QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0 }),
+        QueryMethod::Bvh("level 0 + BVH", QueryOptions { level: LevelChoice::Forced(0), ..QueryOptions::default() }),
         QueryMethod::Bvh("auto level bias -1", auto(-1.0)),
         QueryMethod::Bvh("auto level bias 0", auto(0.0)),
         QueryMethod::Bvh("auto level bias +1", auto(1.0)),
@@ -157,7 +157,7 @@ pub fn time_method(
     work: &[(Footprint, Vec2)],
     budget: f64,
 ) -> Result<Timing, BenchError> {
-    let l0 = QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0 };
+    let l0 = QueryOptions { level: LevelChoice::Forced(0), ..QueryOptions::default() };
     let (mut stats, mut lstats) = (QueryStats::default(), LatticeStats::default());
     let mut sink = 0.0f32;
     let mut levels = 0u64;
@@ -224,7 +224,7 @@ pub fn eval_on_grid(
                 .collect())
         }
         QueryMethod::Lattice(_, m) => {
-            let l0 = QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0 };
+            let l0 = QueryOptions { level: LevelChoice::Forced(0), ..QueryOptions::default() };
             let q = view.query(f, &l0)?;
             Ok(lattice.eval_grid(*m, &Fp::from_query(&q, f, view.wrap), grid))
         }

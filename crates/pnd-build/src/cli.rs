@@ -125,6 +125,14 @@ pub struct BakeArgs {
     /// Maximum elements per BVH leaf (1 to 65536).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=65536))]
     pub leaf_size: u32,
+    /// Most lobes a cell of a coarse level keeps (1 to 64; level k keeps at most 2^k). 1 gives
+    /// the single moment-matched Gaussian per cell of format 1, for comparison.
+    #[arg(long, default_value_t = pnd_bake::DEFAULT_MAX_LOBES, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub lobes: u32,
+    /// L1 error (relative to a cell's weight) the merges of one cell may add to its normal
+    /// distribution; smaller keeps more lobes (0 to 2).
+    #[arg(long, default_value_t = pnd_bake::DEFAULT_LOBE_TOLERANCE, value_parser = parse_tolerance)]
+    pub lobe_tolerance: f32,
     /// Compress the element and node sections with zstd (the file can then not be memory-mapped).
     #[arg(long)]
     pub compress: bool,
@@ -184,6 +192,14 @@ pub struct InspectArgs {
     pub output: Option<PathBuf>,
 }
 
+/// A relative L1 tolerance in [0, 2].
+fn parse_tolerance(text: &str) -> Result<f32, String> {
+    match text.trim().parse::<f32>() {
+        Ok(v) if (0.0..=2.0).contains(&v) => Ok(v),
+        _ => Err(format!("expected a relative L1 error in [0, 2], got {text:?}")),
+    }
+}
+
 impl BakeArgs {
     /// The bake parameters these arguments ask for.
     fn params(&self) -> BakeParams {
@@ -201,6 +217,8 @@ impl BakeArgs {
             green: if self.green_down { GreenAxis::Down } else { GreenAxis::Up },
             threads: self.threads.map(|t| t as usize),
             repair: !self.no_repair,
+            max_lobes: self.lobes,
+            lobe_tolerance: self.lobe_tolerance,
         }
     }
 }

@@ -31,6 +31,11 @@ pub fn report(m: &Mixture) -> Value {
                 "leaf_sizes": hist.iter().map(|(k, v)| json!({"size": k, "leaves": v})).collect::<Vec<_>>(),
                 "bytes": size_of_val(l.elements) + size_of_val(l.nodes),
                 "total_weight": weight,
+                "stored": !l.elements.is_empty(),
+                "lobes_mean": l.info.lobes_mean(),
+                "lobes_max": l.info.lobes_max,
+                "error_p50": l.info.error_p50,
+                "error_p95": l.info.error_p95,
             })
         })
         .collect();
@@ -101,15 +106,33 @@ pub fn text(v: &Value) -> String {
         g("node_size")
     ));
     for l in v["levels"].as_array().into_iter().flatten() {
+        if l["stored"].as_bool() == Some(false) {
+            s.push_str(&format!(
+                "  level {:>2}  spacing {} texels, grid {}x{}, not stored (built: {:.2} lobes/cell, max {}, error p50 {:.3} p95 {:.3})\n",
+                l["level"].as_u64().unwrap_or(0),
+                l["spacing"],
+                l["grid"][0],
+                l["grid"][1],
+                l["lobes_mean"].as_f64().unwrap_or(f64::NAN),
+                l["lobes_max"],
+                l["error_p50"].as_f64().unwrap_or(f64::NAN),
+                l["error_p95"].as_f64().unwrap_or(f64::NAN),
+            ));
+            continue;
+        }
         let hist: Vec<String> =
             l["leaf_sizes"].as_array().into_iter().flatten().map(|h| format!("{}:{}", h["size"], h["leaves"])).collect();
         s.push_str(&format!(
-            "  level {:>2}  spacing {} texels, grid {}x{}, {} elements, {} nodes, depth {}, {} bytes, weight {:.6}, leaf sizes {}\n",
+            "  level {:>2}  spacing {} texels, grid {}x{}, {} elements ({:.2} lobes/cell, max {}), error p50 {:.3} p95 {:.3}, {} nodes, depth {}, {} bytes, weight {:.6}, leaf sizes {}\n",
             l["level"].as_u64().unwrap_or(0),
             l["spacing"],
             l["grid"][0],
             l["grid"][1],
             l["elements"],
+            l["lobes_mean"].as_f64().unwrap_or(f64::NAN),
+            l["lobes_max"],
+            l["error_p50"].as_f64().unwrap_or(f64::NAN),
+            l["error_p95"].as_f64().unwrap_or(f64::NAN),
             l["nodes"],
             l["depth"],
             l["bytes"],
@@ -120,8 +143,8 @@ pub fn text(v: &Value) -> String {
     s
 }
 
-/// Writes a picture of level `k`: one pixel per grid cell, colour `0.5·(n + 1)` of the element
-/// whose mean u falls in the cell, `n = (s, √(1 − |s|²))`. The `.pnd` file itself is refused as
+/// Writes a picture of level `k`: one pixel per grid cell, colour `0.5·(n + 1)` of the heaviest
+/// element whose mean u falls in the cell, `n = (s, √(1 − |s|²))`. The `.pnd` file itself is refused as
 /// the output.
 pub fn dump_level(m: &Mixture, k: u32, out: &Path) -> Result<(), CliError> {
     pnd_format::atomic::check_target(out, &[m.path()])?;
@@ -131,9 +154,16 @@ pub fn dump_level(m: &Mixture, k: u32, out: &Path) -> Result<(), CliError> {
     })?;
     let [cols, rows] = level.info.grid;
     let mut img = image::RgbImage::new(cols, rows);
+    // A cell of a multi-lobe level shows its heaviest lobe.
+    let mut heaviest = vec![f64::NEG_INFINITY; cols as usize * rows as usize];
     for e in level.elements {
         let col = ((e.u[0] as f64 * cols as f64).floor() as i64).clamp(0, cols as i64 - 1) as u32;
         let row = ((e.u[1] as f64 * rows as f64).floor() as i64).clamp(0, rows as i64 - 1) as u32;
+        let w = &mut heaviest[row as usize * cols as usize + col as usize];
+        if e.weight() <= *w {
+            continue;
+        }
+        *w = e.weight();
         let nz = (1.0 - e.s[0] * e.s[0] - e.s[1] * e.s[1]).max(0.0).sqrt();
         let c = |x: f32| ((x + 1.0) * 0.5 * 255.0).round().clamp(0.0, 255.0) as u8;
         img.put_pixel(col, row, image::Rgb([c(e.s[0]), c(e.s[1]), c(nz)]));

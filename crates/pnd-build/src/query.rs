@@ -35,11 +35,14 @@ pub struct NdfArgs {
     #[arg(long, value_parser = parse_aniso, allow_hyphen_values = true)]
     pub aniso: Option<(f32, f32, f32)>,
     /// Which level the query reads: `auto` (the coarsest level whose spacing is at most the
-    /// footprint's σ_min/2), `max-blur:K` (the automatic level, or the coarsest finer level whose
-    /// excess normal blur is at most K·σr; more elements, more accurate on grooved maps), or an
-    /// absolute level index.
+    /// footprint's σ_min/2 and whose measured error is at most --max-error) or an absolute level
+    /// index.
     #[arg(long, default_value = "auto", value_parser = parse_level)]
     pub level: LevelChoice,
+    /// With `--level auto`: read no level whose measured error (median over blocks of 4×4 cells,
+    /// `inspect` shows it) exceeds this relative L1 distance; `inf` chooses by spacing alone.
+    #[arg(long, default_value_t = pnd_query::DEFAULT_MAX_ERROR, value_parser = parse_max_error)]
+    pub max_error: f32,
     /// Output image size N (N×N pixels, 1 to 8192).
     #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(1..=8192))]
     pub size: u32,
@@ -75,11 +78,14 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(1..))]
     pub queries: u32,
     /// Which level the query reads: `auto` (the coarsest level whose spacing is at most the
-    /// footprint's σ_min/2), `max-blur:K` (the automatic level, or the coarsest finer level whose
-    /// excess normal blur is at most K·σr; more elements, more accurate on grooved maps), or an
-    /// absolute level index.
+    /// footprint's σ_min/2 and whose measured error is at most --max-error) or an absolute level
+    /// index.
     #[arg(long, default_value = "auto", value_parser = parse_level)]
     pub level: LevelChoice,
+    /// With `--level auto`: read no level whose measured error (median over blocks of 4×4 cells,
+    /// `inspect` shows it) exceeds this relative L1 distance; `inf` chooses by spacing alone.
+    #[arg(long, default_value_t = pnd_query::DEFAULT_MAX_ERROR, value_parser = parse_max_error)]
+    pub max_error: f32,
     /// How the normal s at which each query is evaluated is drawn.
     #[arg(long, value_enum, default_value_t = QueryNormals::Sampled)]
     pub query_normals: QueryNormals,
@@ -118,21 +124,21 @@ fn parse_aniso(text: &str) -> Result<(f32, f32, f32), String> {
     }
 }
 
-/// Parses `auto`, `max-blur:K` (K ≥ 0, in units of σr) or a level index.
+/// Parses `auto` or a level index.
 pub fn parse_level(text: &str) -> Result<LevelChoice, String> {
     let text = text.trim();
     if text.eq_ignore_ascii_case("auto") {
         return Ok(LevelChoice::Auto);
     }
-    if let Some(k) = text.strip_prefix("max-blur:") {
-        return match k.trim().parse::<f32>() {
-            Ok(k) if k.is_finite() && k >= 0.0 => Ok(LevelChoice::AutoMaxBlur(k)),
-            _ => Err(format!("max-blur needs a finite number ≥ 0 (in units of σr), got {k:?}")),
-        };
+    text.parse::<u32>().map(LevelChoice::Forced).map_err(|_| format!("level must be `auto` or a level index, got {text:?}"))
+}
+
+/// A relative L1 distance ≥ 0, or `inf`.
+fn parse_max_error(text: &str) -> Result<f32, String> {
+    match text.trim().parse::<f32>() {
+        Ok(v) if v >= 0.0 && !v.is_nan() => Ok(v),
+        _ => Err(format!("expected a relative L1 error ≥ 0 (or inf), got {text:?}")),
     }
-    text.parse::<u32>()
-        .map(LevelChoice::Forced)
-        .map_err(|_| format!("level must be `auto`, `max-blur:K` or a level index, got {text:?}"))
 }
 
 /// The query error of the file at `path`.
@@ -158,7 +164,7 @@ pub fn run_ndf(args: &NdfArgs) -> Result<(), CliError> {
         Some((sx, sy, deg)) => Footprint::anisotropic_texels(center, sx, sy, deg.to_radians(), w, h),
         None => Footprint::isotropic_texels(center, args.sigma, w, h),
     };
-    let q = view.query(&fp, &QueryOptions { level: args.level, ..Default::default() }).map_err(query_err(&args.file))?;
+    let q = view.query(&fp, &QueryOptions { level: args.level, max_error: args.max_error, ..Default::default() }).map_err(query_err(&args.file))?;
     let n = args.size;
     let mut stats = QueryStats::default();
     let mut data = vec![0.0f32; (n * n) as usize];
@@ -216,12 +222,13 @@ pub fn bench_view(
     sigma: f32,
     queries: u32,
     level: LevelChoice,
+    max_error: f32,
     normals: QueryNormals,
     seed: u64,
 ) -> Result<BenchReport, pnd_query::QueryError> {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let mut uni = || (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
-    let opts = QueryOptions { level, ..Default::default() };
+    let opts = QueryOptions { level, max_error, ..Default::default() };
     let mut work = Vec::with_capacity(queries as usize);
     let mut used_level = 0;
     while work.len() < queries as usize {
@@ -263,7 +270,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<(), CliError> {
     let m = Mixture::open(&args.file)?;
     let view = MixtureView::from_mixture(&m).map_err(query_err(&args.file))?;
     let report =
-        bench_view(&view, args.sigma, args.queries, args.level, args.query_normals, args.seed).map_err(query_err(&args.file))?;
+        bench_view(&view, args.sigma, args.queries, args.level, args.max_error, args.query_normals, args.seed).map_err(query_err(&args.file))?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }
@@ -273,14 +280,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn level_argument_accepts_auto_max_blur_and_indices_and_rejects_the_rest() {
+    fn level_argument_accepts_auto_and_indices_and_rejects_the_rest() {
         assert_eq!(parse_level("auto"), Ok(LevelChoice::Auto));
         assert_eq!(parse_level("AUTO"), Ok(LevelChoice::Auto));
         assert_eq!(parse_level("3"), Ok(LevelChoice::Forced(3)));
-        assert_eq!(parse_level("max-blur:2"), Ok(LevelChoice::AutoMaxBlur(2.0)));
-        assert_eq!(parse_level("max-blur:0.5"), Ok(LevelChoice::AutoMaxBlur(0.5)));
-        for bad in ["", "-1", "max-blur:", "max-blur:-1", "max-blur:nan", "max-blur:inf", "blur:2", "1.5"] {
+        for bad in ["", "-1", "max-blur:2", "blur:2", "1.5"] {
             assert!(parse_level(bad).is_err(), "{bad:?} was accepted");
+        }
+        assert_eq!(parse_max_error("0.05"), Ok(0.05));
+        assert_eq!(parse_max_error("inf"), Ok(f32::INFINITY));
+        for bad in ["-1", "nan", "x"] {
+            assert!(parse_max_error(bad).is_err(), "{bad:?} was accepted");
         }
     }
 }

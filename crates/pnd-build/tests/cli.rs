@@ -95,9 +95,19 @@ fn inspect_json_reports_the_documented_fields_correctly() {
         let side = 64u64 >> k;
         assert_eq!(l["level"].as_u64(), Some(k as u64));
         assert_eq!(l["spacing"].as_f64(), Some((1u64 << k) as f64));
-        assert_eq!(l["elements"].as_u64(), Some(side * side));
+        // Level 0 holds one element per cell, coarser levels 1 to lobes_max lobes per cell.
+        let elements = l["elements"].as_u64().expect("elements");
+        let lobes_max = l["lobes_max"].as_u64().expect("lobes_max");
+        assert_eq!(l["grid"], serde_json::json!([side, side]));
+        assert!(elements >= side * side && elements <= side * side * lobes_max, "level {k}: {elements} elements");
+        assert_eq!(k == 0, lobes_max == 1 && elements == side * side);
+        assert!((l["lobes_mean"].as_f64().expect("lobes_mean") - elements as f64 / (side * side) as f64).abs() < 1e-9);
+        let (p50, p95) = (l["error_p50"].as_f64().expect("p50"), l["error_p95"].as_f64().expect("p95"));
+        assert!((0.0..=p95).contains(&p50) && p95 <= 2.0, "level {k}: errors {p50} {p95}");
+        assert_eq!(k == 0, p95 == 0.0);
+        assert_eq!(l["stored"], true);
         let nodes = l["nodes"].as_u64().expect("nodes");
-        assert!(nodes >= 1 && nodes < side * side);
+        assert!(nodes >= 1 && nodes < elements);
         assert!(l["depth"].as_u64().expect("depth") >= 1);
         let leaves: u64 = l["leaf_sizes"]
             .as_array()
@@ -105,7 +115,7 @@ fn inspect_json_reports_the_documented_fields_correctly() {
             .iter()
             .map(|h| h["size"].as_u64().unwrap_or(0) * h["leaves"].as_u64().unwrap_or(0))
             .sum();
-        assert_eq!(leaves, side * side, "leaf histogram covers the elements");
+        assert_eq!(leaves, elements, "leaf histogram covers the elements");
     }
     let text = ok(&["inspect", s(&out)]);
     assert!(String::from_utf8_lossy(&text.stdout).contains("level  2"));
@@ -245,9 +255,18 @@ fn min_and_max_level_store_only_that_range() {
     ok(&["bake", s(&map), "-o", s(&out), "--min-level", "1", "--max-level", "2", "--quiet"]);
     let o = ok(&["inspect", s(&out), "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
-    let levels: Vec<u64> = v["levels"].as_array().expect("levels").iter().filter_map(|l| l["level"].as_u64()).collect();
-    assert_eq!(levels, [1, 2]);
-    assert_eq!(v["levels"][0]["elements"], 32 * 32);
+    let stored: Vec<u64> = v["levels"]
+        .as_array()
+        .expect("levels")
+        .iter()
+        .filter(|l| l["stored"] == true)
+        .filter_map(|l| l["level"].as_u64())
+        .collect();
+    assert_eq!(stored, [1, 2]);
+    // Level 0 was built (and measured against) but not stored.
+    assert_eq!(v["levels"][0]["level"], 0);
+    assert_eq!(v["levels"][0]["elements"], 0);
+    assert_eq!(v["levels"][1]["grid"], serde_json::json!([32, 32]));
 }
 
 /// Runs the binary under `umask MASK` (through `sh`, so the test does not change its own umask).

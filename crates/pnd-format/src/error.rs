@@ -14,7 +14,8 @@ pub enum FormatError {
     #[error("{path}: not a .pnd file (bad magic bytes)")]
     BadMagic { path: PathBuf },
     #[error(
-        "{path}: format version {found_major}.{found_minor} is not supported (this reader supports {supported_major}.x, up to {supported_major}.{supported_minor})"
+        "{path}: format version {found_major}.{found_minor} is not supported (this reader supports {supported_major}.x, up to {supported_major}.{supported_minor}){}",
+        if *found_major < *supported_major { "; re-bake it with this version (pnd-build bake)" } else { "" }
     )]
     UnsupportedVersion { path: PathBuf, found_major: u16, found_minor: u16, supported_major: u16, supported_minor: u16 },
     #[error("{path}: {section}: {field}: {reason}")]

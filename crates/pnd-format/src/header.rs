@@ -7,7 +7,7 @@ use xxhash_rust::xxh3::Xxh3;
 /// File magic: PNG-style, so text-mode transfers and truncations to 7 bits are detected.
 pub const MAGIC: [u8; 8] = *b"\x89PND\r\n\x1a\n";
 /// The format version this crate writes. Readers accept any minor of the same major.
-pub const VERSION_MAJOR: u16 = 1;
+pub const VERSION_MAJOR: u16 = 2;
 pub const VERSION_MINOR: u16 = 0;
 /// Array sections start at offsets that are multiples of this.
 pub const SECTION_ALIGN: u64 = 64;

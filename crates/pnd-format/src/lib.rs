@@ -47,4 +47,5 @@ pub use node::Node;
 pub use reader::{Level, Mixture, OpenOptions};
 pub use sym2::{Real, Sym2};
 pub use table::{MAX_RAW_LEN, MAX_SECTIONS, MAX_ZSTD_RATIO};
+pub use validate::MAX_LOBES;
 pub use writer::{WriteOptions, write_mixture, write_mixture_protecting};

@@ -16,7 +16,8 @@ pub struct Metadata {
     pub green: GreenAxis,
     pub wrap: WrapMode,
     pub builder: BuilderInfo,
-    /// One entry per stored level, strictly increasing in `level`.
+    /// One entry per level the bake built, strictly increasing in `level`; levels that are
+    /// not stored have no elements and no nodes but keep their grid and measured error.
     pub levels: Vec<LevelInfo>,
 }
 
@@ -125,12 +126,28 @@ pub struct LevelInfo {
     pub level: u32,
     /// Element spacing in texels.
     pub spacing: f32,
-    /// Element grid dimensions (columns, rows).
+    /// Cell grid dimensions (columns, rows): level 0 has one element per cell, a coarser level
+    /// 1 to `lobes_max` lobes per cell.
     pub grid: [u32; 2],
-    /// The level's elements within the element section.
+    /// The level's elements within the element section (cells × mean lobes).
     pub elements: IndexRange,
     /// The level's BVH nodes within the node section.
     pub nodes: IndexRange,
     /// Depth of the level's BVH (a single leaf has depth 1).
     pub depth: u32,
+    /// Most lobes any cell holds (1 at level 0).
+    pub lobes_max: u32,
+    /// Measured relative L1 distance of a cell's normal distribution (its lobes' s-marginals,
+    /// σr included) from that of the level-0 elements it replaces, over sampled cells: median
+    /// and 95th percentile (0 at level 0; docs/algorithms.md §2).
+    pub error_p50: f32,
+    pub error_p95: f32,
+}
+
+impl LevelInfo {
+    /// Mean lobes per cell (elements over cells).
+    pub fn lobes_mean(&self) -> f64 {
+        let cells = self.grid[0] as u64 * self.grid[1] as u64;
+        if cells == 0 { 0.0 } else { self.elements.count as f64 / cells as f64 }
+    }
 }

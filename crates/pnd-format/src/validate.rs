@@ -101,13 +101,33 @@ fn validate_metadata(path: &Path, meta: &Metadata, n_elements: u64, n_nodes: u64
             }
             *next += r.count;
         }
-        if (l.grid[0] as u64) * (l.grid[1] as u64) != l.elements.count {
+        let cells = (l.grid[0] as u64) * (l.grid[1] as u64);
+        if l.lobes_max == 0 || l.lobes_max > MAX_LOBES {
+            return Err(invalid(path, sec, &field("lobes_max"), format!("{} is not in 1..={MAX_LOBES}", l.lobes_max)));
+        }
+        // A level recorded but not stored (its measured error kept for planning) has no elements.
+        let stored = l.elements.count > 0;
+        if stored && (l.elements.count < cells || l.elements.count > cells.saturating_mul(l.lobes_max as u64)) {
             return Err(invalid(
                 path,
                 sec,
                 &field("grid"),
-                format!("{}x{} grid does not match {} elements", l.grid[0], l.grid[1], l.elements.count),
+                format!(
+                    "{}x{} cells of 1 to {} lobes do not hold {} elements",
+                    l.grid[0], l.grid[1], l.lobes_max, l.elements.count
+                ),
             ));
+        }
+        if l.level == 0 && l.lobes_max != 1 {
+            return Err(invalid(path, sec, &field("lobes_max"), format!("{} at level 0 (one element per cell)", l.lobes_max)));
+        }
+        for (name, e) in [("error_p50", l.error_p50), ("error_p95", l.error_p95)] {
+            if !(e.is_finite() && (0.0..=2.0).contains(&e)) {
+                return Err(invalid(path, sec, &field(name), format!("{e} is not a relative L1 distance in [0, 2]")));
+            }
+        }
+        if l.error_p50 > l.error_p95 {
+            return Err(invalid(path, sec, &field("error_p50"), format!("{} exceeds error_p95 {}", l.error_p50, l.error_p95)));
         }
         if (l.elements.count == 0) != (l.nodes.count == 0) {
             return Err(invalid(
@@ -125,6 +145,9 @@ fn validate_metadata(path: &Path, meta: &Metadata, n_elements: u64, n_nodes: u64
     }
     Ok(())
 }
+
+/// Most lobes a cell of a coarse level may hold.
+pub const MAX_LOBES: u32 = 64;
 
 fn box_ok(n: &Node) -> bool {
     let b = [n.u_min, n.u_max, n.s_min, n.s_max];

@@ -238,7 +238,18 @@ fn an_unknown_major_version_names_both_versions() {
     put(&mut bytes, 8, &7u16.to_le_bytes());
     put(&mut bytes, 10, &3u16.to_le_bytes());
     let err = Mixture::from_bytes("future.pnd", &bytes, &OpenOptions::default()).unwrap_err().to_string();
-    assert!(err.contains("7.3") && err.contains("1.x") && err.contains("future.pnd"), "{err}");
+    assert!(err.contains("7.3") && err.contains("2.x") && err.contains("future.pnd"), "{err}");
+}
+
+#[test]
+fn a_format_1_file_is_refused_with_a_re_bake_message() {
+    // Format 1 held one moment-matched Gaussian per coarse cell and no measured errors.
+    let mut bytes = valid_file(None);
+    put(&mut bytes, 8, &1u16.to_le_bytes());
+    put(&mut bytes, 10, &0u16.to_le_bytes());
+    let err = Mixture::from_bytes("old.pnd", &bytes, &OpenOptions::default()).unwrap_err().to_string();
+    assert!(err.contains("old.pnd") && err.contains("1.0") && err.contains("re-bake"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
 }
 
 #[test]
@@ -248,12 +259,12 @@ fn a_newer_minor_version_with_an_unknown_section_kind_is_accepted() {
     let p = dir.path().join("v.pnd");
     write_mixture(&p, &meta, &el, &nodes, &WriteOptions::default()).unwrap();
     let mut bytes = std::fs::read(&p).unwrap();
-    // Declared as version 1.1 the file still opens. Relabelling the nodes section with an unknown
-    // kind then makes a 1.1 file skip it (so nodes are missing) and a 1.0 file reject the kind.
+    // Declared as version 2.1 the file still opens. Relabelling the nodes section with an unknown
+    // kind then makes a 2.1 file skip it (so nodes are missing) and a 2.0 file reject the kind.
     put(&mut bytes, 10, &1u16.to_le_bytes());
     fix_checksums(&mut bytes);
     let m = Mixture::from_bytes("minor.pnd", &bytes, &OpenOptions::default()).unwrap();
-    assert_eq!(m.version(), (1, 1));
+    assert_eq!(m.version(), (2, 1));
     put(&mut bytes, 64 + 96, &99u32.to_le_bytes());
     fix_checksums(&mut bytes);
     let err = Mixture::from_bytes("minor.pnd", &bytes, &OpenOptions::default()).unwrap_err().to_string();

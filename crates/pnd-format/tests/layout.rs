@@ -49,14 +49,14 @@ fn the_tiny_file_has_the_documented_header_table_and_section_offsets() {
     head[32..40].fill(0);
     assert_eq!(u64::from_le_bytes(bytes[32..40].try_into().unwrap()), xxhash_rust::xxh3::xxh3_64(&head));
     let offsets: Vec<(u32, u64)> = common::entries(&bytes).iter().map(|e| (e.kind, e.offset)).collect();
-    assert_eq!(offsets, [(1, 256), (2, 320), (3, 384)]);
+    assert_eq!(offsets, [(1, 256), (2, 384), (3, 448)]);
     for e in common::entries(&bytes) {
         let stored = &bytes[e.offset as usize..(e.offset + e.stored_len) as usize];
         assert_eq!(e.checksum, xxhash_rust::xxh3::xxh3_64(stored));
     }
     let (meta, el, _) = common::tiny();
-    assert_eq!(&bytes[256..318], &postcard::to_stdvec(&meta).unwrap()[..]);
-    assert_eq!(&bytes[320..372], bytemuck::bytes_of(&el[0]));
-    assert_eq!(f32::from_le_bytes(bytes[368..372].try_into().unwrap()), el[0].c);
+    assert_eq!(&bytes[256..327], &postcard::to_stdvec(&meta).unwrap()[..]);
+    assert_eq!(&bytes[384..436], bytemuck::bytes_of(&el[0]));
+    assert_eq!(f32::from_le_bytes(bytes[432..436].try_into().unwrap()), el[0].c);
     assert!((el[0].weight() - 1.0).abs() < 1e-6);
 }

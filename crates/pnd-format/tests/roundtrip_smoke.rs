@@ -19,6 +19,9 @@ fn tiny() -> (Metadata, Vec<Element>, Vec<Node>) {
             elements: IndexRange { first: 0, count: 2 },
             nodes: IndexRange { first: 0, count: 1 },
             depth: 1,
+            lobes_max: 1,
+            error_p50: 0.0,
+            error_p95: 0.0,
         }],
     };
     (meta, vec![e, e2], vec![n])

@@ -24,11 +24,24 @@ pub enum LevelChoice {
     Auto,
     /// This absolute level index.
     Forced(u32),
-    /// The level of [`LevelChoice::Auto`], or the coarsest finer level whose
-    /// [excess blur](crate::LevelRef::excess_blur) is at most this many σr (level 0, whose blur
-    /// is 0, when none is). Trades elements per query for accuracy on maps whose 2×2 blocks hold
-    /// normals a single Gaussian cannot (grooves, flakes); docs/algorithms.md §4.5.
-    AutoMaxBlur(f32),
+}
+
+/// Default `QueryOptions::max_error`: the automatic rule reads no level whose measured
+/// error (the median over blocks of 4×4 cells, [`pnd_format::LevelInfo::error_p50`]) exceeds
+/// this; chosen by measurement (docs/algorithms.md §4.5).
+pub const DEFAULT_MAX_ERROR: f32 = 0.1;
+
+/// The automatic choice over `levels` (finest first, each `(spacing, error_p50)`): the coarsest
+/// level whose spacing is within [`spacing_limit`], or a finer one while its measured error
+/// exceeds `max_error` (the finest when every level does). Returns the index into `levels`.
+pub fn choose_level(sigma_min: f32, level_bias: f32, max_error: f32, levels: &[(f32, f32)]) -> usize {
+    let limit = spacing_limit(sigma_min, level_bias);
+    let mut k = coarsest_within(limit, levels.iter().map(|l| l.0)).unwrap_or(0);
+    // A NaN tolerance counts as no tolerance (coarsest by spacing).
+    while k > 0 && levels[k].1 > max_error {
+        k -= 1;
+    }
+    k
 }
 
 /// The largest element spacing (level-0 texels) the automatic rule reads for a footprint whose
@@ -49,8 +62,17 @@ pub fn coarsest_within(limit: f32, spacings: impl IntoIterator<Item = f32>) -> O
 
 /// The absolute level the automatic rule reads for a footprint of smaller standard deviation
 /// `sigma_min` texels with `level_bias`, on a mixture of level-0 step `step` texels that holds
-/// every level (0 to 31): what a renderer bakes to serve that footprint.
+/// every level (0 to 31) with no measured error: the coarsest level a renderer must bake to
+/// serve that footprint before it knows the levels' errors.
 pub fn level_for_footprint(sigma_min: f32, step: f32, level_bias: f32) -> u32 {
     let limit = spacing_limit(sigma_min, level_bias);
     coarsest_within(limit, (0..32).map(|k| level_spacing(step, k))).unwrap_or(0) as u32
+}
+
+/// The absolute level the automatic rule (with errors) reads for that footprint among the levels
+/// a bake recorded, stored or not (`LevelInfo` entries with no elements still carry their
+/// measured error): what a renderer must store once it knows the errors.
+pub fn level_for_footprint_among(sigma_min: f32, level_bias: f32, max_error: f32, levels: &[pnd_format::LevelInfo]) -> u32 {
+    let v: Vec<(f32, f32)> = levels.iter().map(|l| (l.spacing, l.error_p50)).collect();
+    levels.get(choose_level(sigma_min, level_bias, max_error, &v)).map_or(0, |l| l.level)
 }

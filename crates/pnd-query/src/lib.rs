@@ -42,7 +42,10 @@ mod view;
 pub use candidates::FootprintNdf;
 pub use distribution::FootprintPndf;
 pub use footprint::Footprint;
-pub use level::{LEVEL_C, LOWER_BOUND, LevelChoice, coarsest_within, level_for_footprint, spacing_limit};
+pub use level::{
+    DEFAULT_MAX_ERROR, LEVEL_C, LOWER_BOUND, LevelChoice, choose_level, coarsest_within, level_for_footprint,
+    level_for_footprint_among, spacing_limit,
+};
 pub use query::{Query, QueryOptions, QueryStats};
 pub use view::{LevelRef, MAX_DEPTH, MixtureView, QueryError};
 

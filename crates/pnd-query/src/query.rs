@@ -5,7 +5,7 @@ use pnd_format::{Element, Sym2, WrapMode};
 
 use crate::contribution::{FootprintParams, R_U, posterior};
 use crate::footprint::Footprint;
-use crate::level::{LOWER_BOUND, LevelChoice, coarsest_within, spacing_limit};
+use crate::level::{DEFAULT_MAX_ERROR, LOWER_BOUND, LevelChoice, choose_level};
 use crate::view::{LevelRef, MAX_DEPTH, MixtureView, QNode, QueryError};
 
 /// Options of a query.
@@ -14,11 +14,14 @@ pub struct QueryOptions {
     pub level: LevelChoice,
     /// Octaves added to the automatic choice (positive = coarser, cheaper).
     pub level_bias: f32,
+    /// The automatic choice reads no level whose measured error exceeds this (a finer one
+    /// instead); [`DEFAULT_MAX_ERROR`] by default, infinite to choose by spacing alone.
+    pub max_error: f32,
 }
 
 impl Default for QueryOptions {
     fn default() -> Self {
-        QueryOptions { level: LevelChoice::Auto, level_bias: 0.0 }
+        QueryOptions { level: LevelChoice::Auto, level_bias: 0.0, max_error: DEFAULT_MAX_ERROR }
     }
 }
 
@@ -29,6 +32,9 @@ pub struct QueryStats {
     pub elements_evaluated: u64,
     /// BVH nodes whose boxes were tested.
     pub nodes_visited: u64,
+    /// Of the elements evaluated by a candidate list (`FootprintNdf::eval_with_stats`),
+    /// those inside their truncation radius (the ones that contributed).
+    pub elements_contributing: u64,
 }
 
 /// A footprint resolved against one level: the matched `eval`, `pdf`, `sample` and
@@ -61,17 +67,9 @@ impl<'a> MixtureView<'a> {
         let tex = Sym2::from_array(footprint.cov).uv_to_texels(w, h);
         let level = match options.level {
             LevelChoice::Forced(k) => self.levels.iter().find(|l| l.level == k).ok_or(QueryError::NoSuchLevel(k))?,
-            LevelChoice::Auto | LevelChoice::AutoMaxBlur(_) => {
+            LevelChoice::Auto => {
                 let sigma_min = tex.eigenvalues().0.max(0.0).sqrt();
-                let limit = spacing_limit(sigma_min, options.level_bias);
-                let auto = coarsest_within(limit, self.levels.iter().map(|l| l.spacing)).unwrap_or(0);
-                let pick = match options.level {
-                    LevelChoice::AutoMaxBlur(k) => {
-                        let max_blur = k as f64 * self.sigma_r2.sqrt();
-                        self.levels[..=auto].iter().rposition(|l| l.excess_blur(self.sigma_r2) <= max_blur).unwrap_or(0)
-                    }
-                    _ => auto,
-                };
+                let pick = choose_level(sigma_min, options.level_bias, options.max_error, &self.level_table);
                 &self.levels[pick]
             }
         };

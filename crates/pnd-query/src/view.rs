@@ -122,14 +122,34 @@ pub struct LevelRef<'a> {
     cond_var: f64,
     /// Smallest conditional s-variance `1/τ` of the level's elements.
     min_var: f64,
+    /// The level's measured error against level 0 ([`pnd_format::LevelInfo::error_p50`] and
+    /// `error_p95`; 0 when not known, e.g. for levels built in memory).
+    pub error_p50: f32,
+    pub error_p95: f32,
 }
 
 impl<'a> LevelRef<'a> {
+    /// This level with the measured errors of `info`.
+    pub fn with_errors(mut self, info: &pnd_format::LevelInfo) -> Self {
+        self.error_p50 = info.error_p50;
+        self.error_p95 = info.error_p95;
+        self
+    }
+
     /// Validates the topology (children after their parent, leaf ranges inside the slice, depth at
     /// most [`MAX_DEPTH`], elements well formed) and refits every box bottom-up.
     pub fn new(level: u32, spacing: f32, elements: &'a [Element], nodes: &[Node]) -> Result<Self, QueryError> {
         let (nodes, cond_var, min_var) = Self::refit(level, spacing, elements, nodes)?;
-        Ok(LevelRef { level, spacing, elements: Elements::Borrowed(elements), nodes, cond_var, min_var })
+        Ok(LevelRef {
+            level,
+            spacing,
+            elements: Elements::Borrowed(elements),
+            nodes,
+            cond_var,
+            min_var,
+            error_p50: 0.0,
+            error_p95: 0.0,
+        })
     }
 
     /// [`LevelRef::new`] over elements `range` of `mixture`, which the level keeps alive.
@@ -145,7 +165,16 @@ impl<'a> LevelRef<'a> {
             reason: format!("elements {}..{} beyond the {} stored", range.start, range.end, mixture.elements().len()),
         })?;
         let (nodes, cond_var, min_var) = Self::refit(level, spacing, elements, nodes)?;
-        Ok(LevelRef { level, spacing, elements: Elements::Shared { mixture, range }, nodes, cond_var, min_var })
+        Ok(LevelRef {
+            level,
+            spacing,
+            elements: Elements::Shared { mixture, range },
+            nodes,
+            cond_var,
+            min_var,
+            error_p50: 0.0,
+            error_p95: 0.0,
+        })
     }
 
     /// The checks of [`LevelRef::new`] and the refit nodes, with the level's mean and smallest
@@ -253,6 +282,8 @@ pub struct MixtureView<'a> {
     /// Intrinsic roughness σr² of the mixture: the smallest conditional s-variance of any element
     /// (level-0 elements all have exactly σr²; merged ones never less).
     pub(crate) sigma_r2: f64,
+    /// `(spacing, error_p50)` per level, for the automatic level choice.
+    pub(crate) level_table: Vec<(f32, f32)>,
 }
 
 impl<'a> MixtureView<'a> {
@@ -261,7 +292,7 @@ impl<'a> MixtureView<'a> {
         let levels = m
             .level_views()
             .filter(|l| !l.elements.is_empty())
-            .map(|l| LevelRef::new(l.info.level, l.info.spacing, l.elements, l.nodes))
+            .map(|l| LevelRef::new(l.info.level, l.info.spacing, l.elements, l.nodes).map(|r| r.with_errors(l.info)))
             .collect::<Result<Vec<_>, _>>()?;
         Self::from_levels(m.metadata(), levels)
     }
@@ -283,7 +314,7 @@ impl<'a> MixtureView<'a> {
                 .ok_or_else(|| QueryError::BadLevel { level: info.level, reason: "element range out of bounds".into() })?;
             let nr = range(info.nodes, nodes.len())
                 .ok_or_else(|| QueryError::BadLevel { level: info.level, reason: "node range out of bounds".into() })?;
-            levels.push(LevelRef::new(info.level, info.spacing, &elements[er], &nodes[nr])?);
+            levels.push(LevelRef::new(info.level, info.spacing, &elements[er], &nodes[nr])?.with_errors(info));
         }
         Self::from_levels(metadata, levels)
     }
@@ -300,7 +331,8 @@ impl<'a> MixtureView<'a> {
             return Err(QueryError::BadMetadata("levels are not in increasing order".into()));
         }
         let sigma_r2 = levels.iter().map(|l| l.min_var).fold(f64::INFINITY, f64::min);
-        Ok(MixtureView { levels, width, height, wrap, sigma_r2 })
+        let level_table = levels.iter().map(|l| (l.spacing, l.error_p50)).collect();
+        Ok(MixtureView { levels, width, height, wrap, sigma_r2, level_table })
     }
 
     /// A view that keeps `mixture` alive itself, so it can be stored and shared (`'static`): the
@@ -310,7 +342,7 @@ impl<'a> MixtureView<'a> {
         for l in mixture.level_views().filter(|l| !l.elements.is_empty()) {
             let first = l.info.elements.first as usize;
             let range = first..first + l.elements.len();
-            levels.push(LevelRef::shared(l.info.level, l.info.spacing, Arc::clone(&mixture), range, l.nodes)?);
+            levels.push(LevelRef::shared(l.info.level, l.info.spacing, Arc::clone(&mixture), range, l.nodes)?.with_errors(l.info));
         }
         MixtureView::from_levels(mixture.metadata(), levels)
     }

@@ -140,31 +140,29 @@ fn auto_level_elements_per_query_grow_at_most_4x_from_1_to_16_texels() {
 }
 
 #[test]
-fn blur_limited_auto_level_cuts_scratches_error_and_leaves_bumps_unchanged() {
-    // Scratches merge two-sided groove normals into one Gaussian: levels 1–4 at step 0.5 add an
-    // excess blur of 1.1, 2.0, 4.0, 5.3 σr. AutoMaxBlur(2) steps down to level 1 at σ = 8,
-    // where plain Auto reads level 3 (measured 0.059 against 0.217). Bumps' levels 1–2 add at
-    // most 0.3 σr, so the rule reads the same level as Auto there.
+fn multi_lobe_levels_keep_a_grooved_map_accurate_where_single_lobe_levels_fail() {
+    // Scratches: a single moment-matched Gaussian per coarse cell merges a groove's two walls
+    // into one lobe between them. At σ = 8 texels the automatic rule reads level 3 (step 0.5,
+    // spacing 4); with multi-lobe cells it stays near level 0's own error against brute force.
     let (r, n, sigma_r) = (0.6f32, 120usize, 0.02f32);
     let (sigma, c) = (8.0f32, [0.02f32, 0.5f32]);
     let fp = Footprint::isotropic_texels(Vec2::from(c), sigma, W, W);
-    let blur = QueryOptions { level: LevelChoice::AutoMaxBlur(2.0), ..Default::default() };
     let m = map(Kind::Scratches);
-    let b = baked(&m, sigma_r, 0.5);
-    let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
-    assert!((v.sigma_r() - sigma_r as f64).abs() < 1e-6, "σr {}", v.sigma_r());
     let reference = brute_force(&m, W, c, sigma, sigma_r, r, n);
-    let auto = v.query(&fp, &QueryOptions::default()).expect("q").level();
-    let limited = v.query(&fp, &blur).expect("q").level();
-    let (ea, el) = (l1_error(&v, auto, &reference, c, sigma, r, n), l1_error(&v, limited, &reference, c, sigma, r, n));
-    println!("scratches σ = 8: auto level {auto} error {ea:.3}; blur ≤ 2σr level {limited} error {el:.3}");
-    assert!(limited < auto, "levels {limited} vs {auto}");
-    assert!(el < 0.10 && el < 0.5 * ea, "errors {el:.3} vs {ea:.3}");
-    let m = map(Kind::Bumps);
-    let b = baked(&m, sigma_r, 1.0);
-    let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
-    let auto = v.query(&fp, &QueryOptions::default()).expect("q").level();
-    assert_eq!(v.query(&fp, &blur).expect("q").level(), auto);
+    let by_spacing = QueryOptions { max_error: f32::INFINITY, ..QueryOptions::default() };
+    let mut err = Vec::new();
+    for lobes in [1u32, pnd_bake::DEFAULT_MAX_LOBES] {
+        let params = BakeParams { sigma_r, step: 0.5, max_lobes: lobes, ..BakeParams::default() };
+        let b = bake(&m, "gen.png", 0, &params, &NoProgress).expect("bake");
+        let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
+        let level = v.query(&fp, &by_spacing).expect("q").level();
+        assert_eq!(level, 3);
+        err.push((l1_error(&v, level, &reference, c, sigma, r, n), l1_error(&v, 0, &reference, c, sigma, r, n)));
+    }
+    let ((single, _), (multi, level0)) = (err[0], err[1]);
+    println!("scratches σ = 8, level 3: single lobe {single:.3}, multi-lobe {multi:.3}, level 0 {level0:.3}");
+    assert!(multi < 0.10 && multi < 1.5 * level0.max(0.05), "multi-lobe error {multi:.3} (level 0 {level0:.3})");
+    assert!(single > 2.0 * multi, "single-lobe {single:.3} vs multi-lobe {multi:.3}");
 }
 
 #[test]
@@ -185,7 +183,8 @@ fn the_exported_level_rule_is_the_level_the_query_reads() {
             let sigma = if i % 4 == 0 { step * 2.0f32.powi(i / 8) * pnd_query::LEVEL_C } else { 0.05 * 1.06f32.powi(i) };
             for bias in [-1.0f32, 0.0, 0.5, 1.0] {
                 let fp = Footprint::isotropic_texels(Vec2::new(0.3, 0.6), sigma, BW, BW);
-                let opts = QueryOptions { level_bias: bias, ..QueryOptions::default() };
+                // By spacing alone (no error bound): the rule a renderer bakes for.
+                let opts = QueryOptions { level_bias: bias, max_error: f32::INFINITY, ..QueryOptions::default() };
                 let read = v.query(&fp, &opts).expect("query").level();
                 // The footprint's smaller standard deviation as the query computes it.
                 let tex = pnd_format::Sym2::from_array(fp.cov).uv_to_texels(BW as f32, BW as f32);

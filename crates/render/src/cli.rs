@@ -94,6 +94,14 @@ pub fn parse_step(s: &str) -> Result<f32, BadValue> {
     }
 }
 
+/// `--pndf-max-error`: a relative L1 distance ≥ 0, or `inf`.
+pub fn parse_max_error(s: &str) -> Result<f32, BadValue> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v >= 0.0 && !v.is_nan() => Ok(v),
+        _ => Err(BadValue { expected: "a relative L1 error ≥ 0 (or inf)", got: s.to_string() }),
+    }
+}
+
 /// Options of the render command.
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
@@ -178,6 +186,12 @@ pub struct RenderArgs {
     /// glints under large footprints; 0 = pnd-query's rule).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub pndf_level_bias: f32,
+    /// The P-NDF level choice reads no level whose measured error (the median relative L1
+    /// distance of its 4×4-cell blocks' normal distributions from level 0's, shown by
+    /// `pnd-build inspect`) exceeds this; finer levels are baked where needed. `inf` chooses by
+    /// footprint size alone.
+    #[arg(long, default_value_t = pnd_query::DEFAULT_MAX_ERROR, value_parser = parse_max_error)]
+    pub pndf_max_error: f32,
     /// Gather the P-NDF's candidate list at every camera sample instead of once per pixel (the
     /// camera samples of a pixel share the pixel's footprint, so by default they share its list;
     /// this flag is for comparison and costs one BVH traversal per sample).
@@ -240,6 +254,7 @@ impl RenderArgs {
                 ndf: self.ndf,
                 shading_normal: self.shading_normal,
                 level_bias: self.pndf_level_bias,
+                max_error: self.pndf_max_error,
                 pixel_reuse: !self.no_pndf_pixel_reuse,
             },
         }

@@ -56,6 +56,9 @@ pub struct GlintSettings {
     /// Octaves added to pnd-query's level choice for P-NDF queries (`--pndf-level-bias`;
     /// positive = coarser levels, fewer elements per query).
     pub level_bias: f32,
+    /// The automatic level choice reads no level whose measured error exceeds this
+    /// (`--pndf-max-error`; pnd-query's `QueryOptions::max_error`).
+    pub max_error: f32,
     /// The camera samples of a pixel share one P-NDF candidate list when their footprints match
     /// (`--no-pndf-pixel-reuse` turns it off).
     pub pixel_reuse: bool,
@@ -63,7 +66,13 @@ pub struct GlintSettings {
 
 impl Default for GlintSettings {
     fn default() -> Self {
-        GlintSettings { ndf: NdfMethod::Pndf, shading_normal: ShadingNormal::Geometric, level_bias: 0.0, pixel_reuse: true }
+        GlintSettings {
+            ndf: NdfMethod::Pndf,
+            shading_normal: ShadingNormal::Geometric,
+            level_bias: 0.0,
+            max_error: pnd_query::DEFAULT_MAX_ERROR,
+            pixel_reuse: true,
+        }
     }
 }
 

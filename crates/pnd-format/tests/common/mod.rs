@@ -115,6 +115,9 @@ pub fn random_mixture(seed: u64, level_sizes: &[usize], leaf: usize) -> (Metadat
             elements: IndexRange { first: elements.len() as u64, count: count as u64 },
             nodes: IndexRange { first: nodes.len() as u64, count: tree.len() as u64 },
             depth,
+            lobes_max: 1,
+            error_p50: 0.0,
+            error_p95: 0.0,
         });
         elements.extend(level);
         nodes.extend(tree);
@@ -144,6 +147,9 @@ pub fn tiny() -> (Metadata, Vec<Element>, Vec<Node>) {
         elements: IndexRange { first: 0, count: 1 },
         nodes: IndexRange { first: 0, count: 1 },
         depth: 1,
+        lobes_max: 1,
+        error_p50: 0.0,
+        error_p95: 0.0,
     };
     let meta = Metadata {
         source: SourceInfo { name: "tiny.png".into(), hash: 0x0123_4567_89ab_cdef, width: 1, height: 1 },

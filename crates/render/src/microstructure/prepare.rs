@@ -122,9 +122,24 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
     keys.sort_unstable();
     for k in keys {
         let Some((path, normals, hash, uv)) = loaded.remove(&k) else { continue };
-        // The finest level pnd-query reads for the smallest footprint the camera sees.
-        let finest = sizes.get(&k).map_or(0, |&(lo, _)| pnd_query::level_for_footprint(lo, opts.step, bias));
-        let resolved = pnd_bake::cache::resolve(&path, &normals, hash, finest, opts)?;
+        // The finest level pnd-query reads for the smallest footprint the camera sees: by spacing
+        // first; once a bake has measured the levels' errors, finer where a level's error
+        // exceeds the tolerance (then the finer levels are baked too).
+        let lo = sizes.get(&k).map(|&(lo, _)| lo);
+        let finest = lo.map_or(0, |lo| pnd_query::level_for_footprint(lo, opts.step, bias));
+        let mut resolved = pnd_bake::cache::resolve(&path, &normals, hash, finest, opts)?;
+        if let Some(lo) = lo {
+            let need = pnd_query::level_for_footprint_among(lo, bias, settings.glints.max_error, &resolved.mixture.metadata().levels);
+            let have = resolved.source.levels.first().copied().unwrap_or(0);
+            if need < have {
+                notes.extend(resolved.skipped.iter().map(|s| s.to_string()));
+                notes.push(format!(
+                    "material {:?}: level {finest} exceeds the error tolerance {} for the smallest footprint; using level {need}",
+                    scene.materials[k as usize].name, settings.glints.max_error
+                ));
+                resolved = pnd_bake::cache::resolve(&path, &normals, hash, need, opts)?;
+            }
+        }
         notes.extend(resolved.skipped.iter().map(|s| s.to_string()));
         let source = resolved.source;
         let sigma_r = resolved.mixture.metadata().sigma_r;
