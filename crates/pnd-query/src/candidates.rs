@@ -32,6 +32,8 @@ const TWO_PI: f32 = core::f32::consts::TAU;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Term {
     mean: [f32; 2],
+    /// [`Posterior::shift`].
+    shift: [f32; 2],
     /// `Σ_s⁻¹` as (xx, xy, yy), zero when `Σ_s` is not positive definite.
     inv: [f32; 3],
     /// `W / (2π KAPPA √det Σ_s)`, zero when `Σ_s` is not positive definite (as
@@ -115,10 +117,45 @@ impl FootprintNdf {
         sum
     }
 
-    /// [`FootprintNdf::eval`] counting one evaluated element per term in `stats`.
+    /// [`FootprintNdf::eval`] counting the terms read (every term of the list) and those inside
+    /// their truncation radius at `s` (the ones that contribute) in `stats`.
     pub fn eval_with_stats(&self, s: Vec2, stats: &mut QueryStats) -> f32 {
         stats.elements_evaluated += self.terms.len() as u64;
-        self.eval(s)
+        let mut sum = 0.0f32;
+        if s.is_finite() {
+            for t in &self.terms {
+                let dx = s.x - t.mean[0];
+                let dy = s.y - t.mean[1];
+                let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
+                if q <= S_TEST {
+                    sum += t.norm * (-0.5 * q).exp();
+                    stats.elements_contributing += 1;
+                }
+            }
+        }
+        sum
+    }
+
+    /// `D_P` for a half vector that varies over the footprint, `s(u) = s + H (u − u_p)` with `H`
+    /// row-major (projected normal per UV unit), to first order in `H`: each element's integral
+    /// `∫ Gp(u) G_i(u, s + H(u − u_p)) du` is `W_i N(s; μ_i + H P M⁻¹ e_i, σr² I + (J − H) Σ_u (J − H)ᵀ)`
+    /// (docs/algorithms.md §5), whose covariance is taken as `Σ_s,i` (the `H` terms in it are
+    /// smaller than σr wherever `|H| σh ≪ σr`, i.e. for elements much smaller than the
+    /// footprint). With `H = 0` this is [`FootprintNdf::eval`].
+    pub fn eval_with_gradient(&self, s: Vec2, h: [f32; 4]) -> f32 {
+        if !s.is_finite() {
+            return 0.0;
+        }
+        let mut sum = 0.0f32;
+        for t in &self.terms {
+            let dx = s.x - (t.mean[0] + h[0] * t.shift[0] + h[1] * t.shift[1]);
+            let dy = s.y - (t.mean[1] + h[2] * t.shift[0] + h[3] * t.shift[1]);
+            let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
+            if q <= S_TEST {
+                sum += t.norm * (-0.5 * q).exp();
+            }
+        }
+        sum
     }
 
     /// The density of [`FootprintNdf::sample`]: `eval(s) / Z`.
@@ -137,7 +174,7 @@ impl FootprintNdf {
         // The first term whose running sum exceeds the target, or the last one (rounding).
         let i = self.picks.partition_point(|p| p.prefix <= target).min(self.picks.len().checked_sub(1)?);
         let t = &self.terms[i];
-        let post = Posterior { weight: 0.0, mean: t.mean, cov: self.picks[i].cov };
+        let post = Posterior { weight: 0.0, mean: t.mean, shift: [0.0; 2], cov: self.picks[i].cov };
         let s = post.sample(u2, u3);
         let s = Vec2::new(s[0], s[1]);
         if s.is_nan() || s.length_squared() >= 1.0 {
@@ -170,7 +207,7 @@ impl<'v, 'a> Query<'v, 'a> {
             let det = c.det();
             let (inv, norm) =
                 if det > 0.0 { (c.inverse().to_array(), post.weight / (TWO_PI * KAPPA * det.sqrt())) } else { ([0.0; 3], 0.0) };
-            out.terms.push(Term { mean: post.mean, inv, norm });
+            out.terms.push(Term { mean: post.mean, shift: post.shift, inv, norm });
             out.picks.push(Pick { prefix: z, cov: post.cov });
         });
         out.z = z;

@@ -38,6 +38,11 @@ const FOUR_PI2: f32 = 4.0 * core::f32::consts::PI * core::f32::consts::PI;
 pub struct Posterior {
     pub weight: f32,
     pub mean: [f32; 2],
+    /// `P M⁻¹ e`: the element's offset from the footprint centre as the footprint weighs it.
+    /// When the half vector varies over the footprint as `s_c + H (u − u_p)`, the element's
+    /// conditional mean moves by `H · shift` (see `FootprintNdf::eval_with_gradient`); zero in
+    /// the whole-period limit.
+    pub shift: [f32; 2],
     /// Σ_s as (xx, xy, yy).
     pub cov: [f32; 3],
 }
@@ -59,8 +64,8 @@ pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
     let (h, inv) = e.sigma_h_and_inv_det();
     let (hxx, hxy, hyy) = (h.xx, h.xy, h.yy);
     let w = FOUR_PI2 * e.c * inv.sqrt() / e.s_prec;
-    let (weight, kex, key, uxx, uxy, uyy) = if f.whole_period {
-        (w, 0.0, 0.0, hxx, hxy, hyy)
+    let (weight, kex, key, uxx, uxy, uyy, shift) = if f.whole_period {
+        (w, 0.0, 0.0, hxx, hxy, hyy, [0.0; 2])
     } else {
         let m = Sym2::from_array(f.cov).add(&h);
         let (mxx, mxy, myy) = (m.xx, m.xy, m.yy);
@@ -82,7 +87,9 @@ pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
         let uxx = hxx - (kxx * hxx + kxy * hxy);
         let uyy = hyy - (kyx * hxy + kyy * hyy);
         let uxy = hxy - 0.5 * ((kxx * hxy + kxy * hyy) + (kyx * hxx + kyy * hxy));
-        (weight, hxx * gx + hxy * gy, hxy * gx + hyy * gy, uxx, uxy, uyy)
+        // P M⁻¹ e = P g.
+        let shift = [f.cov[0] * gx + f.cov[1] * gy, f.cov[1] * gx + f.cov[2] * gy];
+        (weight, hxx * gx + hxy * gy, hxy * gx + hyy * gy, uxx, uxy, uyy, shift)
     };
     let j = e.jacobian;
     let sr2 = 1.0 / e.s_prec;
@@ -91,7 +98,7 @@ pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
     let (ax, ay) = (uxx * j[0] + uxy * j[1], uxy * j[0] + uyy * j[1]);
     let (bx, by) = (uxx * j[2] + uxy * j[3], uxy * j[2] + uyy * j[3]);
     let cov = [sr2 + j[0] * ax + j[1] * ay, j[2] * ax + j[3] * ay, sr2 + j[2] * bx + j[3] * by];
-    Some(Posterior { weight, mean, cov })
+    Some(Posterior { weight, mean, shift, cov })
 }
 
 impl Posterior {

@@ -265,6 +265,7 @@ impl Accel {
             dndu,
             dndv,
             wo: -ray.direction,
+            origin: ray.origin,
             dpdx: Vec3::ZERO,
             dpdy: Vec3::ZERO,
             duvdx: Vec2::ZERO,

@@ -91,6 +91,8 @@ pub struct SurfaceInteraction {
     pub dndv: Vec3,
     /// Direction towards the ray's origin (−ray direction).
     pub wo: Vec3,
+    /// The ray's origin (the camera, or the previous vertex of the path).
+    pub origin: Vec3,
     /// Surface footprint of a one-pixel offset in x and in y, and its texture-space image.
     /// All zero when `has_differentials` is false.
     pub dpdx: Vec3,
@@ -132,6 +134,7 @@ impl SurfaceInteraction {
             dndu: Vec3::ZERO,
             dndv: Vec3::ZERO,
             wo: Vec3::Z,
+            origin: Vec3::Z,
             dpdx: Vec3::ZERO,
             dpdy: Vec3::ZERO,
             duvdx: Vec2::new(0.01, 0.0),

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use crate::bsdf::{LobeKind, ShadingContext};
 use crate::film::Film;
 use crate::frame::FrameScene;
-use crate::geometry::{Ray, offset_origin, power_heuristic};
+use crate::geometry::{Ray, SurfaceInteraction, offset_origin, power_heuristic};
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
 use crate::sampler::{SampleStream, pixel_offset};
 use crate::settings::{RenderSettings, Strategy};
@@ -52,6 +52,9 @@ struct Counters {
     nonfinite: u64,
     /// What the materials keep for the current pixel, and their counts so far.
     scratch: PixelScratch,
+    /// The current pixel's centre ray and what it hits, traced when a camera sample first meets
+    /// a material that integrates the pixel footprint (`None` until then, `Some(None)` on a miss).
+    centre: Option<Option<(SurfaceInteraction, Ray)>>,
 }
 
 /// The path tracer over a posed scene and its materials.
@@ -87,7 +90,7 @@ impl<'a> Integrator<'a> {
 
     /// Radiance arriving along the camera ray `ray` (one path sample), whose film position is
     /// `film_offset` pixels from its pixel's centre.
-    fn li(&self, mut ray: Ray, film_offset: Vec2, stream: &mut SampleStream, c: &mut Counters) -> Vec3 {
+    fn li(&self, mut ray: Ray, film_offset: Vec2, pixel: (u32, u32), stream: &mut SampleStream, c: &mut Counters) -> Vec3 {
         let strategy = self.settings.strategy;
         let lights = &self.scene.lights;
         let env_index = lights.spheres.len();
@@ -129,14 +132,31 @@ impl<'a> Integrator<'a> {
                 break;
             }
             let Some(hit) = hit else { break };
-            let si = self.scene.accel.interaction(&self.scene.meshes, &ray, &hit);
+            let mut si = self.scene.accel.interaction(&self.scene.meshes, &ray, &hit);
             if depth == self.max_depth() {
                 break;
             }
             let material: &SurfaceMaterial = self.materials.get(si.material);
             // The camera vertex knows its sample's offset from the pixel centre; later vertices
-            // do not.
-            let film = (depth == 0).then_some(film_offset);
+            // do not. A material that integrates the pixel footprint is shaded at the pixel
+            // centre's interaction when this sample hits the same mesh with it: the footprint,
+            // the viewing and the lighting directions are then the pixel's, and only the light
+            // and BSDF samples differ between the pixel's camera samples.
+            let mut film = (depth == 0).then_some(film_offset);
+            if depth == 0 && material.integrates_pixel_footprint(self.settings) {
+                let centre = c.centre.get_or_insert_with(|| {
+                    let rc = self.scene.camera.generate_ray(Vec2::new(pixel.0 as f32 + 0.5, pixel.1 as f32 + 0.5));
+                    self.scene.accel.intersect(&rc, f32::INFINITY).map(|h| (self.scene.accel.interaction(&self.scene.meshes, &rc, &h), rc))
+                });
+                if let Some((sc, rc)) = centre
+                    && sc.mesh == si.mesh
+                    && sc.material == si.material
+                {
+                    si = sc.clone();
+                    ray = rc.clone();
+                    film = Some(Vec2::ZERO);
+                }
+            }
             let (bsdf, cos_normal) = material.bsdf(&si, self.settings, &self.ctx, film, &mut c.scratch);
             if bsdf.is_black() {
                 break;
@@ -154,7 +174,14 @@ impl<'a> Integrator<'a> {
                 let ls =
                     if i == env_index { Some(lights.sample_environment(u_ls)) } else { lights.spheres[i].sample(si.p, u_ls) };
                 if let Some(ls) = ls {
-                    let f = bsdf.f(wo, ls.wi) * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
+                    // Light from a point of a sphere: a footprint P-NDF follows the half vector
+                    // over its footprint towards that point (docs/glints.md).
+                    let f = if ls.dist.is_finite() {
+                        bsdf.f_from_point(wo, ls.wi, si.p + ls.wi * ls.dist)
+                    } else {
+                        bsdf.f(wo, ls.wi)
+                    };
+                    let f = f * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
                     if f != Vec3::ZERO && ls.pdf > 0.0 {
                         let o = offset_origin(si.p, si.n_geometric, ls.wi);
                         let target = (i != env_index).then_some(i);
@@ -203,12 +230,13 @@ impl<'a> Integrator<'a> {
         let s = self.settings;
         let mut sum = Vec3::ZERO;
         c.scratch.start_pixel();
+        c.centre = None;
         for i in 0..s.spp {
             let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
             let off = s.filter.offset(u);
             let mut stream = SampleStream::new(s.seed, self.scene.frame, (x, y), i);
             let ray = self.scene.camera.generate_ray(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off);
-            let mut li = self.li(ray, off, &mut stream, c);
+            let mut li = self.li(ray, off, (x, y), &mut stream, c);
             if !li.is_finite() {
                 c.nonfinite += 1;
                 li = Vec3::ZERO;
@@ -236,7 +264,7 @@ impl<'a> Integrator<'a> {
         let done: Vec<(u32, u32, Vec<Vec3>)> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
-                let mut c = Counters { rays: 0, nonfinite: 0, scratch: PixelScratch::default() };
+                let mut c = Counters { rays: 0, nonfinite: 0, scratch: PixelScratch::default(), centre: None };
                 let (x0, y0) = (tx * ts, ty * ts);
                 let (x1, y1) = ((x0 + ts).min(w), (y0 + ts).min(h));
                 let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);

@@ -65,6 +65,14 @@ impl PixelScratch {
 }
 
 impl SurfaceMaterial {
+    /// Whether this material integrates the pixel's footprint in closed form at the camera
+    /// vertex (a footprint P-NDF): then every camera sample of a pixel that hits it shades the
+    /// pixel's footprint at the pixel centre's interaction, and the samples differ only in the
+    /// light and BSDF samples they draw (docs/glints.md, "Camera vertices").
+    pub fn integrates_pixel_footprint(&self, settings: &RenderSettings) -> bool {
+        matches!(self, SurfaceMaterial::Microstructure { .. }) && settings.glints.ndf == crate::settings::NdfMethod::Pndf
+    }
+
     /// The BSDF at `si` and, when the material's cosine terms use another normal than the BSDF's
     /// own (a microstructure's mixture normal), that normal. `film_offset` is the camera
     /// sample's offset from its pixel centre at the camera vertex, `None` after a bounce.

@@ -135,6 +135,11 @@ pub struct MicrofacetReflection {
 
 impl MicrofacetReflection {
     pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        self.f_with(wo, wi, None)
+    }
+
+    /// `f` for light from the world point `y` (see [`Ndf::d_from_point`]), or along `wi` alone.
+    pub fn f_with(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> Vec3 {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return Vec3::ZERO;
         }
@@ -142,7 +147,10 @@ impl MicrofacetReflection {
         if h == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        let d = self.ndf.d(h);
+        let d = match y {
+            Some(y) => self.ndf.d_from_point(h, y),
+            None => self.ndf.d(h),
+        };
         let g = self.ndf.g(wo, wi, h);
         let v = d * g / (4.0 * wo.z * wi.z);
         if !v.is_finite() {

@@ -121,6 +121,17 @@ impl Bsdf {
 
     /// f(ωo, ωi) for world-space unit directions.
     pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        self.f_with(wo, wi, None)
+    }
+
+    /// f(ωo, ωi) for light leaving the world point `y` towards the shading point: a footprint
+    /// P-NDF follows the half vector that each part of its footprint sees for `y`
+    /// (docs/glints.md, "Half vector over the footprint"); every other lobe is [`Bsdf::f`].
+    pub fn f_from_point(&self, wo: Vec3, wi: Vec3, y: Vec3) -> Vec3 {
+        self.f_with(wo, wi, Some(y))
+    }
+
+    fn f_with(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> Vec3 {
         let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
         let (oo, oi) = Self::opaque_local(lo, li);
         let mut f = Vec3::ZERO;
@@ -128,7 +139,7 @@ impl Bsdf {
             f += d.f(oo, oi);
         }
         if let Some(s) = &self.specular {
-            f += s.f(oo, oi);
+            f += s.f_with(oo, oi, y);
         }
         f *= 1.0 - self.transparency;
         if let Some(t) = &self.dielectric {

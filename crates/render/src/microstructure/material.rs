@@ -12,7 +12,7 @@ use pnd_query::{Footprint, MixtureView, QueryOptions};
 use super::pixel_cache::PixelNdfCache;
 use crate::bsdf::{Bsdf, ShadingContext};
 use crate::geometry::{Frame, SurfaceInteraction};
-use crate::ndf::{Beckmann, Ndf, NormalMapped, Pndf};
+use crate::ndf::{Beckmann, FootprintGeometry, Ndf, NormalMapped, Pndf};
 use crate::scene::{TextureMap, UvTransform};
 use crate::settings::{GlintSettings, NdfMethod, ShadingNormal};
 use crate::standard::SceneMaterial;
@@ -98,6 +98,32 @@ impl Microstructure {
         Footprint { center, cov: t.texels_to_uv(w, h).to_array() }
     }
 
+    /// The footprint's world geometry at `si` for the half vector's variation over it: the
+    /// footprint's axes are the ray's one-pixel differentials times the pixel filter's σ, but `H`
+    /// is a derivative, so the axes themselves (per pixel) serve; the frames at the offset points
+    /// turn with the shading normal's derivatives (`None` without differentials).
+    fn footprint_geometry(&self, tf: &TextureFrame, si: &SurfaceInteraction) -> Option<FootprintGeometry> {
+        if !si.has_differentials {
+            return None;
+        }
+        let axes = Mat2::from_cols(tf.a * si.duvdx, tf.a * si.duvdy);
+        if !(axes.determinant().abs() > 1e-30) {
+            return None;
+        }
+        let turned = |duv: Vec2| {
+            let n = (tf.frame.n + si.dndu * duv.x + si.dndv * duv.y).normalize_or(tf.frame.n);
+            Frame::from_normal_tangent(n, tf.frame.t)
+        };
+        Some(FootprintGeometry {
+            p: si.p,
+            eye: si.origin,
+            frame: tf.frame,
+            dp: [si.dpdx, si.dpdy],
+            frames: [turned(si.duvdx), turned(si.duvdy)],
+            axes_inv: axes.inverse(),
+        })
+    }
+
     /// The BSDF of `material` (the Standard material this microstructure material is) at `si`
     /// with the specular lobe's distribution replaced by the one `glints.ndf` names. Returns the
     /// BSDF and, for [`ShadingNormal::Mixture`], the world-space normal the cosine terms use.
@@ -116,7 +142,7 @@ impl Microstructure {
         cache: Option<&mut PixelNdfCache>,
     ) -> (Bsdf, Option<Vec3>) {
         let (method, shading_normal) = (glints.ndf, glints.shading_normal);
-        let options = QueryOptions { level_bias: glints.level_bias, ..QueryOptions::default() };
+        let options = QueryOptions { level_bias: glints.level_bias, max_error: glints.max_error, ..QueryOptions::default() };
         let tf = self.texture_frame(si);
         let mut bsdf = Bsdf::from_parameters(&material.params_at(si.uv), tf.frame, ctx);
         let masking = Beckmann::new(self.alpha);
@@ -154,6 +180,8 @@ impl Microstructure {
                         })
                     }
                 };
+                // The camera vertex shades the pixel's footprint: follow the half vector over it.
+                let p = p.map(|p| p.with_geometry(film_offset.and_then(|_| self.footprint_geometry(&tf, si))));
                 match p {
                     Some(p) => {
                         if shading_normal == ShadingNormal::Mixture {

@@ -18,7 +18,7 @@ mod pndf;
 
 pub use beckmann::{Beckmann, erf};
 pub use classic::NormalMapped;
-pub use pndf::Pndf;
+pub use pndf::{FootprintGeometry, Pndf};
 
 use glam::Vec3;
 
@@ -40,6 +40,16 @@ impl Ndf {
             Ndf::Beckmann(b) => b.d(h),
             Ndf::Pndf(p) => p.d(h),
             Ndf::Classic(c) => c.d(h),
+        }
+    }
+
+    /// D for light arriving from the point `y` (`h` the half vector at the shading point): a
+    /// footprint P-NDF follows the half vector over its footprint; every other NDF is `d(h)`.
+    #[inline]
+    pub fn d_from_point(&self, h: Vec3, y: Vec3) -> f32 {
+        match self {
+            Ndf::Pndf(p) => p.d_from_point(h, y),
+            _ => self.d(h),
         }
     }
 

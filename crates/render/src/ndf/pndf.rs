@@ -11,13 +11,14 @@
 //! `pdf_s(s) · cos θh`, and the microfacet-reflection lobe turns it into
 //! `pdf(ωi) = pdf_s(s) · cos θh / (4 |ωo·h|)`.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
-use glam::{Vec2, Vec3};
+use glam::{Mat2, Vec2, Vec3};
 use pnd_query::{FootprintNdf, Query, QueryStats};
 
 use super::Beckmann;
+use crate::geometry::Frame;
 
 /// Candidate buffers of dropped [`Pndf`]s kept per thread, refilled by the next shading points.
 /// A fresh, growing Vec per shading point spent ≈ 2.5% of a P-NDF render in malloc, realloc,
@@ -50,6 +51,47 @@ pub struct Pndf {
     /// True when the local y axis points along the texture's −v (mirrored UV mapping).
     pub flip_y: bool,
     pub masking: Beckmann,
+    /// Where the footprint lies, for the half vector's variation over it (camera vertices).
+    pub geometry: Option<FootprintGeometry>,
+    /// The last `(s, D_P(s))` evaluated without a gradient: a BSDF evaluates the same half vector
+    /// for its value and its density.
+    last: Cell<(Vec2, f32)>,
+}
+
+/// The world-space geometry of a footprint, for the variation of the half vector over it: the
+/// footprint's centre `p`, the viewer `eye`, the local frame there, the world offsets `dp` of the
+/// footprint's two axes and the frames at `p + dp` (the shading normal turns over a curved
+/// surface), and `axes⁻¹`, the inverse of the axes' images `[a b]` in mixture coordinates.
+///
+/// For a light point `y` the half vector `h(p') = normalize(normalize(eye − p') + normalize(y − p'))`
+/// in the local frame at `p'` varies over the footprint as `s_c + H (u − u_p)` to first order,
+/// with `H [a b] = [s(p + dp_a) − s(p), s(p + dp_b) − s(p)]` (differences along the axes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FootprintGeometry {
+    pub p: Vec3,
+    pub eye: Vec3,
+    pub frame: Frame,
+    pub dp: [Vec3; 2],
+    pub frames: [Frame; 2],
+    pub axes_inv: Mat2,
+}
+
+impl FootprintGeometry {
+    /// `H = ∂s_h/∂u` (row-major, local frame, y not yet flipped) for the light point `y`, or
+    /// `None` when it is not finite.
+    pub fn gradient(&self, y: Vec3) -> Option<[f32; 4]> {
+        let s = |f: &Frame, p: Vec3| {
+            let h = ((self.eye - p).normalize_or_zero() + (y - p).normalize_or_zero()).normalize_or_zero();
+            let l = f.to_local(h);
+            Vec2::new(l.x, l.y)
+        };
+        let s0 = s(&self.frame, self.p);
+        let da = s(&self.frames[0], self.p + self.dp[0]) - s0;
+        let db = s(&self.frames[1], self.p + self.dp[1]) - s0;
+        let h = Mat2::from_cols(da, db) * self.axes_inv;
+        let g = [h.x_axis.x, h.y_axis.x, h.x_axis.y, h.y_axis.y];
+        g.iter().all(|v| v.is_finite()).then_some(g)
+    }
 }
 
 impl Pndf {
@@ -58,12 +100,19 @@ impl Pndf {
     pub fn new(query: &Query<'_, '_>, flip_y: bool, masking: Beckmann) -> Self {
         let mut ndf = POOL.try_with(|p| p.borrow_mut().pop()).ok().flatten().unwrap_or_default();
         query.footprint_ndf_into(&mut ndf, &mut QueryStats::default());
-        Pndf { ndf: Rc::new(ndf), flip_y, masking }
+        Self::shared(Rc::new(ndf), flip_y, masking)
     }
 
     /// A P-NDF reading a candidate list gathered earlier (the same footprint).
     pub fn shared(ndf: Rc<FootprintNdf>, flip_y: bool, masking: Beckmann) -> Self {
-        Pndf { ndf, flip_y, masking }
+        Pndf { ndf, flip_y, masking, geometry: None, last: Cell::new((Vec2::NAN, 0.0)) }
+    }
+
+    /// This P-NDF with the footprint's geometry, so that [`Pndf::d_from_point`] follows the half
+    /// vector over the footprint.
+    pub fn with_geometry(mut self, geometry: Option<FootprintGeometry>) -> Self {
+        self.geometry = geometry;
+        self
     }
 
     /// `Z = ∫ D_P ds`, the footprint weight in reach.
@@ -80,7 +129,28 @@ impl Pndf {
         if h.z.is_nan() || h.z <= 0.0 {
             return 0.0;
         }
-        let d = self.ndf.eval(self.s_of(h));
+        let s = self.s_of(h);
+        let (ls, ld) = self.last.get();
+        if ls == s {
+            return ld;
+        }
+        let d = self.ndf.eval(s);
+        let d = if d.is_finite() { d } else { 0.0 };
+        self.last.set((s, d));
+        d
+    }
+
+    /// D for light arriving from the point `y`: the footprint's distribution with the half
+    /// vector that each part of the footprint sees for that point (to first order,
+    /// [`FootprintGeometry`]), `h` being the half vector at the footprint's centre. Without
+    /// geometry this is [`Pndf::d`].
+    pub fn d_from_point(&self, h: Vec3, y: Vec3) -> f32 {
+        if h.z.is_nan() || h.z <= 0.0 {
+            return 0.0;
+        }
+        let Some(g) = self.geometry.and_then(|g| g.gradient(y)) else { return self.d(h) };
+        let g = if self.flip_y { [g[0], g[1], -g[2], -g[3]] } else { g };
+        let d = self.ndf.eval_with_gradient(self.s_of(h), g);
         if d.is_finite() { d } else { 0.0 }
     }
 
