@@ -10,8 +10,8 @@ use rayon::prelude::*;
 use crate::bvh::{self, BvhParams};
 use crate::element::{self, FWHM_PER_SIGMA, Grid};
 use crate::error::BakeError;
-use crate::{levels, lobes};
 use crate::normal_map::{LoadOptions, LoadReport, NormalMap};
+use crate::{levels, lobes};
 
 /// Which mip levels to build and store.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -318,8 +318,7 @@ fn bake_inner(
     let (first, last) = select_levels(params.levels, &grids)?;
     // Level k holds at most `lobes_cap(k)` lobes per cell.
     let lobes_cap = |k: u32| if k == 0 { 1 } else { params.max_lobes.min(1u32 << k.min(16)) as u64 };
-    let computed: u64 =
-        (0..=last).map(|k| grids[k as usize].0 as u64 * grids[k as usize].1 as u64 * lobes_cap(k)).sum();
+    let computed: u64 = (0..=last).map(|k| grids[k as usize].0 as u64 * grids[k as usize].1 as u64 * lobes_cap(k)).sum();
     if computed > MAX_ELEMENTS {
         return Err(BakeError::param(
             "step",
@@ -372,7 +371,14 @@ fn bake_inner(
             ],
         }
     };
-    let mut push_level = |k: u32, start: usize, count: usize, lobes_max: u32, error: (f64, f64), tree: &bvh::Bvh, nodes: &mut Vec<Node>, stats: &mut BakeStats| {
+    let mut push_level = |k: u32,
+                          start: usize,
+                          count: usize,
+                          lobes_max: u32,
+                          error: (f64, f64),
+                          tree: &bvh::Bvh,
+                          nodes: &mut Vec<Node>,
+                          stats: &mut BakeStats| {
         let (cols, rows) = grids[k as usize];
         let node_first = nodes.len() as u64;
         nodes.extend_from_slice(&tree.nodes);

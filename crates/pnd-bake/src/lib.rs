@@ -39,8 +39,7 @@ pub mod png;
 
 pub use bake::{
     AUTO_MIN_ELEMENTS, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, DEFAULT_LOBE_TOLERANCE, DEFAULT_MAX_LOBES,
-    LevelSelection, MAX_ELEMENTS, NoProgress,
-    Progress, bake, bake_file, level_grids,
+    LevelSelection, MAX_ELEMENTS, NoProgress, Progress, bake, bake_file, level_grids,
 };
 pub use error::BakeError;
 pub use normal_map::{LoadOptions, LoadReport, MAX_SIDE, MIN_SIDE, NormalMap};

@@ -363,7 +363,11 @@ fn marginal_of(e: &Element) -> (f64, [f64; 2], S2) {
     let j = e.jacobian.map(|x| x as f64);
     let v = 1.0 / e.s_prec as f64;
     let q = |a: f64, b: f64, c: f64, d: f64| a * c * h.xx + (a * d + b * c) * h.xy + b * d * h.yy;
-    (e.weight(), [e.s[0] as f64, e.s[1] as f64], [v + q(j[0], j[1], j[0], j[1]), q(j[0], j[1], j[2], j[3]), v + q(j[2], j[3], j[2], j[3])])
+    (
+        e.weight(),
+        [e.s[0] as f64, e.s[1] as f64],
+        [v + q(j[0], j[1], j[0], j[1]), q(j[0], j[1], j[2], j[3]), v + q(j[2], j[3], j[2], j[3])],
+    )
 }
 
 /// Relative L1 distance `∫|f − g| / ∫f` of the s-marginal mixtures `g` (the test lobes) from
@@ -449,8 +453,10 @@ mod tests {
         let mut out = Vec::new();
         reduce_cell(walls, &rule, origin, &mut out);
         assert_eq!(out.len(), 2, "{out:?}");
-        let flat: Vec<Moments> =
-            [[0.48, 0.48], [0.52, 0.48], [0.48, 0.52], [0.52, 0.52]].iter().map(|&u| moments(&curved(u, [0.1, 0.0], [0.0; 4], 0.25), origin)).collect();
+        let flat: Vec<Moments> = [[0.48, 0.48], [0.52, 0.48], [0.48, 0.52], [0.52, 0.52]]
+            .iter()
+            .map(|&u| moments(&curved(u, [0.1, 0.0], [0.0; 4], 0.25), origin))
+            .collect();
         out.clear();
         reduce_cell(flat, &rule, origin, &mut out);
         assert_eq!(out.len(), 1, "{out:?}");

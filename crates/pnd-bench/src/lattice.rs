@@ -413,7 +413,9 @@ mod tests {
 
     fn fp_of(view: &MixtureView<'_>, center: Vec2, sigma: f32) -> (Footprint, Fp) {
         let f = Footprint::isotropic_texels(center, sigma, view.width, view.height);
-        let q = view.query(&f, &QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0, ..QueryOptions::default() }).expect("query");
+        let q = view
+            .query(&f, &QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0, ..QueryOptions::default() })
+            .expect("query");
         (f, Fp::from_query(&q, &f, view.wrap))
     }
 
@@ -437,7 +439,9 @@ mod tests {
         let (view, lat) = setup(&b);
         for (c, sigma) in [(Vec2::new(0.02, 0.97), 1.5), (Vec2::new(0.5, 0.4), 4.0), (Vec2::new(0.3, 0.1), 40.0)] {
             let (f, fp) = fp_of(&view, c, sigma);
-            let q = view.query(&f, &QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0, ..QueryOptions::default() }).expect("query");
+            let q = view
+                .query(&f, &QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0, ..QueryOptions::default() })
+                .expect("query");
             for k in 0..40 {
                 let s = Vec2::new(-0.3 + 0.015 * k as f32, 0.1 - 0.007 * k as f32);
                 let want = q.eval_exhaustive(s);
@@ -454,7 +458,9 @@ mod tests {
         let (mut sum_d, mut sum_grid_err) = (0.0f64, 0.0f64);
         for (c, sigma) in [(Vec2::new(0.9, 0.05), 2.0), (Vec2::new(0.5, 0.5), 6.0)] {
             let (f, fp) = fp_of(&view, c, sigma);
-            let q = view.query(&f, &QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0, ..QueryOptions::default() }).expect("query");
+            let q = view
+                .query(&f, &QueryOptions { level: LevelChoice::Forced(0), level_bias: 0.0, ..QueryOptions::default() })
+                .expect("query");
             for k in 0..60 {
                 let s = Vec2::new(-0.3 + 0.01 * k as f32, 0.2 - 0.006 * k as f32);
                 let want = q.eval(s);

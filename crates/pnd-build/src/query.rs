@@ -164,7 +164,9 @@ pub fn run_ndf(args: &NdfArgs) -> Result<(), CliError> {
         Some((sx, sy, deg)) => Footprint::anisotropic_texels(center, sx, sy, deg.to_radians(), w, h),
         None => Footprint::isotropic_texels(center, args.sigma, w, h),
     };
-    let q = view.query(&fp, &QueryOptions { level: args.level, max_error: args.max_error, ..Default::default() }).map_err(query_err(&args.file))?;
+    let q = view
+        .query(&fp, &QueryOptions { level: args.level, max_error: args.max_error, ..Default::default() })
+        .map_err(query_err(&args.file))?;
     let n = args.size;
     let mut stats = QueryStats::default();
     let mut data = vec![0.0f32; (n * n) as usize];
@@ -269,8 +271,8 @@ pub fn bench_view(
 pub fn run_bench(args: &BenchArgs) -> Result<(), CliError> {
     let m = Mixture::open(&args.file)?;
     let view = MixtureView::from_mixture(&m).map_err(query_err(&args.file))?;
-    let report =
-        bench_view(&view, args.sigma, args.queries, args.level, args.max_error, args.query_normals, args.seed).map_err(query_err(&args.file))?;
+    let report = bench_view(&view, args.sigma, args.queries, args.level, args.max_error, args.query_normals, args.seed)
+        .map_err(query_err(&args.file))?;
     println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }

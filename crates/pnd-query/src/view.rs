@@ -342,7 +342,8 @@ impl<'a> MixtureView<'a> {
         for l in mixture.level_views().filter(|l| !l.elements.is_empty()) {
             let first = l.info.elements.first as usize;
             let range = first..first + l.elements.len();
-            levels.push(LevelRef::shared(l.info.level, l.info.spacing, Arc::clone(&mixture), range, l.nodes)?.with_errors(l.info));
+            levels
+                .push(LevelRef::shared(l.info.level, l.info.spacing, Arc::clone(&mixture), range, l.nodes)?.with_errors(l.info));
         }
         MixtureView::from_levels(mixture.metadata(), levels)
     }

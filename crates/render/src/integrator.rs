@@ -146,14 +146,17 @@ impl<'a> Integrator<'a> {
             if depth == 0 && material.integrates_pixel_footprint(self.settings) {
                 let centre = c.centre.get_or_insert_with(|| {
                     let rc = self.scene.camera.generate_ray(Vec2::new(pixel.0 as f32 + 0.5, pixel.1 as f32 + 0.5));
-                    self.scene.accel.intersect(&rc, f32::INFINITY).map(|h| (self.scene.accel.interaction(&self.scene.meshes, &rc, &h), rc))
+                    self.scene
+                        .accel
+                        .intersect(&rc, f32::INFINITY)
+                        .map(|h| (self.scene.accel.interaction(&self.scene.meshes, &rc, &h), rc))
                 });
                 if let Some((sc, rc)) = centre
                     && sc.mesh == si.mesh
                     && sc.material == si.material
                 {
-                    si = sc.clone();
-                    ray = rc.clone();
+                    si = *sc;
+                    ray = *rc;
                     film = Some(Vec2::ZERO);
                 }
             }

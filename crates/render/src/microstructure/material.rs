@@ -107,7 +107,7 @@ impl Microstructure {
             return None;
         }
         let axes = Mat2::from_cols(tf.a * si.duvdx, tf.a * si.duvdy);
-        if !(axes.determinant().abs() > 1e-30) {
+        if axes.determinant().abs().is_nan() || axes.determinant().abs() <= 1e-30 {
             return None;
         }
         let turned = |duv: Vec2| {

@@ -129,7 +129,8 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
         let finest = lo.map_or(0, |lo| pnd_query::level_for_footprint(lo, opts.step, bias));
         let mut resolved = pnd_bake::cache::resolve(&path, &normals, hash, finest, opts)?;
         if let Some(lo) = lo {
-            let need = pnd_query::level_for_footprint_among(lo, bias, settings.glints.max_error, &resolved.mixture.metadata().levels);
+            let need =
+                pnd_query::level_for_footprint_among(lo, bias, settings.glints.max_error, &resolved.mixture.metadata().levels);
             let have = resolved.source.levels.first().copied().unwrap_or(0);
             if need < have {
                 notes.extend(resolved.skipped.iter().map(|s| s.to_string()));

@@ -24,6 +24,9 @@ use glam::Vec3;
 
 /// A microfacet distribution in the local shading frame.
 #[derive(Clone, Debug, PartialEq)]
+// The P-NDF variant carries its footprint's geometry (a few hundred bytes); a BSDF is built once
+// per shading point and never stored in bulk, so boxing it would only add an allocation.
+#[allow(clippy::large_enum_variant)]
 pub enum Ndf {
     Beckmann(Beckmann),
     /// The footprint P-NDF of a microstructure material (docs/glints.md).
