@@ -58,6 +58,15 @@ pub struct Config {
     /// Where to write PNGs of each image scene's reference and the longest render of each glinty
     /// model (none: no PNGs).
     pub image_png_dir: Option<std::path::PathBuf>,
+    /// The glint group: texels per pixel at the image centre, light radii (0 = point light),
+    /// image size, spp of the timed renders, of each reference and of the seed-to-seed tail.
+    pub glint_texels_per_pixel: Vec<f32>,
+    pub glint_light_radii: Vec<f32>,
+    pub glint_image_size: (u32, u32),
+    pub glint_pndf_spps: Vec<u32>,
+    pub glint_classic_spps: Vec<u32>,
+    pub glint_ref_spp: u32,
+    pub glint_tail_spp: u32,
     pub seed: u64,
 }
 
@@ -91,6 +100,13 @@ impl Config {
             image_stability_spp: 16,
             image_stability_ref_spp: 1024,
             image_png_dir: None,
+            glint_texels_per_pixel: vec![4.0, 16.0, 32.0],
+            glint_light_radii: vec![0.2, 0.05, 0.0],
+            glint_image_size: (96, 72),
+            glint_pndf_spps: vec![1, 4, 16],
+            glint_classic_spps: vec![4, 16, 64, 256, 1024],
+            glint_ref_spp: 8192,
+            glint_tail_spp: 16,
             seed: 7,
         }
     }
@@ -111,6 +127,9 @@ impl Config {
             image_ref_spp: 256,
             image_stability_spp: 4,
             image_stability_ref_spp: 256,
+            glint_image_size: (48, 36),
+            glint_classic_spps: vec![4, 16, 64, 256],
+            glint_ref_spp: 2048,
             ..Config::full()
         }
     }
@@ -135,6 +154,13 @@ impl Config {
             image_ref_spp: 32,
             image_stability_spp: 1,
             image_stability_ref_spp: 16,
+            glint_texels_per_pixel: vec![16.0],
+            glint_light_radii: vec![0.05, 0.0],
+            glint_image_size: (16, 12),
+            glint_pndf_spps: vec![1, 2],
+            glint_classic_spps: vec![2, 8],
+            glint_ref_spp: 32,
+            glint_tail_spp: 2,
             ..Config::full()
         }
     }

@@ -22,6 +22,7 @@
 pub mod bakebench;
 pub mod config;
 pub mod error;
+pub mod glints;
 pub mod images;
 pub mod lattice;
 pub mod plot;

@@ -71,6 +71,18 @@ enum Cmd {
     /// images.svg and images_stability.svg. Full: 128×96, 1–64 spp, references 1024 spp; --quick:
     /// 64×48, 1–16 spp, references 256 spp; --tiny: 24×18, 1–2 spp.
     Images,
+    /// The glint regime: far plates at several texels per pixel under small and point lights.
+    ///
+    /// For every `gen` kind, texels per pixel (4, 16, 32) and light radius (0.2, 0.05, 0 = a point
+    /// light), a quad seen from 30° at that many texels per pixel (direct light only) is rendered
+    /// with classic and pndf at increasing spp against a long classic reference (two halves of
+    /// other seeds, whose difference gives the reference's own noise). The summary gives the
+    /// seconds each method needs to reach pndf's final error (classic extrapolated at the Monte
+    /// Carlo rate beyond its largest spp), image means, and the largest per-pixel difference
+    /// between two seeds. Writes glints.csv, glints_summary.csv and glints.svg; with --png the
+    /// reference, pndf and classic at about pndf's time per scene. Full: 96×72, references 8192
+    /// spp; --quick: 48×36, 2048 spp; --tiny: 16×12.
+    Glints,
     /// Every group.
     All,
     /// Internal: one bake in this process, reporting JSON (used by `bake`).
@@ -135,7 +147,8 @@ fn run(cli: &Cli) -> Result<(), BenchError> {
         Cmd::Bake => vec![Group::Bake],
         Cmd::Stability => vec![Group::Stability],
         Cmd::Images => vec![Group::Images],
-        _ => vec![Group::Queries, Group::Bake, Group::Stability, Group::Images],
+        Cmd::Glints => vec![Group::Glints],
+        _ => vec![Group::Queries, Group::Bake, Group::Stability, Group::Images, Group::Glints],
     };
     let exe = std::env::current_exe().map_err(|source| BenchError::Io { path: "pnd-bench".into(), source })?;
     let start = std::time::Instant::now();

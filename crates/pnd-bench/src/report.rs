@@ -6,6 +6,7 @@ use std::path::Path;
 use crate::bakebench::{self, BakeRow};
 use crate::config::Config;
 use crate::error::BenchError;
+use crate::glints::{self, GlintResults, GlintRow, GlintSummary};
 use crate::images::{self, ImageResults, ImageRow, ImageSummary, StabilityImageRow};
 use crate::plot::{Panel, Series, draw};
 use crate::queries::{self, QueryRow};
@@ -18,6 +19,7 @@ pub enum Group {
     Bake,
     Stability,
     Images,
+    Glints,
 }
 
 /// A table row that can be written as CSV.
@@ -103,6 +105,50 @@ impl Csv for ImageSummary {
             t.join(","),
             self.pndf_over_smooth.0,
             self.pndf_over_smooth.1
+        )
+    }
+}
+
+impl Csv for GlintRow {
+    const HEADER: &'static str = "scene,kind,texels_per_pixel,light_radius,method,spp,seconds,rel_rmse,mean_ratio";
+    fn fields(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{:.4},{:.6},{:.5}",
+            self.scene,
+            self.kind,
+            self.texels_per_pixel,
+            self.light_radius,
+            self.method,
+            self.spp,
+            self.seconds,
+            self.rel_rmse,
+            self.mean_ratio
+        )
+    }
+}
+
+impl Csv for GlintSummary {
+    const HEADER: &'static str = "scene,kind,texels_per_pixel,light_radius,ref_ndf,ref_spp,ref_seconds,ref_mean_luminance,ref_noise,\
+                                  pndf_error,pndf_seconds,classic_seconds_to_pndf_error,extrapolated,speedup,pndf_mean_ratio,pndf_tail,classic_tail";
+    fn fields(&self) -> String {
+        format!(
+            "{},{},{},{},classic,{},{:.3},{:.6},{:.5},{:.5},{:.4},{:.4},{},{:.2},{:.5},{:.4},{:.4}",
+            self.scene,
+            self.kind,
+            self.texels_per_pixel,
+            self.light_radius,
+            self.ref_spp,
+            self.ref_seconds,
+            self.ref_mean,
+            self.ref_noise,
+            self.pndf_error,
+            self.pndf_seconds,
+            self.classic_seconds,
+            self.extrapolated,
+            self.speedup,
+            self.pndf_mean_ratio,
+            self.pndf_tail,
+            self.classic_tail
         )
     }
 }
@@ -260,6 +306,81 @@ fn stability_chart(out: &Path, rows: &[StabilityRow]) -> Result<(), BenchError> 
             }),
         ],
     )
+}
+
+/// One panel per kind and texels per pixel; a classic and a pndf curve per light radius.
+fn glint_chart(out: &Path, res: &GlintResults) -> Result<(), BenchError> {
+    let rows = &res.rows;
+    let kinds = distinct(rows.iter().map(|r| r.kind.clone()));
+    let tpps = distinct(rows.iter().map(|r| r.texels_per_pixel.to_string()));
+    let radii = distinct(rows.iter().map(|r| r.light_radius.to_string()));
+    let mut panels = Vec::new();
+    for k in &kinds {
+        for t in &tpps {
+            let mut series = Vec::new();
+            for rad in &radii {
+                for m in ["classic", "pndf"] {
+                    let sel: Vec<&GlintRow> = rows
+                        .iter()
+                        .filter(|r| {
+                            &r.kind == k
+                                && &r.texels_per_pixel.to_string() == t
+                                && &r.light_radius.to_string() == rad
+                                && r.method == m
+                        })
+                        .collect();
+                    if sel.is_empty() {
+                        continue;
+                    }
+                    let light = if rad == "0" { "point light".to_string() } else { format!("light r {rad}") };
+                    series.push(Series {
+                        name: format!("{m}, {light}"),
+                        points: sel.iter().map(|r| (r.seconds.max(1e-4), r.rel_rmse.max(1e-6))).collect(),
+                        labels: sel.iter().map(|r| r.spp.to_string()).collect(),
+                    });
+                }
+            }
+            panels.push(Panel {
+                title: format!("{k}, {t} texels/pixel (labels: spp)"),
+                x_label: "render seconds".into(),
+                y_label: "RMSE / reference mean".into(),
+                series,
+            });
+        }
+    }
+    let cols = tpps.len().max(1);
+    draw(
+        &out.join("glints.svg"),
+        "Glint regime: error vs render time, far plates (log-log)",
+        panels.len().div_ceil(cols),
+        cols,
+        &panels,
+    )
+}
+
+fn glint_table(t: &mut String, res: &GlintResults) {
+    let _ = writeln!(
+        t,
+        "{:<28} {:>9} {:>9} {:>9} {:>11} {:>8} {:>9} {:>9} {:>9}",
+        "scene", "ref noise", "pndf err", "pndf s", "classic s", "speedup", "pndf mean", "pndf tail", "cls tail"
+    );
+    for s in &res.summaries {
+        let _ = writeln!(
+            t,
+            "{:<28} {:>9.4} {:>9.4} {:>9.3} {:>10.2}{} {:>8.1} {:>9.4} {:>9.3} {:>9.3}",
+            s.scene,
+            s.ref_noise,
+            s.pndf_error,
+            s.pndf_seconds,
+            s.classic_seconds,
+            if s.extrapolated { "*" } else { " " },
+            s.speedup,
+            s.pndf_mean_ratio,
+            s.pndf_tail,
+            s.classic_tail
+        );
+    }
+    let _ = writeln!(t, "* extrapolated beyond classic's largest spp as RMSE ∝ t^(-1/2)");
 }
 
 fn image_charts(out: &Path, res: &ImageResults) -> Result<(), BenchError> {
@@ -448,6 +569,13 @@ pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut d
             write_csv(&out.join("images_stability.csv"), &res.stability)?;
             image_charts(out, &res)?;
             image_tables(&mut t, &res);
+        }
+        Group::Glints => {
+            let res = glints::run(cfg, log)?;
+            write_csv(&out.join("glints.csv"), &res.rows)?;
+            write_csv(&out.join("glints_summary.csv"), &res.summaries)?;
+            glint_chart(out, &res)?;
+            glint_table(&mut t, &res);
         }
         Group::Stability => {
             let rows = stability::run(cfg, log)?;
