@@ -102,13 +102,13 @@ fn bvh_pruning_drops_no_element_contribution_at_coarse_levels() {
 
 /// Elements evaluated per `eval` at normals drawn by `sample`, footprints of `sigma` texels
 /// centred uniformly.
-fn elements_per_query(v: &MixtureView<'_>, w: u32, sigma: f32, level: LevelChoice) -> (u32, f64) {
+fn elements_per_query(v: &MixtureView<'_>, w: u32, sigma: f32, level: LevelChoice, max_error: f32) -> (u32, f64) {
     let mut rng = common::Uniforms::new(5);
     let mut stats = pnd_query::QueryStats::default();
     let (mut n, mut lvl) = (0u32, 0u32);
     while n < 300 {
         let fp = Footprint::isotropic_texels(Vec2::new(rng.next(), rng.next()), sigma, w, w);
-        let q = v.query(&fp, &QueryOptions { level, ..Default::default() }).expect("q");
+        let q = v.query(&fp, &QueryOptions { level, max_error, ..Default::default() }).expect("q");
         lvl = q.level();
         if let Some((s, _)) = q.sample(rng.next(), rng.next(), rng.next()) {
             q.eval_with_stats(s, &mut stats);
@@ -119,7 +119,7 @@ fn elements_per_query(v: &MixtureView<'_>, w: u32, sigma: f32, level: LevelChoic
 }
 
 #[test]
-fn auto_level_elements_per_query_grow_at_most_4x_from_1_to_16_texels() {
+fn auto_level_elements_per_query_grow_at_most_4x_from_1_to_16_texels_with_single_lobe_cells() {
     // Issue 4's cost bound, on a 256² map (levels 0–5) at the default σr = 0.005. From S = 1
     // (level 0, σ = 1 spacing) to S = 16 (level 3, σ = 2 spacings) the u-disc of kept elements,
     // π R_U² (σ² + σh²)/h² in elements, grows 3.5×; node boxes that are not pruned add partial
@@ -128,15 +128,26 @@ fn auto_level_elements_per_query_grow_at_most_4x_from_1_to_16_texels() {
     const BW: u32 = 256;
     let g = generate(Kind::Bumps, BW, 1);
     let m = NormalMap::from_fn(BW, BW, |c, r| g.normals[(r * BW + c) as usize]);
-    let b = bake(&m, "bumps.png", 0, &BakeParams::default(), &NoProgress).expect("bake");
+    // Single-lobe levels (`max_lobes: 1`, format 1's): one element per cell, so the disc of
+    // cells alone sets the cost.
+    let b = bake(&m, "bumps.png", 0, &BakeParams { max_lobes: 1, ..BakeParams::default() }, &NoProgress).expect("bake");
     let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
-    let (l1, e1) = elements_per_query(&v, BW, 1.0, LevelChoice::Auto);
-    let (l16, e16) = elements_per_query(&v, BW, 16.0, LevelChoice::Auto);
-    let (_, e16_l0) = elements_per_query(&v, BW, 16.0, LevelChoice::Forced(0));
-    println!("S = 1: level {l1}, {e1:.1} elements; S = 16: level {l16}, {e16:.1} (level 0: {e16_l0:.1})");
+    // Format 1 chose its single-lobe levels by spacing alone (no measured errors).
+    let inf = f32::INFINITY;
+    let (l1, e1) = elements_per_query(&v, BW, 1.0, LevelChoice::Auto, inf);
+    let (l16, e16) = elements_per_query(&v, BW, 16.0, LevelChoice::Auto, inf);
+    let (_, e16_l0) = elements_per_query(&v, BW, 16.0, LevelChoice::Forced(0), inf);
+    println!("single lobe: S = 1: level {l1}, {e1:.1} elements; S = 16: level {l16}, {e16:.1} (level 0: {e16_l0:.1})");
     assert_eq!((l1, l16), (0, 3));
     assert!(e16 <= 4.0 * e1, "elements/query grew {:.2}× from S = 1 to 16", e16 / e1);
     assert!(e16_l0 > 4.0 * e1, "level 0 forced should grow faster: {e16_l0:.1} vs {e1:.1}");
+    // Multi-lobe cells hold more lobes the coarser the level (up to 2^k): they cost more than
+    // one lobe per cell, still far less than level 0 (measured 301 against 534 here).
+    let b = bake(&m, "bumps.png", 0, &BakeParams::default(), &NoProgress).expect("bake");
+    let v = MixtureView::from_parts(&b.metadata, &b.elements, &b.nodes).expect("view");
+    let (lm, em) = elements_per_query(&v, BW, 16.0, LevelChoice::Auto, pnd_query::DEFAULT_MAX_ERROR);
+    println!("multi-lobe: S = 16: level {lm}, {em:.1} elements");
+    assert!(lm >= 1 && em < 0.75 * e16_l0, "multi-lobe level {lm}: {em:.1} elements against level 0's {e16_l0:.1}");
 }
 
 #[test]

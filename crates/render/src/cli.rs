@@ -127,7 +127,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..))]
     pub spp: u32,
     /// Sub-pixel sample placement.
-    #[arg(long, value_enum, default_value_t = PixelPattern::Jitter)]
+    #[arg(long, value_enum, default_value_t = PixelPattern::Stratified)]
     pub sampler: PixelPattern,
     /// Maximum number of bounces on a path (1 = direct lighting).
     #[arg(long, default_value_t = 8)]
@@ -404,6 +404,15 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
                 m.pndf_camera_gathers,
                 m.pndf_camera_reuses,
                 100.0 * m.pndf_camera_reuses as f64 / lookups as f64
+            );
+        }
+        let indirect = m.pndf_indirect_gathers + m.pndf_indirect_reuses;
+        if indirect > 0 {
+            eprintln!(
+                "frame {frame}: indirect-vertex P-NDF candidate lists: {} gathered, {} reused from earlier vertices of the same snapped footprint ({:.1}%)",
+                m.pndf_indirect_gathers,
+                m.pndf_indirect_reuses,
+                100.0 * m.pndf_indirect_reuses as f64 / indirect as f64
             );
         }
     }

@@ -237,7 +237,7 @@ impl<'a> Integrator<'a> {
         for i in 0..s.spp {
             let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
             let off = s.filter.offset(u);
-            let mut stream = SampleStream::new(s.seed, self.scene.frame, (x, y), i);
+            let mut stream = SampleStream::for_pixel(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
             let ray = self.scene.camera.generate_ray(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off);
             let mut li = self.li(ray, off, (x, y), &mut stream, c);
             if !li.is_finite() {

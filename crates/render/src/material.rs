@@ -9,7 +9,7 @@ use glam::{Vec2, Vec3};
 
 use crate::bsdf::{Bsdf, ShadingContext};
 use crate::geometry::SurfaceInteraction;
-use crate::microstructure::{Microstructure, PixelNdfCache};
+use crate::microstructure::{Microstructure, NdfCaches};
 use crate::scene::{Material, Scene};
 use crate::settings::RenderSettings;
 use crate::standard::SceneMaterial;
@@ -30,7 +30,7 @@ pub enum SurfaceMaterial {
 /// so images do not depend on the order in which threads take pixels.
 #[derive(Debug, Default)]
 pub struct PixelScratch {
-    ndf: PixelNdfCache,
+    ndf: NdfCaches,
 }
 
 /// Work counted by the materials over a render.
@@ -40,6 +40,10 @@ pub struct MaterialStats {
     /// earlier sample of the same pixel.
     pub pndf_camera_gathers: u64,
     pub pndf_camera_reuses: u64,
+    /// Indirect-vertex P-NDF candidate lists gathered and reused from the worker's cache of
+    /// snapped indirect footprints.
+    pub pndf_indirect_gathers: u64,
+    pub pndf_indirect_reuses: u64,
 }
 
 impl std::ops::Add for MaterialStats {
@@ -48,6 +52,8 @@ impl std::ops::Add for MaterialStats {
         MaterialStats {
             pndf_camera_gathers: self.pndf_camera_gathers + o.pndf_camera_gathers,
             pndf_camera_reuses: self.pndf_camera_reuses + o.pndf_camera_reuses,
+            pndf_indirect_gathers: self.pndf_indirect_gathers + o.pndf_indirect_gathers,
+            pndf_indirect_reuses: self.pndf_indirect_reuses + o.pndf_indirect_reuses,
         }
     }
 }
@@ -55,12 +61,17 @@ impl std::ops::Add for MaterialStats {
 impl PixelScratch {
     /// Forgets what the previous pixel stored (the counts are kept).
     pub fn start_pixel(&mut self) {
-        self.ndf.clear();
+        self.ndf.pixel.clear();
     }
 
     /// What the materials counted so far.
     pub fn stats(&self) -> MaterialStats {
-        MaterialStats { pndf_camera_gathers: self.ndf.gathered, pndf_camera_reuses: self.ndf.reused }
+        MaterialStats {
+            pndf_camera_gathers: self.ndf.pixel.gathered,
+            pndf_camera_reuses: self.ndf.pixel.reused,
+            pndf_indirect_gathers: self.ndf.indirect.gathered,
+            pndf_indirect_reuses: self.ndf.indirect.reused,
+        }
     }
 }
 

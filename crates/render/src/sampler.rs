@@ -4,19 +4,35 @@
 //! `xxh3(seed, frame, pixel x, pixel y, sample index)`. Dimension `d` of a sample is the `d`-th
 //! draw of its stream, so values depend only on (seed, frame, pixel, sample index, dimension)
 //! and never on which thread renders the pixel or in which order.
+//!
+//! With [`PixelPattern::Stratified`] (the default) every draw is also stratified across the
+//! pixel's `n` samples, dimension by dimension ("padded" sampling, pbrt-v4's
+//! `PaddedSobolSampler` in spirit): a 1D draw of sample `i` lies in stratum `π_d(i)` of `n`
+//! equal strata, a 2D draw is point `π_d(i)` of a correlated multi-jittered pattern of `n` points
+//! (Kensler 2013, "Correlated multi-jittered sampling", Listing 6: jittered in an `m × k` grid
+//! and Latin-hypercube in both axes), with `π_d` a random permutation of `0..n` keyed by the
+//! pixel and the dimension, and the position inside the stratum drawn from the stream. Each
+//! sample's draws are still uniform on their own, so every estimator stays unbiased; across
+//! the pixel they cover the unit square evenly, which is what an integrand that depends
+//! smoothly on the light sample (a footprint P-NDF under an area light) converges fastest with.
 
 use glam::Vec2;
 use rand_core::{RngCore, SeedableRng};
 use rand_pcg::Pcg32;
 
-/// How the sub-pixel position of each sample is chosen.
+/// How the samples of a pixel are spread.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum PixelPattern {
-    /// Stratified: sample `i` of `n` falls in stratum `i` of a ⌈√n⌉×⌈√n⌉ grid (strata are
-    /// visited in a per-pixel random permutation when `n` is not a square), jittered inside it.
+    /// Every dimension stratified across the pixel's samples (module docs): the sub-pixel
+    /// position as with `jitter`, every light, BSDF and roulette draw by a padded, per-pixel
+    /// permuted stratification.
     #[default]
+    Stratified,
+    /// Stratified sub-pixel positions: sample `i` of `n` falls in stratum `i` of a ⌈√n⌉×⌈√n⌉
+    /// grid (strata are visited in a per-pixel random permutation when `n` is not a square),
+    /// jittered inside it; every other draw independent.
     Jitter,
-    /// Independent uniform positions.
+    /// Independent uniform positions and draws.
     Uniform,
 }
 
@@ -24,6 +40,24 @@ pub enum PixelPattern {
 #[derive(Debug, Clone)]
 pub struct SampleStream {
     rng: Pcg32,
+    /// For stratified streams: the pixel's key, this sample's index, the pixel's sample count
+    /// and the next dimension.
+    strata: Option<Strata>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Strata {
+    key: u64,
+    index: u32,
+    count: u32,
+    dim: u32,
+}
+
+impl Strata {
+    /// The permutation seed of dimension `dim` of this pixel.
+    fn seed(&self) -> u32 {
+        (hash_key(&[self.key, self.dim as u64]) >> 16) as u32
+    }
 }
 
 /// Maps 32 random bits to [0, 1) with 24 bits of precision (never returns 1).
@@ -40,26 +74,71 @@ fn hash_key(words: &[u64]) -> u64 {
 }
 
 impl SampleStream {
+    /// An independent stream (every draw uniform and independent).
     pub fn new(seed: u64, frame: u32, pixel: (u32, u32), sample: u32) -> Self {
         let h = hash_key(&[seed, frame as u64, pixel.0 as u64, pixel.1 as u64, sample as u64]);
-        SampleStream { rng: Pcg32::seed_from_u64(h) }
+        SampleStream { rng: Pcg32::seed_from_u64(h), strata: None }
+    }
+
+    /// The stream of sample `sample` of the `count` samples of `pixel` under `pattern`: the
+    /// independent stream, stratified across the pixel's samples for
+    /// [`PixelPattern::Stratified`].
+    pub fn for_pixel(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u32), sample: u32, count: u32) -> Self {
+        let mut s = Self::new(seed, frame, pixel, sample);
+        if pattern == PixelPattern::Stratified && count > 1 {
+            let key = hash_key(&[seed ^ 0x5bd1_e995, frame as u64, pixel.0 as u64, pixel.1 as u64]);
+            s.strata = Some(Strata { key, index: sample % count, count, dim: 0 });
+        }
+        s
     }
 
     /// The next uniform number in [0, 1).
     pub fn next_1d(&mut self) -> f32 {
-        to_unit(self.rng.next_u32())
+        let u = to_unit(self.rng.next_u32());
+        match &mut self.strata {
+            None => u,
+            Some(st) => {
+                let stratum = permute(st.index, st.count, st.seed());
+                st.dim += 1;
+                ((stratum as f32 + u) / st.count as f32).min(ONE_MINUS_EPS)
+            }
+        }
     }
 
     pub fn next_2d(&mut self) -> [f32; 2] {
-        let a = self.next_1d();
-        [a, self.next_1d()]
+        let (jx, jy) = (to_unit(self.rng.next_u32()), to_unit(self.rng.next_u32()));
+        match &mut self.strata {
+            None => [jx, jy],
+            Some(st) => {
+                let p = cmj(st.index, st.count, st.seed(), jx, jy);
+                st.dim += 1;
+                p
+            }
+        }
     }
 
     pub fn next_3d(&mut self) -> [f32; 3] {
-        let a = self.next_1d();
-        let b = self.next_1d();
+        let [a, b] = self.next_2d();
         [a, b, self.next_1d()]
     }
+}
+
+/// The largest f32 below 1.
+const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
+
+/// Point `s` of a correlated multi-jittered pattern of `n` points with permutation seed `p`
+/// and jitter `(jx, jy)` (Kensler 2013, Listing 6, with the aspect ratio 1): the points form an
+/// `m × k` jittered grid (`m = round(√n)`, `k = ⌈n/m⌉`) whose rows and columns are also
+/// stratified into `n` strata (Latin hypercube), the cells visited in a random order.
+fn cmj(s: u32, n: u32, p: u32, jx: f32, jy: f32) -> [f32; 2] {
+    let m = ((n as f64).sqrt().round() as u32).max(1);
+    let k = n.div_ceil(m);
+    let s = permute(s, n, p.wrapping_mul(0x51633e2d));
+    let sx = permute(s % m, m, p.wrapping_mul(0x68bc21eb));
+    let sy = permute(s / m, k, p.wrapping_mul(0x02e5be93));
+    let x = ((s % m) as f32 + (sy as f32 + jx) / k as f32) / m as f32;
+    let y = ((s / m) as f32 + (sx as f32 + jy) / m as f32) / k as f32;
+    [x.min(ONE_MINUS_EPS), y.min(ONE_MINUS_EPS)]
 }
 
 /// The sub-pixel offset in [0, 1)² of sample `sample` of `count` at `pixel` (uses its own
@@ -70,7 +149,7 @@ pub fn pixel_offset(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u
     let jitter = Vec2::new(to_unit(rng.next_u32()), to_unit(rng.next_u32()));
     match pattern {
         PixelPattern::Uniform => jitter,
-        PixelPattern::Jitter => {
+        PixelPattern::Jitter | PixelPattern::Stratified => {
             let side = (count as f64).sqrt().ceil().max(1.0) as u32;
             let cells = side * side;
             // Per-pixel permutation of the strata (Kensler 2013, "Correlated multi-jittered
@@ -150,6 +229,57 @@ mod tests {
             assert!(!seen[cell], "stratum {cell} hit twice");
             seen[cell] = true;
         }
+    }
+
+    #[test]
+    fn stratified_draws_put_one_sample_in_each_stratum_of_every_dimension() {
+        for n in [16u32, 12, 7] {
+            let mut d1 = vec![Vec::new(); 3];
+            let mut d2 = Vec::new();
+            for i in 0..n {
+                let mut st = SampleStream::for_pixel(PixelPattern::Stratified, 3, 1, (4, 2), i, n);
+                d1[0].push(st.next_1d());
+                d2.push(st.next_2d());
+                d1[1].push(st.next_1d());
+                d1[2].push(st.next_3d()[2]);
+            }
+            for (k, v) in d1.iter().enumerate() {
+                let mut strata: Vec<u32> = v.iter().map(|x| (x * n as f32) as u32).collect();
+                strata.sort_unstable();
+                assert_eq!(strata, (0..n).collect::<Vec<_>>(), "1D dimension {k}, n = {n}");
+            }
+            // The 2D points are a Latin hypercube in both axes (when n fills the m × k grid).
+            for a in (0..2).filter(|_| n != 7) {
+                let mut strata: Vec<u32> = d2.iter().map(|p| (p[a] * n as f32) as u32).collect();
+                strata.sort_unstable();
+                assert_eq!(strata, (0..n).collect::<Vec<_>>(), "2D axis {a}, n = {n}");
+            }
+        }
+        // The independent stream is what `new` gives.
+        let mut a = SampleStream::for_pixel(PixelPattern::Jitter, 3, 1, (4, 2), 5, 16);
+        let mut b = SampleStream::new(3, 1, (4, 2), 5);
+        assert_eq!(a.next_3d(), b.next_3d());
+    }
+
+    #[test]
+    fn stratified_draws_are_uniform_over_many_pixels() {
+        // Mean and variance of one dimension over 4096 pixels × 8 samples: U(0,1) within
+        // 4 standard errors (σ of the mean of 32768 uniforms: √(1/12/32768) ≈ 0.0016).
+        let (mut sum, mut sq, mut n) = (0.0f64, 0.0f64, 0.0f64);
+        for px in 0..4096u32 {
+            for i in 0..8 {
+                let mut st = SampleStream::for_pixel(PixelPattern::Stratified, 9, 0, (px % 64, px / 64), i, 8);
+                let _ = st.next_2d();
+                let u = st.next_1d() as f64;
+                sum += u;
+                sq += u * u;
+                n += 1.0;
+            }
+        }
+        let mean = sum / n;
+        let var = sq / n - mean * mean;
+        assert!((mean - 0.5).abs() < 4.0 * (1.0f64 / 12.0 / n).sqrt(), "mean {mean}");
+        assert!((var - 1.0 / 12.0).abs() < 0.003, "variance {var}");
     }
 
     #[test]

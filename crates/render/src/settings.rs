@@ -82,7 +82,7 @@ impl Default for RenderSettings {
             width: 640,
             height: 480,
             spp: 16,
-            pattern: PixelPattern::Jitter,
+            pattern: PixelPattern::Stratified,
             max_depth: 8,
             direct_only: false,
             strategy: Strategy::Mis,

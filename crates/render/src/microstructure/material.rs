@@ -9,7 +9,7 @@ use pnd_bake::NormalMap;
 use pnd_format::Sym2;
 use pnd_query::{Footprint, MixtureView, QueryOptions};
 
-use super::pixel_cache::PixelNdfCache;
+use super::pixel_cache::{IndirectKey, NdfCaches};
 use crate::bsdf::{Bsdf, ShadingContext};
 use crate::geometry::{Frame, SurfaceInteraction};
 use crate::ndf::{Beckmann, FootprintGeometry, Ndf, NormalMapped, Pndf};
@@ -139,7 +139,7 @@ impl Microstructure {
         sigma_f: f32,
         film_offset: Option<Vec2>,
         ctx: &ShadingContext,
-        cache: Option<&mut PixelNdfCache>,
+        caches: Option<&mut NdfCaches>,
     ) -> (Bsdf, Option<Vec3>) {
         let (method, shading_normal) = (glints.ndf, glints.shading_normal);
         let options = QueryOptions { level_bias: glints.level_bias, max_error: glints.max_error, ..QueryOptions::default() };
@@ -160,25 +160,39 @@ impl Microstructure {
             }
             NdfMethod::Pndf => {
                 let fp = self.footprint(&tf, si, film_offset, sigma_f);
-                let mut cache = cache.filter(|_| film_offset.is_some() && glints.pixel_reuse);
-                let hit = cache.as_deref_mut().and_then(|c| c.lookup(si.material, &fp, self.view.width, self.view.height));
-                let p = match hit {
-                    Some(ndf) => Some(Pndf::shared(ndf, tf.flip_y, masking)),
-                    None => {
-                        let q = self
-                            .view
-                            .query(&fp, &options)
-                            .or_else(|_| self.view.query(&Footprint { center: Vec2::ZERO, cov: [4.0, 0.0, 4.0] }, &options));
-                        // One traversal gathers the candidates every eval and sample reads, with
-                        // Z and the mixture's mean normal.
-                        q.ok().map(|q| {
-                            let p = Pndf::new(&q, tf.flip_y, masking);
-                            if let Some(c) = cache {
-                                c.store(si.material, fp, Rc::clone(&p.ndf));
-                            }
-                            p
-                        })
+                let (w, h) = (self.view.width, self.view.height);
+                let gather = |fp: &Footprint| {
+                    let q = self
+                        .view
+                        .query(fp, &options)
+                        .or_else(|_| self.view.query(&Footprint { center: Vec2::ZERO, cov: [4.0, 0.0, 4.0] }, &options));
+                    // One traversal gathers the candidates every eval and sample reads, with Z
+                    // and the mixture's mean normal.
+                    q.ok().map(|q| Pndf::new(&q, tf.flip_y, masking))
+                };
+                let p = match (film_offset, caches) {
+                    // A camera vertex: the pixel's list, gathered by its first sample.
+                    (Some(_), Some(c)) if glints.pixel_reuse => match c.pixel.lookup(si.material, &fp, w, h) {
+                        Some(ndf) => Some(Pndf::shared(ndf, tf.flip_y, masking)),
+                        None => gather(&fp).inspect(|p| c.pixel.store(si.material, fp, Rc::clone(&p.ndf))),
+                    },
+                    // An indirect vertex: the list of its snapped footprint.
+                    (None, Some(c)) => {
+                        let major = Sym2::from_array(fp.cov).uv_to_texels(w as f32, h as f32).eigenvalues().1.max(0.0).sqrt();
+                        let centre = if self.view.wrap == pnd_format::WrapMode::Repeat {
+                            fp.center - fp.center.floor()
+                        } else {
+                            fp.center
+                        };
+                        match IndirectKey::snap(si.material, centre, major, w, h) {
+                            Some((key, snapped)) => match c.indirect.lookup(&key) {
+                                Some(ndf) => Some(Pndf::shared(ndf, tf.flip_y, masking)),
+                                None => gather(&snapped).inspect(|p| c.indirect.store(key, Rc::clone(&p.ndf))),
+                            },
+                            None => gather(&fp),
+                        }
                     }
+                    _ => gather(&fp),
                 };
                 // The camera vertex shades the pixel's footprint: follow the half vector over it.
                 let p = p.map(|p| p.with_geometry(film_offset.and_then(|_| self.footprint_geometry(&tf, si))));

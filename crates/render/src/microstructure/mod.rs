@@ -23,7 +23,7 @@ pub mod pixel_cache;
 pub mod prepare;
 
 pub use material::{MAX_ANISOTROPY, Microstructure, TextureFrame, is_microstructure_map, texture_frame};
-pub use pixel_cache::{PIXEL_REUSE_TOLERANCE, PixelNdfCache};
+pub use pixel_cache::{IndirectKey, IndirectNdfCache, NdfCaches, PIXEL_REUSE_TOLERANCE, PixelNdfCache};
 pub use pnd_bake::cache::{CacheOptions, DEFAULT_STEP, MixtureSource};
 pub use prepare::{MicroError, Prepared, estimate_footprints, prepare};
 

@@ -59,3 +59,89 @@ impl PixelNdfCache {
         self.entry = Some((material, fp, ndf));
     }
 }
+
+/// The candidate-list caches of one worker: the current pixel's camera-vertex list and the
+/// indirect vertices' lists.
+#[derive(Debug, Default)]
+pub struct NdfCaches {
+    pub pixel: PixelNdfCache,
+    pub indirect: IndirectNdfCache,
+}
+
+/// Slots of [`IndirectNdfCache`] (direct-mapped by key).
+const INDIRECT_SLOTS: usize = 256;
+
+/// Candidate lists of indirect vertices (after a bounce), shared by every vertex whose footprint
+/// snaps to the same key. An indirect vertex's footprint is made isotropic at its major axis
+/// (the path's previous lobe blurs it at least that much), its standard deviation rounded to a
+/// half octave and its centre to a quarter of that on the texture: [`IndirectKey::snap`]. A
+/// list is a pure function of its key, so whether a lookup finds it or gathers it again does
+/// not change the image, whatever the order in which threads take pixels. The cache persists
+/// across the pixels a worker renders.
+#[derive(Debug)]
+pub struct IndirectNdfCache {
+    slots: Vec<Option<(IndirectKey, Rc<FootprintNdf>)>>,
+    /// Lists gathered and reused.
+    pub gathered: u64,
+    pub reused: u64,
+}
+
+impl Default for IndirectNdfCache {
+    fn default() -> Self {
+        IndirectNdfCache { slots: vec![None; INDIRECT_SLOTS], gathered: 0, reused: 0 }
+    }
+}
+
+/// A snapped indirect footprint: material, size class (half octaves of σ in texels) and centre
+/// cell (quarters of the snapped σ).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct IndirectKey {
+    material: u32,
+    size: i32,
+    cell: [i64; 2],
+}
+
+impl IndirectKey {
+    /// The key of an isotropic footprint of standard deviation `sigma` texels centred at `center`
+    /// (UV, already reduced to one period when the map repeats) on a `width × height` map, and
+    /// the footprint it stands for.
+    pub fn snap(material: u32, center: Vec2, sigma: f32, width: u32, height: u32) -> Option<(IndirectKey, Footprint)> {
+        if !(sigma.is_finite() && sigma > 0.0 && center.is_finite()) {
+            return None;
+        }
+        let size = (2.0 * sigma.log2()).round().clamp(-64.0, 64.0) as i32;
+        let s = (size as f32 * 0.5).exp2();
+        let step = 0.25 * s;
+        let (w, h) = (width as f32, height as f32);
+        let cell = [((center.x * w) / step).round() as i64, ((center.y * h) / step).round() as i64];
+        let c = Vec2::new(cell[0] as f32 * step / w, cell[1] as f32 * step / h);
+        let (su, sv) = (s / w, s / h);
+        Some((IndirectKey { material, size, cell }, Footprint { center: c, cov: [su * su, 0.0, sv * sv] }))
+    }
+
+    fn slot(&self) -> usize {
+        let mut x = (self.material as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ (self.size as i64 as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+            ^ (self.cell[0] as u64).wrapping_mul(0x1656_67b1_9e37_79f9)
+            ^ (self.cell[1] as u64).wrapping_mul(0x27d4_eb2f_1656_67c5);
+        x ^= x >> 29;
+        (x as usize) % INDIRECT_SLOTS
+    }
+}
+
+impl IndirectNdfCache {
+    pub(crate) fn lookup(&mut self, key: &IndirectKey) -> Option<Rc<FootprintNdf>> {
+        let hit = match &self.slots[key.slot()] {
+            Some((k, ndf)) if k == key => Some(Rc::clone(ndf)),
+            _ => None,
+        };
+        self.reused += hit.is_some() as u64;
+        hit
+    }
+
+    pub(crate) fn store(&mut self, key: IndirectKey, ndf: Rc<FootprintNdf>) {
+        self.gathered += 1;
+        let slot = key.slot();
+        self.slots[slot] = Some((key, ndf));
+    }
+}
