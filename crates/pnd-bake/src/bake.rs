@@ -72,10 +72,10 @@ pub const DEFAULT_MAX_LOBES: u32 = 16;
 pub const DEFAULT_LOBE_TOLERANCE: f32 = 0.03;
 /// Level k's measured error is taken against level `max(0, k − ERROR_STRIDE)` plus that level's
 /// own (docs/algorithms.md §2): the reference cells stay small enough to measure.
-pub const ERROR_STRIDE: usize = 3;
+pub const ERROR_STRIDE: usize = 2;
 /// Cells per level whose error is measured, and sample points per cell.
-pub const ERROR_CELLS: usize = 64;
-pub const ERROR_POINTS: usize = 64;
+pub const ERROR_CELLS: usize = 48;
+pub const ERROR_POINTS: usize = 48;
 /// Side, in cells, of the blocks whose normal distributions are compared: the central region of
 /// the smallest footprint a level serves under the automatic rule (σ = 2 cells).
 pub const ERROR_BLOCK: u32 = 4;

@@ -97,6 +97,25 @@ pub(crate) fn combine(a: &Moments, b: &Moments) -> Moments {
     Moments { w, mean, cov }
 }
 
+/// The s-marginal (weight, mean, covariance) of the moment-matched merge of `a` and `b`, without
+/// forming the full 4D merge.
+fn merged_s(a: &Moments, b: &Moments) -> (f64, [f64; 2], [f64; 3]) {
+    let w = a.w + b.w;
+    let (fa, fb) = (a.w / w, b.w / w);
+    let m = [fa * a.mean[2] + fb * b.mean[2], fa * a.mean[3] + fb * b.mean[3]];
+    let d = |x: &Moments| [x.mean[2] - m[0], x.mean[3] - m[1]];
+    let (da, db) = (d(a), d(b));
+    let c = |x: &Moments, dx: [f64; 2], f: f64| {
+        [
+            f * (x.cov[2][2] + dx[0] * dx[0]),
+            f * (0.5 * (x.cov[2][3] + x.cov[3][2]) + dx[0] * dx[1]),
+            f * (x.cov[3][3] + dx[1] * dx[1]),
+        ]
+    };
+    let (ca, cb) = (c(a, da, fa), c(b, db, fb));
+    (w, m, [ca[0] + cb[0], ca[1] + cb[1], ca[2] + cb[2]])
+}
+
 /// A symmetric 2×2 `(xx, xy, yy)` in f64.
 type S2 = [f64; 3];
 /// A general 2×2, row-major.
@@ -205,17 +224,6 @@ pub(crate) fn to_element(m: &Moments, origin: [f64; 2], min_var: f64) -> Element
     )
 }
 
-/// Density of `N(mean, cov)` at `x`.
-fn gauss2(x: [f64; 2], mean: [f64; 2], c: S2) -> f64 {
-    let det = det2(c);
-    if det.is_nan() || det <= 0.0 {
-        return 0.0;
-    }
-    let (dx, dy) = (x[0] - mean[0], x[1] - mean[1]);
-    let q = (c[2] * dx * dx - 2.0 * c[1] * dx * dy + c[0] * dy * dy) / det;
-    (-0.5 * q).exp() / (std::f64::consts::TAU * det.sqrt())
-}
-
 /// 16 fixed standard-normal points: a Fibonacci lattice through Box–Muller.
 fn normal_points() -> &'static [[f64; 2]; 16] {
     static P: std::sync::OnceLock<[[f64; 2]; 16]> = std::sync::OnceLock::new();
@@ -234,19 +242,22 @@ fn normal_points() -> &'static [[f64; 2]; 16] {
 
 /// `∫|w_a N_a + w_b N_b − (w_a + w_b) N_m| ds` over the s-marginals of `a`, `b` and their merge
 /// `m`, as `2 E_f[(1 − g/f)⁺]` with 16 fixed points per component.
-fn merge_l1(a: &Moments, b: &Moments, m: &Moments) -> f64 {
+fn merge_l1(a: &Moments, b: &Moments) -> f64 {
+    let (wm, mm, cm) = merged_s(a, b);
     let (ma, ca) = ([a.mean[2], a.mean[3]], s_marginal(a));
     let (mb, cb) = ([b.mean[2], b.mean[3]], s_marginal(b));
-    let (mm, cm) = ([m.mean[2], m.mean[3]], s_marginal(m));
+    let (Some(la), Some(lb), Some(lm)) = (Lobe2::new(a.w, ma, ca), Lobe2::new(b.w, mb, cb), Lobe2::new(wm, mm, cm)) else {
+        return 0.0;
+    };
     let mut err = 0.0;
     for (w, mu, c) in [(a.w, ma, ca), (b.w, mb, cb)] {
         let l = sqrt2(c);
         let mut acc = 0.0;
         for z in normal_points() {
             let x = [mu[0] + l[0][0] * z[0] + l[0][1] * z[1], mu[1] + l[1][0] * z[0] + l[1][1] * z[1]];
-            let f = a.w * gauss2(x, ma, ca) + b.w * gauss2(x, mb, cb);
+            let f = la.at(x) + lb.at(x);
             if f > 0.0 {
-                acc += (1.0 - m.w * gauss2(x, mm, cm) / f).max(0.0);
+                acc += (1.0 - lm.at(x) / f).max(0.0);
             }
         }
         err += 2.0 * w * acc / 16.0;
@@ -268,15 +279,14 @@ pub struct LobeRule {
 /// Reduces one cell's lobes (module docs), appends the cell's elements to `out` in a
 /// deterministic order and returns the L1 error spent, relative to the cell's weight.
 fn reduce_cell(mut ms: Vec<Moments>, rule: &LobeRule, origin: [f64; 2], out: &mut Vec<Element>) -> f64 {
-    let ld = |m: &Moments| det2(s_marginal(m)).max(1e-300).ln();
     let wcell: f64 = ms.iter().map(|m| m.w).sum();
-    let mut logdet: Vec<f64> = ms.iter().map(ld).collect();
+    let mut logdet: Vec<f64> = ms.iter().map(|m| det2(s_marginal(m)).max(1e-300).ln()).collect();
     let n = ms.len();
     let mut alive = vec![true; n];
     let mut cost = vec![f64::INFINITY; n * n];
     let pair = |ms: &[Moments], logdet: &[f64], i: usize, j: usize| {
-        let m = combine(&ms[i], &ms[j]);
-        0.5 * (m.w * ld(&m) - ms[i].w * logdet[i] - ms[j].w * logdet[j])
+        let (w, _, c) = merged_s(&ms[i], &ms[j]);
+        0.5 * (w * det2(c).max(1e-300).ln() - ms[i].w * logdet[i] - ms[j].w * logdet[j])
     };
     for i in 0..n {
         for j in i + 1..n {
@@ -296,14 +306,23 @@ fn reduce_cell(mut ms: Vec<Moments>, rule: &LobeRule, origin: [f64; 2], out: &mu
         if !bc.is_finite() {
             break;
         }
-        let m = combine(&ms[bi], &ms[bj]);
-        let e = merge_l1(&ms[bi], &ms[bj], &m);
+        let pw = ms[bi].w + ms[bj].w;
+        // Runnalls' cost per unit weight below 1e-4 (components within about 0.03σ of each
+        // other): the merge's L1 error is negligible; above 2 (components far apart): the merge
+        // costs nearly their whole weight.
+        let e = if bc < 1e-4 * pw {
+            0.0
+        } else if bc > 2.0 * pw && count <= rule.kmax {
+            2.0 * ms[bi].w.min(ms[bj].w)
+        } else {
+            merge_l1(&ms[bi], &ms[bj])
+        };
         if count <= rule.kmax && spent + e > rule.eps * wcell {
             break;
         }
         spent += e;
-        ms[bi] = m;
-        logdet[bi] = ld(&ms[bi]);
+        ms[bi] = combine(&ms[bi], &ms[bj]);
+        logdet[bi] = det2(s_marginal(&ms[bi])).max(1e-300).ln();
         alive[bj] = false;
         count -= 1;
         for k in (0..n).filter(|&k| alive[k] && k != bi) {
@@ -370,36 +389,69 @@ fn marginal_of(e: &Element) -> (f64, [f64; 2], S2) {
     )
 }
 
+/// A weighted 2D Gaussian ready to evaluate: `w/(2π√det C)`, mean, `C⁻¹`.
+#[derive(Clone, Copy, Debug)]
+struct Lobe2 {
+    norm: f64,
+    mean: [f64; 2],
+    inv: S2,
+}
+
+impl Lobe2 {
+    fn new(w: f64, mean: [f64; 2], c: S2) -> Option<Lobe2> {
+        let det = det2(c);
+        (det > 0.0 && det.is_finite() && w > 0.0).then(|| Lobe2 {
+            norm: w / (std::f64::consts::TAU * det.sqrt()),
+            mean,
+            inv: [c[2] / det, -c[1] / det, c[0] / det],
+        })
+    }
+
+    /// The weighted density at `x`; 0 beyond 8 standard deviations (where it is below 1e-14 of
+    /// the peak).
+    #[inline(always)]
+    fn at(&self, x: [f64; 2]) -> f64 {
+        let (dx, dy) = (x[0] - self.mean[0], x[1] - self.mean[1]);
+        let q = self.inv[0] * dx * dx + 2.0 * self.inv[1] * dx * dy + self.inv[2] * dy * dy;
+        if q > 64.0 { 0.0 } else { self.norm * (-0.5 * q).exp() }
+    }
+}
+
 /// Relative L1 distance `∫|f − g| / ∫f` of the s-marginal mixtures `g` (the test lobes) from
-/// `f` (the reference lobes), both carrying the same total weight, as `2 E_{s~f}[(1 − g/f)⁺]`
-/// with `points` deterministic samples of `f` (stratified over its lobes by weight).
+/// `f` (the reference lobes), each normalised to weight 1, as `2 E_{s~f}[(1 − g/f)⁺]` with
+/// `points` deterministic samples of `f` (stratified over its lobes by weight, an R2 sequence
+/// through Box–Muller inside each).
 pub fn mixture_l1(reference: &[Element], test: &[Element], points: usize) -> f64 {
-    let f: Vec<(f64, [f64; 2], S2)> = reference.iter().map(marginal_of).collect();
-    let g: Vec<(f64, [f64; 2], S2)> = test.iter().map(marginal_of).collect();
-    let wf: f64 = f.iter().map(|x| x.0).sum();
-    let wg: f64 = g.iter().map(|x| x.0).sum();
+    let wf: f64 = reference.iter().map(|e| e.weight()).sum();
+    let wg: f64 = test.iter().map(|e| e.weight()).sum();
     if !(wf > 0.0 && wg > 0.0) {
         return 0.0;
     }
-    let roots: Vec<M2> = f.iter().map(|x| sqrt2(x.2)).collect();
+    let marg: Vec<(f64, [f64; 2], S2)> = reference.iter().map(marginal_of).collect();
+    let f: Vec<Lobe2> = marg.iter().filter_map(|&(w, m, c)| Lobe2::new(w / wf, m, c)).collect();
+    let g: Vec<Lobe2> = test.iter().map(marginal_of).filter_map(|(w, m, c)| Lobe2::new(w / wg, m, c)).collect();
+    if f.is_empty() {
+        return 0.0;
+    }
+    let roots: Vec<M2> = marg.iter().map(|x| sqrt2(x.2)).collect();
     let mut acc = 0.0;
-    let (mut lobe, mut cum) = (0usize, f[0].0 / wf);
+    let (mut lobe, mut cum) = (0usize, marg[0].0 / wf);
     for n in 0..points {
         let u = (n as f64 + 0.5) / points as f64;
-        while u > cum && lobe + 1 < f.len() {
+        while u > cum && lobe + 1 < marg.len() {
             lobe += 1;
-            cum += f[lobe].0 / wf;
+            cum += marg[lobe].0 / wf;
         }
-        // A point of the r2 sequence (Roberts 2018) through Box–Muller.
+        // A point of the R2 sequence (Roberts 2018) through Box–Muller.
         let u1 = (0.5 + n as f64 * 0.754_877_666_246_692_7).fract();
         let u2 = (0.5 + n as f64 * 0.569_840_290_998_053_3).fract();
         let r = (-2.0 * (1.0 - u1).max(1e-300).ln()).sqrt();
         let t = std::f64::consts::TAU * u2;
         let z = [r * t.cos(), r * t.sin()];
-        let (mu, l) = (f[lobe].1, roots[lobe]);
+        let (mu, l) = (marg[lobe].1, roots[lobe]);
         let x = [mu[0] + l[0][0] * z[0] + l[0][1] * z[1], mu[1] + l[1][0] * z[0] + l[1][1] * z[1]];
-        let fx: f64 = f.iter().map(|(w, m, c)| w * gauss2(x, *m, *c)).sum::<f64>() / wf;
-        let gx: f64 = g.iter().map(|(w, m, c)| w * gauss2(x, *m, *c)).sum::<f64>() / wg;
+        let fx: f64 = f.iter().map(|q| q.at(x)).sum();
+        let gx: f64 = g.iter().map(|q| q.at(x)).sum();
         if fx > 0.0 {
             acc += (1.0 - gx / fx).max(0.0);
         }

@@ -129,11 +129,15 @@ const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
 /// Point `s` of a correlated multi-jittered pattern of `n` points with permutation seed `p`
 /// and jitter `(jx, jy)` (Kensler 2013, Listing 6, with the aspect ratio 1): the points form an
 /// `m × k` jittered grid (`m = round(√n)`, `k = ⌈n/m⌉`) whose rows and columns are also
-/// stratified into `n` strata (Latin hypercube), the cells visited in a random order.
+/// stratified into `m·k` strata (Latin hypercube when `n = m·k`), the cells visited in a random
+/// order.
 fn cmj(s: u32, n: u32, p: u32, jx: f32, jy: f32) -> [f32; 2] {
     let m = ((n as f64).sqrt().round() as u32).max(1);
     let k = n.div_ceil(m);
-    let s = permute(s, n, p.wrapping_mul(0x51633e2d));
+    // The n samples take n distinct cells of the m × k grid chosen by a permutation of all
+    // m·k cells: when n < m·k the empty cells differ from pixel to pixel, so every point of the
+    // square is equally likely (the last cells are not always the empty ones).
+    let s = permute(s, m * k, p.wrapping_mul(0x51633e2d));
     let sx = permute(s % m, m, p.wrapping_mul(0x68bc21eb));
     let sy = permute(s / m, k, p.wrapping_mul(0x02e5be93));
     let x = ((s % m) as f32 + (sy as f32 + jx) / k as f32) / m as f32;
@@ -280,6 +284,25 @@ mod tests {
         let var = sq / n - mean * mean;
         assert!((mean - 0.5).abs() < 4.0 * (1.0f64 / 12.0 / n).sqrt(), "mean {mean}");
         assert!((var - 1.0 / 12.0).abs() < 0.003, "variance {var}");
+    }
+
+    #[test]
+    fn stratified_2d_draws_cover_the_square_evenly_for_counts_that_leave_grid_cells_empty() {
+        // 8 samples take 8 of the 9 cells of a 3 × 3 grid; over 4096 pixels every cell must be
+        // hit equally often: expected 8·4096/9 per cell, binomial standard deviation about 57.
+        let mut hist = [0u32; 9];
+        for px in 0..4096u32 {
+            for i in 0..8 {
+                let mut st = SampleStream::for_pixel(PixelPattern::Stratified, 5, 0, (px % 64, px / 64), i, 8);
+                let [x, y] = st.next_2d();
+                hist[(y * 3.0) as usize * 3 + (x * 3.0) as usize] += 1;
+            }
+        }
+        let expected = 8.0 * 4096.0 / 9.0;
+        let sd = (8.0 * 4096.0 * (1.0 / 9.0) * (8.0 / 9.0) as f64).sqrt();
+        for (c, &h) in hist.iter().enumerate() {
+            assert!((h as f64 - expected).abs() < 5.0 * sd, "cell {c}: {h} against {expected:.0} ± {sd:.0}");
+        }
     }
 
     #[test]
