@@ -299,7 +299,7 @@ mod tests {
             }
         }
         let expected = 8.0 * 4096.0 / 9.0;
-        let sd = (8.0 * 4096.0 * (1.0 / 9.0) * (8.0 / 9.0) as f64).sqrt();
+        let sd: f64 = (8.0 * 4096.0 * (1.0 / 9.0) * (8.0 / 9.0)).sqrt();
         for (c, &h) in hist.iter().enumerate() {
             assert!((h as f64 - expected).abs() < 5.0 * sd, "cell {c}: {h} against {expected:.0} ± {sd:.0}");
         }

@@ -161,6 +161,11 @@ impl Microstructure {
             NdfMethod::Pndf => {
                 let fp = self.footprint(&tf, si, film_offset, sigma_f);
                 let (w, h) = (self.view.width, self.view.height);
+                // After a bounce the path's previous lobe has already blurred the footprint's
+                // glints: indirect vertices read the level their footprint's size calls for,
+                // without stepping to finer levels for accuracy (docs/glints.md, "Indirect
+                // vertices").
+                let options = if film_offset.is_some() { options } else { QueryOptions { max_error: f32::INFINITY, ..options } };
                 let gather = |fp: &Footprint| {
                     let q = self
                         .view
