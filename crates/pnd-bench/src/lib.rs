@@ -25,6 +25,7 @@ pub mod images;
 pub mod lattice;
 pub mod plot;
 pub mod queries;
+pub mod raytrace;
 pub mod reference;
 pub mod report;
 pub mod scenes;

@@ -73,6 +73,8 @@ enum Cmd {
     Images,
     /// Every group.
     All,
+    /// Single-threaded BVH ray throughput on fixed ray sets, written for scripts/compare_embree.py.
+    Raytrace(pnd_bench::raytrace::RaytraceArgs),
     /// Internal: one bake in this process, reporting JSON (used by `bake`).
     #[command(hide = true)]
     BakeChild {
@@ -103,6 +105,9 @@ fn load_average() -> String {
 }
 
 fn run(cli: &Cli) -> Result<(), String> {
+    if let Cmd::Raytrace(a) = &cli.command {
+        return pnd_bench::raytrace::run(a);
+    }
     if let Cmd::BakeChild { input, output, compress, min_level, max_level } = &cli.command {
         let levels =
             (min_level.is_some() || max_level.is_some()).then(|| (min_level.unwrap_or(0), max_level.unwrap_or(u32::MAX)));
