@@ -11,9 +11,10 @@ Scene (3ds Max convention: right-handed, z up, units arbitrary):
     of radius --light-radius 0.2, radiance I / (pi r^2));
   * a camera at (0, -7, 3.5) looking at (0, 0, 0.75), z up, horizontal field of view 45 degrees.
 
-Render settings of the anchor (docs/perf-notes.md):
+Render settings of the anchor (docs/perf-notes.md; independent samples, box pixel filter, as
+Mitsuba's `independent` sampler and `box` rfilter in scripts/compare_mitsuba.py):
   render anchor.ase -o anchor.png --width 320 --height 240 --spp 64 --max-depth 4 \
-      --sampler uniform --light-radius 0.2 --threads 2
+      --sampler uniform --filter box --light-radius 0.2 --threads 2
 
 `python3 scripts/anchor_scene.py OUT.ase` writes the file; `description()` returns the same
 geometry (rounded to the precision written to the file) for scripts/compare_mitsuba.py.
@@ -43,7 +44,7 @@ WIDTH, HEIGHT, SPP, MAX_DEPTH, THREADS = 320, 240, 64, 4, 2
 # Command-line flags of `render` that complete the scene (the light radius, the settings).
 RENDER_FLAGS = [
     "--width", str(WIDTH), "--height", str(HEIGHT), "--spp", str(SPP), "--max-depth", str(MAX_DEPTH),
-    "--sampler", "uniform", "--light-radius", str(LIGHT_RADIUS), "--threads", str(THREADS),
+    "--sampler", "uniform", "--filter", "box", "--light-radius", str(LIGHT_RADIUS), "--threads", str(THREADS),
 ]
 
 DIGITS = 6  # decimals written for positions and normals

@@ -170,7 +170,7 @@ def render_pnd(exe, ase, work, seeds, spp):
     out = []
     for seed in seeds:
         png, exr = os.path.join(work, f"pnd_{seed}.png"), os.path.join(work, f"pnd_{seed}.exr")
-        cmd = [exe, ase, "-o", png, "--exr", exr, "--filter", "box", "--seed", str(seed), *flags]
+        cmd = [exe, ase, "-o", png, "--exr", exr, "--seed", str(seed), *flags]
         load = load_avg()
         t0 = time.perf_counter()
         p = subprocess.run(cmd, check=True, capture_output=True, text=True)

@@ -26,9 +26,11 @@
 //!   for a miss; NaN for shadow rays);
 //! - `raytrace.json`: triangle and ray counts, hit counts, and seconds per repeat.
 //!
-//! Timing: each set is traced `repeats` times on the calling thread; the best and the median
-//! pass are reported (Mrays/s = rays / seconds). Only the query calls are timed (the hit
-//! triangle's original index is looked up afterwards).
+//! Timing: each set is traced `repeats` times on the calling thread after one warm-up pass; the
+//! best and the median pass are reported (Mrays/s = rays / seconds). Only the query calls are
+//! timed (the hit triangle's original index is looked up afterwards). The shadow set is timed
+//! once more as closest-hit queries (`shadow_closest_hit`, not written), to show what the any-hit
+//! early exit of [`Accel::occluded`] saves.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -200,11 +202,12 @@ pub struct Hits {
     pub t: Vec<f32>,
 }
 
-/// Traces `set` once, timed; returns seconds.
-fn timed_pass(accel: &Accel, set: &RaySet) -> (f64, usize) {
+/// Traces `set` once, timed (shadow rays as any-hit queries unless `closest`); returns seconds
+/// and the number of hits.
+fn timed_pass(accel: &Accel, set: &RaySet, closest: bool) -> (f64, usize) {
     let start = Instant::now();
     let mut count = 0usize;
-    if set.kind == 2 {
+    if set.kind == 2 && !closest {
         for (r, &tmax) in set.rays.iter().zip(&set.tmax) {
             count += accel.occluded(std::hint::black_box(r), tmax) as usize;
         }
@@ -303,14 +306,16 @@ pub fn run(args: &RaytraceArgs) -> Result<(), String> {
         if !args.no_write {
             write_mesh(&args.data.join(format!("{name}.mesh")), &bm.mesh)?;
         }
-        for set in &sets {
-            let kind = KINDS[set.kind];
+        // The shadow set once more as closest-hit queries: what any-hit early exit saves.
+        let runs = sets.iter().map(|s| (s, false)).chain(std::iter::once((&sets[2], true)));
+        for (set, closest) in runs {
+            let kind = if closest { "shadow_closest_hit" } else { KINDS[set.kind] };
             let mut secs = Vec::new();
             let mut count = 0;
             // One untimed warm-up pass (caches, page faults of the BVH).
-            let _ = timed_pass(&accel, set);
+            let _ = timed_pass(&accel, set, closest);
             for _ in 0..repeats {
-                let (s, c) = timed_pass(&accel, set);
+                let (s, c) = timed_pass(&accel, set, closest);
                 secs.push(s);
                 count = c;
             }
@@ -324,7 +329,7 @@ pub fn run(args: &RaytraceArgs) -> Result<(), String> {
                 n as f64 / best / 1e6,
                 n as f64 / med / 1e6
             );
-            if !args.no_write {
+            if !args.no_write && !closest {
                 write_rays(&args.data.join(format!("{name}_{kind}.rays")), set)?;
                 write_hits(&args.data.join(format!("{name}_{kind}.hits")), &hits(&accel, &bm.mesh, set))?;
             }
