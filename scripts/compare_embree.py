@@ -10,7 +10,9 @@ best and median of --repeats passes) and compares the hits: the same triangle, o
 with t within 1e-4 relative (shadow rays: the same occluded flag). pnd and Embree run back to back
 per mesh; the load average is printed with every line.
 
-Mrays/s for Embree include the Python binding's per-ray loop (embreex fills one RTCRayHit from
+Rates are given per wall-clock second (best and median pass) and per second of the tracing
+thread's CPU time (best pass; steadier on a shared machine: pnd-bench reads
+CLOCK_THREAD_CPUTIME_ID, this script time.thread_time()). Mrays/s for Embree include the Python binding's per-ray loop (embreex fills one RTCRayHit from
 NumPy arrays per ray); the overhead of that loop is measured on a scene whose only triangle no
 ray comes near, and reported as "embree_loop_ns" so that a core-only rate can be estimated.
 
@@ -21,6 +23,7 @@ run in CI. Usage:
 """
 
 import argparse
+import csv
 import json
 import os
 import subprocess
@@ -95,22 +98,25 @@ def trace(scene, o, d, tmax, shadow):
 
 
 def timed(scene, o, d, tmax, shadow, repeats):
+    """Best and median wall-clock seconds, best thread CPU seconds, and the process's CPU seconds
+    per wall-clock second (about 1 when the trace runs in one thread and has a core)."""
     trace(scene, o, d, tmax, shadow)  # warm-up
-    secs, cpu = [], []
+    secs, cpu, proc = [], [], []
     for _ in range(repeats):
-        c0, t0 = time.process_time(), time.perf_counter()
+        p0, c0, t0 = time.process_time(), time.thread_time(), time.perf_counter()
         trace(scene, o, d, tmax, shadow)
         secs.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return min(secs), sorted(secs)[len(secs) // 2], sum(cpu) / max(sum(secs), 1e-12)
+        cpu.append(time.thread_time() - c0)
+        proc.append(time.process_time() - p0)
+    return min(secs), sorted(secs)[len(secs) // 2], min(cpu), sum(proc) / max(sum(secs), 1e-12)
 
 
 def loop_overhead_ns(robust, o, d, tmax, repeats):
     """Seconds per ray of embreex's loop on a scene no ray comes near (one far, tiny triangle)."""
     far = np.array([[1e6, 1e6, 1e6], [1e6 + 1e-3, 1e6, 1e6], [1e6, 1e6 + 1e-3, 1e6]], np.float32)
     scene = make_scene(robust, far, np.array([[0, 1, 2]], np.int32))
-    best, _, _ = timed(scene, o, d, tmax, False, repeats)
-    return 1e9 * best / len(o)
+    _, _, cpu, _ = timed(scene, o, d, tmax, False, repeats)
+    return 1e9 * cpu / len(o)
 
 
 def compare(kind, ours, emb_prim, emb_t):
@@ -141,13 +147,8 @@ def compare(kind, ours, emb_prim, emb_t):
 def run_pnd(exe, data, mesh, repeats):
     cmd = [exe, "raytrace", "--data", data, "--meshes", mesh, "--repeats", str(repeats)]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-    rows = {}
-    for line in out.splitlines():
-        f = line.split(",")
-        if len(f) == 11 and f[0] == mesh:
-            rows[f[3]] = {"rays": int(f[4]), "hits": int(f[5]), "best_mrays_s": float(f[8]), "median_mrays_s": float(f[9]),
-                          "build_s": float(f[2]), "load": f[10]}
-    return rows
+    lines = [l for l in out.splitlines() if not l.startswith("#")]
+    return {r["kind"]: r for r in csv.DictReader(lines)}
 
 
 def main():
@@ -164,8 +165,8 @@ def main():
         subprocess.run(["cargo", "build", "--release", "-q", "-p", "pnd-bench"], cwd=ROOT, check=True)
     print(f"# {rtc.EmbreeDevice()!r}, robust={args.robust}; pnd: {args.pnd_bench}")
     print(f"# load average at start: {load_avg()}")
-    print("mesh,triangles,kind,rays,pnd_mrays_s,embree_mrays_s,pnd/embree,pnd_median,embree_median,median_ratio,"
-          "embree_cpu_per_wall,hit_agreement,same_triangle_of_both_hit,detail,load_avg")
+    print("mesh,triangles,kind,rays,pnd_mrays_s,embree_mrays_s,pnd/embree,pnd_cpu_mrays_s,embree_cpu_mrays_s,cpu_ratio,"
+          "pnd_median,embree_median,median_ratio,embree_cpu_per_wall,hit_agreement,same_triangle_of_both_hit,detail,load_avg")
     results = []
     overhead = None
     for mesh in args.meshes.split(","):
@@ -181,7 +182,7 @@ def main():
             if kind == "primary":
                 trace(scene, o[:1], d[:1], tmax[:1], False)  # commit (BVH build) outside the timing
                 build = time.perf_counter() - t0
-            best, med, cpu = timed(scene, o, d, tmax, shadow, args.repeats)
+            best, med, best_cpu, cpu = timed(scene, o, d, tmax, shadow, args.repeats)
             if shadow:
                 emb_prim, emb_t = trace(scene, o, d, tmax, True), None
             else:
@@ -189,22 +190,28 @@ def main():
                 emb_prim, emb_t = r["primID"], np.where(r["primID"] >= 0, r["tfar"], np.inf)
             agreement = compare(kind, read_hits(os.path.join(args.data, f"{mesh}_{kind}.hits")), emb_prim, emb_t)
             n = len(o)
-            e_best, e_med = n / best / 1e6, n / med / 1e6
-            p = pnd[kind]
+            e_best, e_med, e_cpu = n / best / 1e6, n / med / 1e6, n / best_cpu / 1e6
+            p = {k: (v if k in ("mesh", "kind", "load_avg") else float(v)) for k, v in pnd[kind].items()}
             row = {
                 "mesh": mesh, "triangles": int(len(idx)), "kind": kind, "rays": n,
                 "pnd_best_mrays_s": p["best_mrays_s"], "pnd_median_mrays_s": p["median_mrays_s"],
+                "pnd_cpu_mrays_s": p["cpu_mrays_s"], "embree_cpu_mrays_s": e_cpu,
                 "embree_best_mrays_s": e_best, "embree_median_mrays_s": e_med,
                 "ratio_best": p["best_mrays_s"] / e_best, "ratio_median": p["median_mrays_s"] / e_med,
+                "ratio_cpu": p["cpu_mrays_s"] / e_cpu,
                 "embree_cpu_per_wall": cpu, "embree_build_s": build, "pnd_build_s": p["build_s"],
-                "pnd_load": p["load"], "load": load_avg(), **agreement,
+                "pnd_load": p["load_avg"], "load": load_avg(), **agreement,
             }
             results.append(row)
             same = "-" if agreement["same_triangle"] is None else f"{agreement['same_triangle']:.5f}"
             print(f"{mesh},{len(idx)},{kind},{n},{p['best_mrays_s']:.3f},{e_best:.3f},{row['ratio_best']:.2f},"
+                  f"{p['cpu_mrays_s']:.3f},{e_cpu:.3f},{row['ratio_cpu']:.2f},"
                   f"{p['median_mrays_s']:.3f},{e_med:.3f},{row['ratio_median']:.2f},{cpu:.2f},"
                   f"{agreement['agree']:.5f},{same},{agreement['detail']},{row['load']}")
-        print(f"# {mesh}: BVH build pnd {pnd['primary']['build_s']:.3f} s, Embree {build:.3f} s (Embree may use several threads)")
+        sc = pnd["shadow_closest_hit"]
+        print(f"# {mesh}: pnd shadow rays as closest-hit queries: {float(sc['cpu_mrays_s']):.3f} Mrays/s per CPU second "
+              f"(any-hit: {float(pnd['shadow']['cpu_mrays_s']):.3f})")
+        print(f"# {mesh}: BVH build pnd {float(pnd['primary']['build_s']):.3f} s, Embree {build:.3f} s (Embree may use several threads)")
     print(f"# embreex per-ray loop overhead (scene no ray comes near): {overhead:.1f} ns/ray")
     print(f"# load average at end: {load_avg()}")
     with open(os.path.join(args.data, "compare_embree.json"), "w") as f:

@@ -20,9 +20,10 @@ built from the same description (the same rounded numbers):
     min(max(throughput), 0.95), which is Mitsuba's rule with rr_depth = 3.
   * threads: 2 on both (`--threads 2`, dr.set_thread_count(2)).
 
-Reported per renderer: Msamples/s = width*height*spp / seconds. Mitsuba: the `mi.render` call only
-(with dr.eval/sync), for seed 0 (cold: for llvm_ad_rgb this includes tracing and compiling the
-kernel) and seed 1 (warm). pnd: the whole process (parse, BVH, render, PNG and EXR writing) and the
+Reported per renderer: Msamples/s = width*height*spp / seconds (wall clock), and, since the machine
+is shared, the same per CPU second times the thread count (what the render would reach with the
+cores to itself). Mitsuba: the `mi.render` call only (with dr.eval/sync), for seeds 0, 1, ...
+(seed 0 is cold: for llvm_ad_rgb it includes tracing and compiling the kernel). pnd: the whole process (parse, BVH, render, PNG and EXR writing) and the
 frame time it prints itself (BVH build, render, image writing; no parsing). The runs are back to
 back in one process; the load average is printed next to every timing.
 
@@ -44,6 +45,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import struct
 import subprocess
 import sys
@@ -149,14 +151,14 @@ def render_mitsuba(variant, desc, work, spp, seeds):
     out = []
     for seed in seeds:
         load = load_avg()
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         img = mi.render(scene, spp=spp, seed=seed)
         dr.eval(img)
         dr.sync_thread()
-        secs = time.perf_counter() - t0
+        secs, cpu = time.perf_counter() - t0, time.process_time() - c0
         arr = np.array(img, dtype=np.float64)[..., :3]
         mi.Bitmap(img).write(os.path.join(work, f"mitsuba_{variant}_{seed}.exr"))
-        out.append({"seed": seed, "seconds": secs, "load": load, "image": arr})
+        out.append({"seed": seed, "seconds": secs, "cpu_seconds": cpu, "load": load, "image": arr})
     return out
 
 
@@ -172,11 +174,12 @@ def render_pnd(exe, ase, work, seeds, spp):
         png, exr = os.path.join(work, f"pnd_{seed}.png"), os.path.join(work, f"pnd_{seed}.exr")
         cmd = [exe, ase, "-o", png, "--exr", exr, "--seed", str(seed), *flags]
         load = load_avg()
-        t0 = time.perf_counter()
+        r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
         p = subprocess.run(cmd, check=True, capture_output=True, text=True)
-        secs = time.perf_counter() - t0
+        secs, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
         m = re.search(r"frame \d+: .* in ([0-9.]+) s", p.stderr)
-        out.append({"seed": seed, "seconds": secs, "frame_seconds": float(m.group(1)) if m else None, "load": load,
+        out.append({"seed": seed, "seconds": secs, "cpu_seconds": cpu, "frame_seconds": float(m.group(1)) if m else None, "load": load,
                     "image": read_exr(exr), "command": " ".join(cmd)})
     return out
 
@@ -201,6 +204,7 @@ def main():
     ap.add_argument("--no-build", action="store_true", help="do not run cargo build --release -p render first")
     ap.add_argument("--variants", default="scalar_rgb,llvm_ad_rgb")
     ap.add_argument("--spp", type=int, default=anchor_scene.SPP)
+    ap.add_argument("--repeats", type=int, default=3, help="timed renders per renderer (seeds 0, 1, ...; at least 2)")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     if not args.no_build:
@@ -209,14 +213,15 @@ def main():
     ase = anchor_scene.write(os.path.join(args.out, "anchor.ase"), desc)
     s = desc["settings"]
     samples = s["width"] * s["height"] * args.spp
-    seeds = [0, 1]
+    seeds = list(range(max(2, args.repeats)))
     print(f"# anchor scene {s['width']}x{s['height']}, {args.spp} spp, pnd max depth {s['max_depth']} "
           f"(Mitsuba max_depth {s['max_depth'] + 1}, rr_depth 3), {s['threads']} threads; mitsuba {mi.__version__}")
     print(f"# load average at start: {load_avg()}")
     runs = {"pnd": render_pnd(args.render, ase, args.out, seeds, args.spp)}
     for v in args.variants.split(","):
         runs[v] = render_mitsuba(v, desc, args.out, args.spp, seeds)
-    print("renderer,seed,seconds,msamples_s,note,load_avg")
+    threads = s["threads"]
+    print("renderer,seed,seconds,msamples_s,cpu_seconds,msamples_per_cpu_s_x_threads,note,load_avg")
     summary = {"samples": samples, "rows": [], "images": {}}
     for name, rs in runs.items():
         for r in rs:
@@ -227,14 +232,20 @@ def main():
                 note = "render call; cold (trace+compile)" if r["seed"] == seeds[0] else "render call; warm"
             else:
                 note = "render call"
-            print(f"{name},{r['seed']},{r['seconds']:.3f},{samples / r['seconds'] / 1e6:.3f},{note},{r['load']}")
+            per_cpu = samples / max(r["cpu_seconds"], 1e-9) * threads / 1e6
+            print(f"{name},{r['seed']},{r['seconds']:.3f},{samples / r['seconds'] / 1e6:.3f},{r['cpu_seconds']:.3f},{per_cpu:.3f},"
+                  f"{note},{r['load']}")
             summary["rows"].append({k: v for k, v in r.items() if k != "image"} | {"renderer": name,
                                    "msamples_s": samples / r["seconds"] / 1e6})
     pnd_best = max(samples / r["seconds"] for r in runs["pnd"])
+    pnd_cpu = max(samples / r["cpu_seconds"] for r in runs["pnd"])
     for name in runs:
         if name != "pnd":
+            # Cold llvm runs include the kernel compilation: the best run is a warm one.
             best = max(samples / r["seconds"] for r in runs[name])
-            print(f"# pnd whole process / {name} (best of the seeds each): {pnd_best / 1e6:.3f} / {best / 1e6:.3f} = {pnd_best / best:.2f}x")
+            cpu = max(samples / r["cpu_seconds"] for r in runs[name])
+            print(f"# pnd whole process / {name} render call, best run each: wall {pnd_best / 1e6:.3f} / {best / 1e6:.3f} = "
+                  f"{pnd_best / best:.2f}x; per CPU second {pnd_cpu / cpu:.2f}x")
     print("pair,energy_ratio(b/a),rel_l1,rel_rmse,block_rel_rmse,excess_rmse,excess_block_rmse")
     noise = {n: metrics(rs[0]["image"], rs[1]["image"]) for n, rs in runs.items()}
     for n, m in noise.items():

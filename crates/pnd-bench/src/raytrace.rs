@@ -30,7 +30,9 @@
 //! best and the median pass are reported (Mrays/s = rays / seconds). Only the query calls are
 //! timed (the hit triangle's original index is looked up afterwards). The shadow set is timed
 //! once more as closest-hit queries (`shadow_closest_hit`, not written), to show what the any-hit
-//! early exit of [`Accel::occluded`] saves.
+//! early exit of [`Accel::occluded`] saves. Besides wall-clock time each pass records the time the
+//! thread spent on a CPU ([`thread_cpu_ns`]): on a shared machine `cpu_mrays_s` is the steadier
+//! figure.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -202,9 +204,43 @@ pub struct Hits {
     pub t: Vec<f32>,
 }
 
-/// Traces `set` once, timed (shadow rays as any-hit queries unless `closest`); returns seconds
-/// and the number of hits.
-fn timed_pass(accel: &Accel, set: &RaySet, closest: bool) -> (f64, usize) {
+/// Nanoseconds of CPU time this thread has used (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`), so that
+/// time spent waiting for a core the machine's other users hold is not counted; `None` off
+/// 64-bit Linux. (`/proc/thread-self/schedstat` is no substitute: it is only brought up to date
+/// at scheduler events, milliseconds apart.)
+#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
+pub fn thread_cpu_ns() -> Option<u64> {
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    unsafe extern "C" {
+        fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec (two 64-bit fields on 64-bit Linux) and
+    // clock_gettime writes nothing else.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
+}
+
+#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
+pub fn thread_cpu_ns() -> Option<u64> {
+    None
+}
+
+/// One timed pass: wall-clock seconds, on-CPU seconds (wall clock when unavailable) and hits.
+struct Pass {
+    wall: f64,
+    cpu: f64,
+    hits: usize,
+}
+
+/// Traces `set` once, timed (shadow rays as any-hit queries unless `closest`).
+fn timed_pass(accel: &Accel, set: &RaySet, closest: bool) -> Pass {
+    let cpu0 = thread_cpu_ns();
     let start = Instant::now();
     let mut count = 0usize;
     if set.kind == 2 && !closest {
@@ -216,7 +252,12 @@ fn timed_pass(accel: &Accel, set: &RaySet, closest: bool) -> (f64, usize) {
             count += accel.intersect(std::hint::black_box(r), tmax).is_some() as usize;
         }
     }
-    (start.elapsed().as_secs_f64(), std::hint::black_box(count))
+    let wall = start.elapsed().as_secs_f64();
+    let cpu = match (cpu0, thread_cpu_ns()) {
+        (Some(a), Some(b)) if b > a => (b - a) as f64 * 1e-9,
+        _ => wall,
+    };
+    Pass { wall, cpu, hits: std::hint::black_box(count) }
 }
 
 /// The per-ray results of `set` (untimed).
@@ -296,7 +337,7 @@ pub fn run(args: &RaytraceArgs) -> Result<(), String> {
     let mut json = Vec::new();
     println!("# pnd-bench raytrace: render::bvh::Accel (obvhs CwBvh, medium build, watertight test), 1 thread");
     println!("# load average at start: {}", load_average());
-    println!("mesh,triangles,build_s,kind,rays,hits,best_s,median_s,best_mrays_s,median_mrays_s,load_avg");
+    println!("mesh,triangles,build_s,kind,rays,hits,best_s,median_s,best_mrays_s,median_mrays_s,best_cpu_s,cpu_mrays_s,load_avg");
     for name in &names {
         let bm = bench_mesh(name)?;
         let t0 = Instant::now();
@@ -310,24 +351,27 @@ pub fn run(args: &RaytraceArgs) -> Result<(), String> {
         let runs = sets.iter().map(|s| (s, false)).chain(std::iter::once((&sets[2], true)));
         for (set, closest) in runs {
             let kind = if closest { "shadow_closest_hit" } else { KINDS[set.kind] };
-            let mut secs = Vec::new();
+            let (mut secs, mut cpu) = (Vec::new(), Vec::new());
             let mut count = 0;
             // One untimed warm-up pass (caches, page faults of the BVH).
             let _ = timed_pass(&accel, set, closest);
             for _ in 0..repeats {
-                let (s, c) = timed_pass(&accel, set, closest);
-                secs.push(s);
-                count = c;
+                let p = timed_pass(&accel, set, closest);
+                secs.push(p.wall);
+                cpu.push(p.cpu);
+                count = p.hits;
             }
             let best = secs.iter().copied().fold(f64::INFINITY, f64::min);
+            let best_cpu = cpu.iter().copied().fold(f64::INFINITY, f64::min);
             let med = median(&secs);
             let n = set.rays.len();
             let load = load_average();
             println!(
-                "{name},{},{build:.3},{kind},{n},{count},{best:.4},{med:.4},{:.3},{:.3},{load}",
+                "{name},{},{build:.3},{kind},{n},{count},{best:.4},{med:.4},{:.3},{:.3},{best_cpu:.4},{:.3},{load}",
                 bm.mesh.triangles.len(),
                 n as f64 / best / 1e6,
-                n as f64 / med / 1e6
+                n as f64 / med / 1e6,
+                n as f64 / best_cpu / 1e6
             );
             if !args.no_write && !closest {
                 write_rays(&args.data.join(format!("{name}_{kind}.rays")), set)?;
@@ -335,7 +379,8 @@ pub fn run(args: &RaytraceArgs) -> Result<(), String> {
             }
             json.push(serde_json::json!({
                 "mesh": name, "triangles": bm.mesh.triangles.len(), "build_s": build, "kind": kind,
-                "rays": n, "hits": count, "seconds": secs, "best_s": best, "median_s": med,
+                "rays": n, "hits": count, "seconds": secs, "cpu_seconds": cpu, "best_s": best, "median_s": med,
+                "best_cpu_s": best_cpu, "cpu_mrays_s": n as f64 / best_cpu / 1e6,
                 "best_mrays_s": n as f64 / best / 1e6, "median_mrays_s": n as f64 / med / 1e6, "load_avg": load,
             }));
         }
