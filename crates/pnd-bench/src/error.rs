@@ -31,6 +31,10 @@ pub enum BenchError {
     ChildOutput(#[source] serde_json::Error),
     #[error("the sampler keeps failing: no s inside the unit disk")]
     SamplerFails,
+    #[error("unknown mesh {name:?} (expected one of {known})")]
+    UnknownMesh { name: String, known: String },
+    #[error(transparent)]
+    Write(#[from] pnd_format::atomic::AtomicError<std::io::Error>),
     #[error("cannot create a temporary directory: {0}")]
     TempDir(#[source] std::io::Error),
 }
