@@ -151,17 +151,18 @@ impl Assembler<'_> {
         }
         let n_v = raw.positions.len() as u64;
         for (i, f) in raw.faces.iter().enumerate() {
-            if let Some(k) = (0..3).find(|&k| u64::from(f.v[k]) >= n_v) {
-                let v = f.v[k];
+            if let Some(k) = (0..3).find(|&k| f.v[k] >= n_v) {
                 return Err(AseError::Parse {
                     file: self.file.to_path_buf(),
                     line: f.at[k].0,
                     column: f.at[k].1,
-                    kind: ErrorKind::FaceIndexOutOfRange { face: i as u32, vertex: u64::from(v), count: n_v },
+                    kind: ErrorKind::FaceIndexOutOfRange { face: i as u32, vertex: f.v[k], count: n_v },
                 });
             }
         }
-        let faces: Vec<[u32; 3]> = raw.faces.iter().map(|f| f.v).collect();
+        // Every index is below the vertex count now, which a file within the size limit keeps far
+        // below 2^32.
+        let faces: Vec<[u32; 3]> = raw.faces.iter().map(|f| f.v.map(|v| v as u32)).collect();
         let n_uv = raw.uvs.len() as u32;
         let mut uv_ok = true;
         if let Some((_, line)) = raw.tfaces.iter().flatten().find(|(t, _)| t.iter().any(|&i| i >= n_uv)) {
@@ -177,8 +178,9 @@ impl Assembler<'_> {
             .faces
             .iter()
             .enumerate()
-            .map(|(i, f)| Triangle {
-                v: f.v,
+            .zip(&faces)
+            .map(|((i, f), v)| Triangle {
+                v: *v,
                 uv: if uv_ok { raw.tfaces.get(i).copied().flatten().map(|(t, _)| t) } else { None },
                 material: if slot.subs == 0 { slot.first } else { slot.first + f.mtlid % slot.subs },
             })

@@ -25,6 +25,19 @@ pub fn decode(bytes: &[u8]) -> Result<Cow<'_, str>, ErrorKind> {
     }
 }
 
+/// Refuses bytes that hold a NUL outside UTF-16 text (a byte-order mark first): a binary file,
+/// `/dev/zero`, or UTF-16 without its mark, none of which is ASE. Returns the kind and the line
+/// of the first NUL.
+pub fn check_text(bytes: &[u8]) -> Result<(), (ErrorKind, u32)> {
+    if bytes.starts_with(&[0xFF, 0xFE]) || bytes.starts_with(&[0xFE, 0xFF]) {
+        return Ok(());
+    }
+    let Some(at) = bytes.iter().position(|&b| b == 0) else { return Ok(()) };
+    let line = 1 + bytes[..at].iter().filter(|&&b| b == b'\n').count() as u32;
+    let why = format!("byte {at} is NUL: binary data, or UTF-16 text without a byte-order mark");
+    Err((ErrorKind::NotAse(why), line))
+}
+
 fn decode_utf16(bytes: &[u8], unit: fn([u8; 2]) -> u16) -> Result<Cow<'static, str>, ErrorKind> {
     if !bytes.len().is_multiple_of(2) {
         return Err(ErrorKind::Encoding("UTF-16 text has an odd number of bytes".into()));

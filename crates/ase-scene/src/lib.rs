@@ -38,19 +38,53 @@ mod summary;
 use std::path::Path;
 
 pub use assemble::orthonormal_frame;
-pub use error::{AseError, ErrorKind};
+pub use error::{AseError, ErrorKind, MAX_QUOTED_CHARS, excerpt};
 pub use paths::resolve as resolve_bitmap;
 pub use scene::{Camera, FrameInfo, Key, Material, Mesh, Motion, OmniLight, Scene, TextureMap, Triangle, UvTransform};
 pub use summary::{SceneSummary, summary};
 
-/// Reads and parses an ASE file (UTF-8, Latin-1, or UTF-16 with a byte-order mark).
+/// Largest scene file [`load`] reads (1 GiB): larger files are refused before they are read,
+/// and a stream (a fifo, `/dev/zero`) that goes on past it is refused once it has.
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
+
+/// How much of a file [`load`] reads before it looks for NUL bytes: a binary file or a device
+/// such as `/dev/zero` is refused after this much instead of after [`MAX_FILE_BYTES`].
+const SNIFF_BYTES: usize = 1 << 16;
+
+/// Reads and parses an ASE file (UTF-8, Latin-1, or UTF-16 with a byte-order mark) of at most
+/// [`MAX_FILE_BYTES`].
 pub fn load(path: &Path) -> Result<Scene, AseError> {
-    let bytes = std::fs::read(path).map_err(|source| AseError::Io { file: path.to_path_buf(), source })?;
+    let bytes = read_bounded(path, MAX_FILE_BYTES)?;
     parse_bytes(&bytes, path)
+}
+
+/// The bytes of the file at `path`, refusing a regular file larger than `limit` before reading
+/// it, a stream that goes on past `limit`, and a file whose first 64 KiB hold a NUL byte outside
+/// UTF-16 text.
+pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, AseError> {
+    use std::io::Read;
+    let io = |source| AseError::Io { file: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    let too_large = || AseError::TooLarge { file: path.to_path_buf(), limit };
+    if meta.is_file() && meta.len() > limit {
+        return Err(too_large());
+    }
+    let size = if meta.is_file() { meta.len() as usize } else { SNIFF_BYTES };
+    let mut bytes = Vec::with_capacity(size.min(limit as usize) + 1);
+    let mut reader = file.take(limit.saturating_add(1));
+    (&mut reader).take(SNIFF_BYTES as u64).read_to_end(&mut bytes).map_err(io)?;
+    lexer::check_text(&bytes).map_err(|(kind, line)| AseError::Parse { file: path.to_path_buf(), line, column: 1, kind })?;
+    reader.read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large());
+    }
+    Ok(bytes)
 }
 
 /// Parses ASE bytes; `path` names the file in messages and anchors relative texture paths.
 pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<Scene, AseError> {
+    lexer::check_text(bytes).map_err(|(kind, line)| AseError::Parse { file: path.to_path_buf(), line, column: 1, kind })?;
     let text = lexer::decode(bytes).map_err(|kind| AseError::Parse { file: path.to_path_buf(), line: 1, column: 1, kind })?;
     parse_str(&text, path)
 }

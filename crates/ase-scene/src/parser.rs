@@ -70,7 +70,8 @@ impl Default for NodeTm {
 /// One `*MESH_FACE`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RawFace {
-    pub v: [u32; 3],
+    /// Vertex indices as written (checked against the vertex count in `assemble`).
+    pub v: [u64; 3],
     /// Smoothing-group bit set (group g ↦ bit g−1); 0 = faceted.
     pub smoothing: u32,
     pub mtlid: u32,
@@ -156,11 +157,16 @@ pub struct Parser<'a> {
     file: &'a Path,
     depth: u32,
     raw: RawScene,
+    /// Whether a `*3DSMAX_ASCIIEXPORT` header or a known top-level block was met.
+    recognised: bool,
 }
+
+/// Top-level keywords that make a file an ASE file: the header and the blocks of the format.
+const ASE_TOP_LEVEL: &[&str] = &["3DSMAX_ASCIIEXPORT", "COMMENT", "SCENE", "MATERIAL_LIST"];
 
 impl<'a> Parser<'a> {
     pub fn new(text: &'a str, file: &'a Path) -> Self {
-        Parser { lx: Lexer::new(text), file, depth: 0, raw: RawScene::default() }
+        Parser { lx: Lexer::new(text), file, depth: 0, raw: RawScene::default(), recognised: false }
     }
 
     /// Parses the whole file.
@@ -168,11 +174,25 @@ impl<'a> Parser<'a> {
         loop {
             let t = self.next()?;
             match t.kind {
+                TokenKind::Eof if !self.recognised => {
+                    // Text with none of the format's keywords (a password file, a UTF-16 file
+                    // without its byte-order mark) is no scene, not an empty one.
+                    let reason = "no *3DSMAX_ASCIIEXPORT header and no *SCENE, *MATERIAL_LIST, *GEOMOBJECT or other ASE block";
+                    return Err(AseError::Parse {
+                        file: self.file.to_path_buf(),
+                        line: 1,
+                        column: 1,
+                        kind: ErrorKind::NotAse(reason.into()),
+                    });
+                }
                 TokenKind::Eof => return Ok(self.raw),
                 TokenKind::Close => return Err(self.error_at(t, ErrorKind::UnbalancedClose)),
                 TokenKind::Open => self.skip_block(t)?,
                 TokenKind::Word | TokenKind::Str => {}
                 TokenKind::Keyword => {
+                    if ASE_TOP_LEVEL.contains(&t.text) || TOP_LEVEL_OBJECTS.contains(&t.text) {
+                        self.recognised = true;
+                    }
                     if let Step::Skip = self.top_level(t)? {
                         self.skip_values()?;
                     }
@@ -877,7 +897,7 @@ impl<'a> Parser<'a> {
                         let v = text
                             .parse::<u64>()
                             .map_err(|_| self.error_at(vt, ErrorKind::BadNumber { text: text.into(), what: "vertex index" }))?;
-                        f.v[k] = v.min(u32::MAX as u64) as u32;
+                        f.v[k] = v;
                         f.at[k] = (vt.line, vt.column + (vt.text.len() - text.len()) as u32);
                         have[k] = true;
                     }

@@ -422,3 +422,79 @@ fn missing_file_is_an_io_error_naming_it() {
     let e = ase::load(Path::new("/nonexistent/dir/scene.ase")).expect_err("missing");
     assert!(matches!(e, AseError::Io { .. }) && e.to_string().contains("/nonexistent/dir/scene.ase"), "{e}");
 }
+
+#[test]
+fn w5_text_that_is_not_ase_is_refused_instead_of_read_as_an_empty_scene() {
+    let utf16: Vec<u8> = geom("a", "").encode_utf16().flat_map(|u| u.to_le_bytes()).collect();
+    for (what, bytes) in [
+        ("a password file", b"root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1::/:/usr/sbin/nologin\n".to_vec()),
+        ("UTF-16LE without a byte-order mark", utf16.clone()),
+        ("NUL bytes", b"*GEOMOBJECT\0{ }".to_vec()),
+        ("an empty file", Vec::new()),
+        ("unknown keywords only", b"*FOO 1 *BAR { *BAZ }".to_vec()),
+    ] {
+        let e = ase::parse_bytes(&bytes, Path::new("x.ase")).expect_err(what);
+        assert!(matches!(e.kind(), Some(ErrorKind::NotAse(_))), "{what}: {e}");
+        assert!(e.to_string().starts_with("x.ase:") && e.to_string().contains("not an ASE file"), "{what}: {e}");
+    }
+    // The same text with its byte-order mark is ASE, and a file with only a header is an empty scene.
+    let with_bom = [&[0xFF, 0xFE][..], &utf16].concat();
+    assert_eq!(ase::parse_bytes(&with_bom, Path::new("x.ase")).expect("UTF-16 with BOM").meshes.len(), 1);
+    assert!(parse("*3DSMAX_ASCIIEXPORT 200\n*COMMENT \"nothing here\"").meshes.is_empty());
+}
+
+#[test]
+fn h3_scene_reads_are_bounded_and_binary_streams_refused_early() {
+    // /dev/zero is NUL from its first byte: refused after 64 KiB, not read until memory runs out.
+    let e = ase::load(Path::new("/dev/zero")).expect_err("/dev/zero");
+    assert!(matches!(e.kind(), Some(ErrorKind::NotAse(_))) && e.to_string().contains("/dev/zero"), "{e}");
+    let dir = tempfile::tempdir().expect("tempdir");
+    // A regular file over the limit is refused by its size, before it is read (sparse: no disk).
+    let big = dir.path().join("big.ase");
+    std::fs::File::create(&big).and_then(|f| f.set_len(ase::MAX_FILE_BYTES + 1)).expect("sparse file");
+    let e = ase::load(&big).expect_err("too large");
+    assert!(matches!(e, AseError::TooLarge { .. }) && e.to_string().contains("big.ase"), "{e}");
+    // A stream of text that goes on past the limit is refused once it has.
+    let fifo = dir.path().join("fifo.ase");
+    if std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success()) {
+        let writer = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || {
+                use std::io::Write;
+                let mut f = std::fs::OpenOptions::new().write(true).open(&fifo).expect("open fifo");
+                let chunk = vec![b' '; 1 << 16];
+                for _ in 0..64 {
+                    if f.write_all(&chunk).is_err() {
+                        break;
+                    }
+                }
+            })
+        };
+        let e = ase::read_bounded(&fifo, 1 << 20).expect_err("stream past the limit");
+        assert!(matches!(e, AseError::TooLarge { limit: 1_048_576, .. }), "{e}");
+        drop(e);
+        writer.join().expect("writer");
+    }
+}
+
+#[test]
+fn minor_a_face_index_of_2_pow_32_is_reported_as_written() {
+    let text = geom("a", "").replace("A: 0 B: 1", "A: 4294967296 B: 1");
+    let e = fail(&text);
+    assert!(
+        matches!(e.kind(), Some(ErrorKind::FaceIndexOutOfRange { vertex: 4_294_967_296, .. })),
+        "{e}"
+    );
+    assert!(e.to_string().contains("vertex 4294967296"), "{e}");
+}
+
+#[test]
+fn minor_a_huge_bad_token_is_cut_in_the_message() {
+    let token = "x".repeat(5_000_000);
+    let text = geom("a", "").replace("*MESH_VERTEX 1 1 0 0", &format!("*MESH_VERTEX 1 {token} 0 0"));
+    let message = fail(&text).to_string();
+    assert!(message.len() < 300 && message.contains("(5000000 bytes)"), "{} bytes: {}", message.len(), &message[..200]);
+    let keyword = format!("*GEOMOBJECT {{ *MESH {{ *MESH_NUMVERTEX *{token} }} }}");
+    let message = fail(&keyword).to_string();
+    assert!(message.len() < 300 && message.contains("found *xxx"), "{} bytes: {}", message.len(), &message[..200]);
+}
