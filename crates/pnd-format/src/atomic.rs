@@ -1,18 +1,29 @@
 //! Atomic file replacement: the one way the pnd tools write a file (`.pnd` mixtures, normal maps,
 //! level pictures, NDF images, rendered PNG and EXR frames).
 //!
-//! [`write_atomic`] streams the bytes into `NAME.tmp-XXXXXX` beside the target, fsyncs it, renames
-//! it over the target and fsyncs the directory, so that a crash or an error leaves the old file or
-//! the new one, never half a file; on an error the temporary file is removed. Before anything is
-//! written it refuses ([`TargetError`]) a target whose directory is missing, a target that is one
-//! of the command's inputs (a bake of `same.png -o same.png` would replace the map it reads), and
-//! an existing target that is not a regular file (a directory, a fifo, a device: a rename would
-//! replace the device node itself). Permissions are those of a plain `File::create`: a new file
-//! gets `0o666` minus the umask (`0o644` under umask 022), a replaced file keeps its mode.
+//! [`write_atomic`] streams the bytes into `NAME.tmp-PID-XXXXXX` beside the target (`PID` is the
+//! writing process), fsyncs it, renames it over the target and fsyncs the directory, so that a
+//! crash or an error leaves the old file or the new one, never half a file; on an error the
+//! temporary file is removed. Before anything is written it refuses ([`TargetError`]) a target
+//! whose directory is missing or cannot be written into, a target that is one of the command's
+//! inputs (a bake of `same.png -o same.png` would replace the map it reads), and an existing
+//! target that is not a regular file (a directory, a fifo, a device: a rename would replace the
+//! device node itself). Permissions are those of a plain `File::create`: a new file gets `0o666`
+//! minus the umask (`0o644` under umask 022), a replaced file keeps its mode.
+//!
+//! Faults: a process that calls [`remove_temporaries_on_signals`] removes its temporary files when
+//! it is stopped by SIGTERM, SIGHUP or SIGINT, and a file-size limit (SIGXFSZ) becomes a write
+//! error. A writer that dies without cleaning up (SIGKILL, a power cut) leaves its temporary;
+//! [`remove_stale_temporaries`] removes those of a directory, and only those no live process
+//! writes: each writer holds an exclusive `flock` on its temporary while it writes, and a
+//! temporary is stale only when that lock is free and its process `PID` no longer runs.
 
 use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+use tempfile::NamedTempFile;
 
 /// Why a path cannot be written atomically; found before any byte is written.
 #[derive(Debug, thiserror::Error)]
@@ -25,6 +36,8 @@ pub enum TargetError {
     IsInput { path: PathBuf, input: PathBuf },
     #[error("{}: refusing to replace {kind} (only regular files are written)", path.display())]
     NotRegular { path: PathBuf, kind: &'static str },
+    #[error("{}: cannot write into directory {}: {source}", path.display(), dir.display())]
+    NotWritable { path: PathBuf, dir: PathBuf, source: io::Error },
 }
 
 /// Why an atomic write failed. `E` is the error of the caller's encoder.
@@ -93,9 +106,18 @@ fn kind_of(meta: &std::fs::Metadata) -> &'static str {
 }
 
 /// Checks that `path` may be written by [`write_atomic`]: it has a file name, its directory
-/// exists, it is none of `inputs`, and if it exists it is a regular file. Returns the existing
-/// file's permissions, if any. Commands call it before long work so a refusal comes first.
+/// exists and a file can be created in it (a temporary is created and removed again), it is none
+/// of `inputs`, and if it exists it is a regular file. Returns the existing file's permissions, if
+/// any. Commands call it before long work so a refusal comes first.
 pub fn check_target(path: &Path, inputs: &[&Path]) -> Result<Option<std::fs::Permissions>, TargetError> {
+    let existing = check_path(path, inputs)?;
+    let dir = directory(path);
+    drop(Temporary::create(&dir, path).map_err(|source| TargetError::NotWritable { path: path.to_path_buf(), dir, source })?);
+    Ok(existing)
+}
+
+/// [`check_target`] without the probe of the directory.
+fn check_path(path: &Path, inputs: &[&Path]) -> Result<Option<std::fs::Permissions>, TargetError> {
     if path.file_name().is_none() {
         return Err(TargetError::NoFileName { path: path.to_path_buf() });
     }
@@ -113,6 +135,150 @@ pub fn check_target(path: &Path, inputs: &[&Path]) -> Result<Option<std::fs::Per
     }
 }
 
+/// What separates a target's name from the rest of its temporary's name: `NAME.tmp-PID-XXXXXX`.
+const TEMPORARY_MARK: &str = ".tmp-";
+
+/// The temporary files this process is writing, for the signal handler.
+static TEMPORARIES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn temporaries() -> MutexGuard<'static, Vec<PathBuf>> {
+    TEMPORARIES.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// A temporary file beside a target, locked and registered for removal on a signal while it
+/// lives; dropping it removes the file, then forgets it.
+struct Temporary {
+    file: NamedTempFile,
+    registration: Registration,
+}
+
+/// A path in [`TEMPORARIES`], taken out again on drop.
+struct Registration(PathBuf);
+
+impl Drop for Registration {
+    fn drop(&mut self) {
+        let mut list = temporaries();
+        if let Some(i) = list.iter().position(|p| *p == self.0) {
+            list.swap_remove(i);
+        }
+    }
+}
+
+impl Temporary {
+    /// `NAME.tmp-PID-XXXXXX` in `dir` for the target `path`, created with `0o666` minus the umask
+    /// (as `File::create` would; tempfile's default is `0o600`) and locked (`flock`, exclusive).
+    fn create(dir: &Path, path: &Path) -> io::Result<Temporary> {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let prefix = format!("{name}{TEMPORARY_MARK}{}-", std::process::id());
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(&prefix).rand_bytes(6);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let file = builder.tempfile_in(dir)?;
+        temporaries().push(file.path().to_path_buf());
+        let registration = Registration(file.path().to_path_buf());
+        // The lock tells `remove_stale_temporaries` in other processes that this file is being
+        // written; on a file system without locks only the process id protects it.
+        #[cfg(unix)]
+        let _ = rustix::fs::flock(file.as_file(), rustix::fs::FlockOperation::NonBlockingLockExclusive);
+        Ok(Temporary { file, registration })
+    }
+}
+
+/// Removes every temporary file this process is writing (the signal handler's work).
+fn remove_registered_temporaries() {
+    for path in temporaries().iter() {
+        let _ = std::fs::remove_file(path);
+    }
+}
+
+/// Makes the process remove the temporary files of its unfinished atomic writes when it is asked
+/// to stop (SIGTERM, SIGHUP, SIGINT) and then die of that signal, as it would have without the
+/// handler; and turns SIGXFSZ (the file-size limit reached) into a write error, which removes the
+/// temporary like any other error. The binaries call it once at start; the handler runs on a
+/// thread of its own, so it may take the registry's lock.
+#[cfg(unix)]
+pub fn remove_temporaries_on_signals() -> io::Result<()> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
+    signal_hook::flag::register(SIGXFSZ, std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)))?;
+    let mut signals = signal_hook::iterator::Signals::new([SIGTERM, SIGHUP, SIGINT])?;
+    std::thread::Builder::new().name("pnd-signals".into()).spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            remove_registered_temporaries();
+            let _ = signal_hook::low_level::emulate_default_handler(signal);
+            std::process::exit(128 + signal);
+        }
+    })?;
+    Ok(())
+}
+
+/// Without Unix signals there is nothing to install.
+#[cfg(not(unix))]
+pub fn remove_temporaries_on_signals() -> io::Result<()> {
+    Ok(())
+}
+
+/// The writer's process id in a temporary's file name `NAME.tmp-PID-XXXXXX`.
+fn temporary_pid(name: &str) -> Option<u32> {
+    let rest = &name[name.rfind(TEMPORARY_MARK)? + TEMPORARY_MARK.len()..];
+    let (pid, random) = rest.split_once('-')?;
+    let digits = !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit());
+    if !(digits && random.len() == 6 && random.bytes().all(|b| b.is_ascii_alphanumeric())) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// The open, locked temporary `path` of process `pid` when no live process writes it: `pid` is not
+/// this process and runs no more, and the file's lock is free (held while it is removed).
+#[cfg(unix)]
+fn stale(path: &Path, pid: u32) -> Option<File> {
+    use rustix::process::{Pid, test_kill_process};
+    if pid == std::process::id() {
+        return None;
+    }
+    let pid = Pid::from_raw(i32::try_from(pid).ok()?)?;
+    if test_kill_process(pid) != Err(rustix::io::Errno::SRCH) {
+        return None;
+    }
+    let file = File::open(path).ok()?;
+    rustix::fs::flock(&file, rustix::fs::FlockOperation::NonBlockingLockExclusive).ok()?;
+    Some(file)
+}
+
+#[cfg(not(unix))]
+fn stale(_: &Path, _: u32) -> Option<File> {
+    None
+}
+
+/// Removes the temporary files that writers which died without cleaning up (SIGKILL, a power cut)
+/// left in `dir`: regular files named `NAME.tmp-PID-XXXXXX` whose process no longer runs and that
+/// no process holds locked. Files of live writers, and every other file, are left alone. Returns
+/// the files removed.
+pub fn remove_stale_temporaries(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    let mut removed = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = temporary_pid(&name) else { continue };
+        if !entry.file_type().is_ok_and(|t| t.is_file()) {
+            continue;
+        }
+        let path = entry.path();
+        if let Some(lock) = stale(&path, pid) {
+            if std::fs::remove_file(&path).is_ok() {
+                removed.push(path);
+            }
+            drop(lock);
+        }
+    }
+    removed.sort();
+    removed
+}
+
 /// Writes a file atomically: checks the target ([`check_target`], `inputs` are the files the
 /// command reads), lets `encode` write the whole content into a temporary file in the target's
 /// directory (the file is positioned at 0; it may seek), fsyncs it, gives it the permissions a
@@ -123,27 +289,21 @@ pub fn write_atomic<T, E: std::error::Error + 'static>(
     inputs: &[&Path],
     encode: impl FnOnce(&mut File) -> Result<T, E>,
 ) -> Result<T, AtomicError<E>> {
-    let existing = check_target(path, inputs)?;
+    let existing = check_path(path, inputs)?;
     let dir = directory(path);
     let io_err = |op: &'static str| move |source: io::Error| AtomicError::Io { path: path.to_path_buf(), op, source };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let prefix = format!("{name}.tmp-");
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(&prefix).rand_bytes(6);
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        // Created with 0o666 minus the umask, as `File::create` would (tempfile's default is 0o600).
-        builder.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    let mut tmp = builder.tempfile_in(&dir).map_err(io_err("create temporary file"))?;
+    let mut temporary = Temporary::create(&dir, path).map_err(io_err("create temporary file"))?;
+    let tmp = &mut temporary.file;
     let value = encode(tmp.as_file_mut()).map_err(|source| AtomicError::Encode { path: path.to_path_buf(), source })?;
     if let Some(permissions) = existing {
         // Replacing a file keeps its mode, as writing into it would.
         tmp.as_file().set_permissions(permissions).map_err(io_err("set permissions"))?;
     }
     tmp.as_file().sync_all().map_err(io_err("fsync"))?;
-    tmp.persist(path).map_err(|e| AtomicError::Io { path: path.to_path_buf(), op: "rename temporary file", source: e.error })?;
+    let Temporary { file, registration } = temporary;
+    // Forgotten once renamed, or removed by tempfile when the rename fails.
+    let _registration = registration;
+    file.persist(path).map_err(|e| AtomicError::Io { path: path.to_path_buf(), op: "rename temporary file", source: e.error })?;
     // Persist the rename itself.
     if let Ok(d) = File::open(&dir) {
         let _ = d.sync_all();
@@ -239,6 +399,65 @@ mod tests {
         let err = write_atomic(&missing, &[], |f| f.write_all(b"out")).unwrap_err();
         assert!(err.to_string().contains("does not exist"), "{err}");
         assert!(leftovers(dir.path()).is_empty());
+    }
+
+    #[test]
+    fn d6_only_temporaries_of_dead_writers_are_stale() {
+        let dir = tempfile::tempdir().unwrap();
+        // A process that has exited (and been reaped): its id no longer runs.
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let make = |name: String| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, b"partial").unwrap();
+            p
+        };
+        let left = make(format!("x.pnd.tmp-{dead}-a1B2c3"));
+        let mine = make(format!("x.pnd.tmp-{}-a1B2c3", std::process::id()));
+        let live = make("x.pnd.tmp-1-a1B2c3".to_string());
+        let legacy = make("x.pnd.tmp-a1B2c3".to_string());
+        let target = make("x.pnd".to_string());
+        // A live writer of this process, locked as `write_atomic` locks it.
+        let writing = Temporary::create(dir.path(), &target).unwrap();
+        assert_eq!(temporary_pid(&writing.file.path().file_name().unwrap().to_string_lossy()), Some(std::process::id()));
+        assert_eq!(remove_stale_temporaries(dir.path()), vec![left.clone()]);
+        for kept in [&mine, &live, &legacy, &target, &writing.file.path().to_path_buf()] {
+            assert!(kept.exists(), "{} removed", kept.display());
+        }
+        // A temporary of a dead process that another process still holds locked (it inherited
+        // the descriptor) is kept as well.
+        let locked = make(format!("y.pnd.tmp-{dead}-zzzzzz"));
+        let holder = File::open(&locked).unwrap();
+        rustix::fs::flock(&holder, rustix::fs::FlockOperation::NonBlockingLockExclusive).unwrap();
+        let other = File::open(&locked).unwrap();
+        assert!(rustix::fs::flock(&other, rustix::fs::FlockOperation::NonBlockingLockExclusive).is_err());
+        assert!(remove_stale_temporaries(dir.path()).is_empty() && locked.exists());
+        drop(holder);
+        assert_eq!(remove_stale_temporaries(dir.path()), vec![locked]);
+    }
+
+    #[test]
+    fn temporaries_are_registered_while_written_and_forgotten_after() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("t.bin");
+        let seen = write_atomic(&target, &[], |_| Ok::<_, io::Error>(temporaries().iter().any(|p| p.starts_with(dir.path()))))
+            .unwrap();
+        assert!(seen, "the temporary is registered while it is written");
+        assert!(!temporaries().iter().any(|p| p.starts_with(dir.path())), "and forgotten once renamed");
+        let _ = write_atomic(&target, &[], |_| Err::<(), _>(io::Error::other("fail")));
+        assert!(!temporaries().iter().any(|p| p.starts_with(dir.path())), "and forgotten after an error");
+    }
+
+    #[test]
+    fn minor_an_unwritable_directory_is_refused_by_check_target() {
+        // Root may write into a 0o555 directory, but nobody creates files in /proc.
+        let target = Path::new("/proc/self/x.pnd");
+        if Path::new("/proc/self").is_dir() {
+            let err = check_target(target, &[]).unwrap_err();
+            assert!(matches!(err, TargetError::NotWritable { .. }), "{err}");
+            assert!(err.to_string().contains("cannot write into directory /proc/self"), "{err}");
+        }
     }
 
     #[test]
