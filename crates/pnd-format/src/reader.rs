@@ -4,6 +4,7 @@
 //! rename ([`crate::atomic`]), which leaves existing mappings on the old inode intact.
 
 use std::fs::File;
+use std::io::Read;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -15,7 +16,7 @@ use crate::error::{FormatError, Result, invalid};
 use crate::header::Header;
 use crate::metadata::{LevelInfo, Metadata};
 use crate::node::Node;
-use crate::table::stored;
+use crate::table::{MAX_TABLE_END, parse_header, stored};
 use crate::validate::{Checksum, join_if_large, validate, verify_checksum};
 
 /// Options for [`Mixture::open_with`].
@@ -101,6 +102,11 @@ impl Mixture {
         if len < core::mem::size_of::<Header>() as u64 {
             return Err(invalid(path, "header", "file_len", format!("the file is {len} bytes, shorter than the 64-byte header")));
         }
+        // The header and table first, from a plain read: a file that is no `.pnd` (a 10 GB sparse
+        // file, a renamed image) is refused before it is mapped and pre-faulted in full.
+        let mut prefix = vec![0u8; len.min(MAX_TABLE_END) as usize];
+        (&file).read_exact(&mut prefix).map_err(io_err("read"))?;
+        parse_header(path, &prefix, len)?;
         // SAFETY: the map is read-only and the file is not modified in place while mapped (module
         // docs: writers replace files by rename). Every byte read from it is validated first, so a
         // concurrent writer violating that rule can cause wrong values but no out-of-bounds access

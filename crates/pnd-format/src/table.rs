@@ -45,12 +45,16 @@ pub(crate) fn stored(e: &SectionEntry) -> core::ops::Range<usize> {
     e.offset as usize..(e.offset + e.stored_len) as usize
 }
 
-/// Checks the header, the table checksum, every table entry and the file's layout: sections lie
-/// inside the file without overlap, each starts at the first 64-byte boundary after the previous
-/// one, the padding between them is zero, and the last one ends the file.
-pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Sections> {
-    let len = bytes.len() as u64;
-    let Some(head) = bytes.get(..HEADER_LEN as usize) else {
+/// Longest header plus section table a reader accepts: what [`parse_header`] needs of a file.
+pub(crate) const MAX_TABLE_END: u64 = HEADER_LEN + ENTRY_LEN * MAX_SECTIONS as u64;
+
+/// Checks the header and the table checksum of a file of `len` bytes from its first bytes
+/// `prefix` (at least its first [`MAX_TABLE_END`] bytes, or all of a shorter file): magic,
+/// version, flags, section count, table end, file length. A reader runs it before it maps or
+/// reads the rest of a file, so a file that is no `.pnd` costs 832 bytes of reading, however
+/// large it is.
+pub(crate) fn parse_header(path: &Path, prefix: &[u8], len: u64) -> Result<(Header, Vec<SectionEntry>)> {
+    let Some(head) = prefix.get(..HEADER_LEN as usize) else {
         return Err(invalid(path, "header", "file_len", format!("the file is {len} bytes, shorter than the 64-byte header")));
     };
     let header: Header = bytemuck::pod_read_unaligned(head);
@@ -94,7 +98,7 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Sections> {
             format!("header says {} bytes, the file has {len} (truncated or extended)", header.file_len),
         ));
     }
-    let Some(table) = bytes.get(HEADER_LEN as usize..table_end as usize) else {
+    let Some(table) = prefix.get(HEADER_LEN as usize..table_end as usize) else {
         return Err(invalid(
             path,
             "header",
@@ -112,6 +116,16 @@ pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Sections> {
             found,
         });
     }
+    Ok((header, entries))
+}
+
+/// Checks the header, the table checksum, every table entry and the file's layout: sections lie
+/// inside the file without overlap, each starts at the first 64-byte boundary after the previous
+/// one, the padding between them is zero, and the last one ends the file.
+pub(crate) fn parse(path: &Path, bytes: &[u8]) -> Result<Sections> {
+    let len = bytes.len() as u64;
+    let (header, entries) = parse_header(path, bytes, len)?;
+    let table_end = header.table_end as u64;
 
     let newer_minor = header.version_minor > VERSION_MINOR;
     let mut slots: [Option<SectionEntry>; 3] = [None; 3];

@@ -338,3 +338,21 @@ fn checksum_fixed_mutations_reach_the_structural_checks() {
     println!("{deep} of {total} mutants reached the structural checks, {ok} opened");
     assert!(deep + ok > total / 10, "{deep} deep, {ok} ok of {total}");
 }
+
+#[test]
+fn h5_a_huge_sparse_file_is_refused_by_its_header_before_it_is_mapped() {
+    // A 10 GB file of zeros (sparse: no disk) used to be mapped with MAP_POPULATE and read whole
+    // (30–44 s, 10.5 GB) before "bad magic bytes"; the header is now read first. That the file is
+    // not mapped is checked under an address-space limit by pnd-build's `h5_…` test.
+    let dir = tempfile::tempdir().unwrap();
+    let zeros = dir.path().join("zeros.pnd");
+    std::fs::File::create(&zeros).unwrap().set_len(10 << 30).unwrap();
+    assert!(matches!(Mixture::open(&zeros), Err(FormatError::BadMagic { .. })));
+    // A real header followed by 10 GB: refused by the file length the header records.
+    let (meta, el, nodes) = common::random_mixture(5, &[16], 4);
+    let grown = dir.path().join("grown.pnd");
+    write_mixture(&grown, &meta, &el, &nodes, &WriteOptions::default()).unwrap();
+    std::fs::OpenOptions::new().write(true).open(&grown).unwrap().set_len(10 << 30).unwrap();
+    let err = Mixture::open(&grown).unwrap_err();
+    assert!(err.to_string().contains("header: file_len"), "{err}");
+}
