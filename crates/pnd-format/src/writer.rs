@@ -114,6 +114,9 @@ fn write_sections(
         let compression = match options.zstd_level {
             Some(level) if compressible => {
                 let mut enc = zstd::stream::write::Encoder::new(&mut tally, level).map_err(step("compress"))?;
+                // Knowing the size lets zstd size its window to the section: level 22 on a small
+                // map needs a few MB instead of ~700 MB.
+                enc.set_pledged_src_size(Some(raw.len() as u64)).map_err(step("compress"))?;
                 for chunk in raw.chunks(1 << 20) {
                     enc.write_all(chunk).map_err(step("compress"))?;
                 }
