@@ -39,6 +39,32 @@ pub const AUTO_MIN_ELEMENTS: usize = 64;
 /// would not fit a 24 GiB machine. Checked before anything is allocated.
 pub const MAX_ELEMENTS: u64 = 1 << 28;
 
+/// Smallest intrinsic roughness σr a bake accepts. Elements much sharper than this overflow
+/// `f32` (their precision 1/σr² and normalisation; bakes fail near 1e-20), and no surface is that
+/// smooth: σr = 1e-6 is a lobe of 0.00006°.
+pub const MIN_SIGMA_R: f32 = 1e-6;
+
+/// Most worker threads a bake (or a render) starts when asked for a count: more threads than
+/// this on a machine with fewer cores only contend (1024 threads take 40× longer on two cores
+/// for a small bake, thousands never finish). [`thread_limit`] raises it to the number of cores
+/// on larger machines.
+pub const MAX_THREADS: usize = 256;
+
+/// The largest thread count accepted: [`MAX_THREADS`], or the number of cores when that is more.
+pub fn thread_limit() -> usize {
+    MAX_THREADS.max(std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// Bytes of memory a bake holds at its peak (measured: within about 30% above the peak RSS for
+/// steps 1 to 0.01): every stored element (52 bytes) with its share of BVH nodes (about 10 bytes
+/// at leaf size 8), plus, for level 0, either its tree-building arrays (40 bytes per element,
+/// when it is stored) or the whole unstored level (52 bytes per element), plus one temporary
+/// coarser level (a quarter of level 0).
+pub fn bake_memory(level0: u64, stored: u64, level0_stored: bool) -> u64 {
+    let per_level0: u64 = if level0_stored { 40 } else { 52 };
+    stored.saturating_mul(62).saturating_add(level0.saturating_mul(per_level0)).saturating_add(level0 / 4 * 52)
+}
+
 /// Bake parameters; [`Default`] gives the CLI defaults.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BakeParams {
@@ -138,7 +164,7 @@ impl BakeSummary {
         let total: u64 = self.levels.iter().map(|l| l.elements.count).sum();
         format!(
             "Baked {} ({}x{}, {}) into {}: {} levels ({}), {} elements, {} nodes, {} bytes in {:.2} s \
-             ({:.0} elements/s; elements {:.2} s, levels {:.2} s, BVH {:.2} s); {} texels repaired.",
+             ({:.0} elements/s; elements {:.2} s, levels {:.2} s, BVH {:.2} s); {} texels repaired{}.",
             input.display(),
             self.width,
             self.height,
@@ -155,6 +181,7 @@ impl BakeSummary {
             self.stats.level_seconds,
             self.stats.bvh_seconds,
             self.load.repaired,
+            if self.load.inward > 0 { format!(" ({} pointing into the surface)", self.load.inward) } else { String::new() },
         )
     }
 }
@@ -167,14 +194,19 @@ fn check_params(p: &BakeParams) -> Result<(), BakeError> {
     if p.step > 1024.0 {
         return Err(BakeError::param("step", format!("{} texels exceeds the limit of 1024", p.step)));
     }
-    if !(p.sigma_r.is_finite() && p.sigma_r > 0.0 && p.sigma_r <= 1.0) {
-        return Err(BakeError::param("sigma_r", format!("{} must be in (0, 1]", p.sigma_r)));
+    if !(p.sigma_r.is_finite() && p.sigma_r >= MIN_SIGMA_R && p.sigma_r <= 1.0) {
+        return Err(BakeError::param("sigma_r", format!("{} must be in [{MIN_SIGMA_R:e}, 1]", p.sigma_r)));
     }
     if p.leaf_size == 0 || p.leaf_size > 1 << 16 {
         return Err(BakeError::param("leaf_size", format!("{} must be in 1..=65536", p.leaf_size)));
     }
     if p.threads == Some(0) {
         return Err(BakeError::param("threads", "must be at least 1".to_string()));
+    }
+    if let Some(t) = p.threads
+        && t > thread_limit()
+    {
+        return Err(BakeError::param("threads", format!("{t} is more than the limit of {}", thread_limit())));
     }
     if let LevelSelection::Range { min, max } = p.levels
         && min > max
@@ -298,6 +330,22 @@ fn bake_inner(
         ));
     }
     let stored: usize = (first..=last).map(|k| grids[k as usize].0 as usize * grids[k as usize].1 as usize).sum();
+    let needed = bake_memory(grid.len() as u64, stored as u64, first == 0);
+    if let Some(available) = crate::memory::available()
+        && needed > available
+    {
+        return Err(BakeError::param(
+            "step",
+            format!(
+                "{} texels on a {}x{} map needs {computed} elements and about {} of memory to bake; {} is available (use a larger step)",
+                params.step,
+                map.width,
+                map.height,
+                crate::memory::format_bytes(needed),
+                crate::memory::format_bytes(available)
+            ),
+        ));
+    }
     let mut stats = BakeStats::default();
 
     // Memory plan: stored levels go straight into `elements` (capacity reserved, so no

@@ -33,12 +33,13 @@ pub mod element;
 pub mod error;
 pub mod generate;
 pub mod levels;
+pub mod memory;
 pub mod normal_map;
 pub mod png;
 
 pub use bake::{
-    AUTO_MIN_ELEMENTS, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, LevelSelection, MAX_ELEMENTS, NoProgress,
-    Progress, bake, bake_file, level_grids,
+    AUTO_MIN_ELEMENTS, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, LevelSelection, MAX_ELEMENTS, MAX_THREADS,
+    MIN_SIGMA_R, NoProgress, Progress, bake, bake_file, bake_memory, level_grids, thread_limit,
 };
 pub use error::BakeError;
 pub use normal_map::{LoadOptions, LoadReport, MAX_SIDE, MIN_SIDE, NormalMap};
