@@ -13,14 +13,22 @@ use crate::error::BakeError;
 pub const MAX_SIDE: u32 = 16384;
 /// Smallest accepted width or height: the derivative kernel needs two texels per axis.
 pub const MIN_SIDE: u32 = 2;
+/// Largest normal-map file read (5 GiB: a 16384² float RGBA EXR stored uncompressed is 4 GiB).
+/// Larger files, and streams (a fifo, `/dev/zero`) that go on past it, are refused.
+pub const MAX_FILE_BYTES: u64 = 5 << 30;
+/// A map whose mean normal is further than this from +z (degrees) gets a warning: such maps are
+/// usually stored in another encoding than `0.5·(n + 1)` (a height map, signed or swapped
+/// channels), or the wrong way up.
+pub const MEAN_NORMAL_WARNING_DEGREES: f32 = 30.0;
 
 /// How to decode a normal map.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LoadOptions {
     /// Green channel convention; [`GreenAxis::Down`] flips `n.y` (DirectX maps).
     pub green: GreenAxis,
-    /// Replace NaN, infinite and zero-length normals by +z (counted in the report); when false
-    /// such texels are an error.
+    /// Replace NaN, infinite and zero-length normals by +z and mirror normals pointing into the
+    /// surface (z < 0) to z > 0, counting both in the report; when false such texels are an
+    /// error.
     pub repair: bool,
 }
 
@@ -31,7 +39,7 @@ impl Default for LoadOptions {
 }
 
 /// What [`NormalMap::load`] found in the file.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct LoadReport {
     /// Decoded pixel format, e.g. `"RGB 8-bit"`.
     pub encoding: String,
@@ -39,8 +47,92 @@ pub struct LoadReport {
     pub file_bytes: u64,
     /// xxh3-64 of the file's bytes (how the renderer matches `.pnd` files to textures).
     pub hash: u64,
-    /// Number of texels whose normal was NaN, infinite or zero-length and was set to +z.
+    /// Number of texels repaired: NaN, infinite or zero-length normals set to +z, plus the
+    /// [`LoadReport::inward`] ones.
     pub repaired: u64,
+    /// Number of texels whose normal points into the surface (z < 0), mirrored to the outside
+    /// (z → −z, which keeps the projected normal).
+    pub inward: u64,
+    /// Mean of the texels' unit normals as stored (before any repair), normalised; `[0, 0, 1]`
+    /// for a map without a valid texel.
+    pub mean_normal: [f32; 3],
+}
+
+impl LoadReport {
+    /// Angle in degrees between [`LoadReport::mean_normal`] and +z.
+    pub fn mean_normal_degrees(&self) -> f32 {
+        self.mean_normal[2].clamp(-1.0, 1.0).acos().to_degrees()
+    }
+
+    /// Warnings about the map read from `path`, one line each naming it: normals pointing into
+    /// the surface were mirrored, and the mean normal is far from +z (a likely wrong encoding).
+    pub fn warnings(&self, path: &Path) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.inward > 0 {
+            w.push(format!(
+                "{}: {} texels have normals pointing into the surface (z < 0); mirrored to z > 0 (--no-repair refuses them)",
+                path.display(),
+                self.inward
+            ));
+        }
+        let deg = self.mean_normal_degrees();
+        if deg > MEAN_NORMAL_WARNING_DEGREES {
+            let [x, y, z] = self.mean_normal;
+            w.push(format!(
+                "{}: the mean normal ({x:.2}, {y:.2}, {z:.2}) is {deg:.0}° from +z: is the map stored as 0.5·(n+1) with blue ≈ 1 where flat?",
+                path.display()
+            ));
+        }
+        w
+    }
+}
+
+/// Reads the file at `path` whole, refusing before reading it a regular file larger than
+/// [`MAX_FILE_BYTES`] or one whose first bytes are no image format, and a stream that goes on
+/// past [`MAX_FILE_BYTES`].
+fn read_image_file(path: &Path) -> Result<Vec<u8>, BakeError> {
+    use std::io::Read;
+    let read_err = |source| BakeError::Read { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    let meta = file.metadata().map_err(read_err)?;
+    let too_large = || {
+        BakeError::input(path, format!("more than {} bytes, the limit of a normal-map file", MAX_FILE_BYTES))
+    };
+    if meta.is_file() && meta.len() > MAX_FILE_BYTES {
+        return Err(too_large());
+    }
+    let mut reader = file.take(MAX_FILE_BYTES + 1);
+    let mut head = [0u8; 64];
+    let mut n = 0;
+    while n < head.len() {
+        match reader.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(read_err(e)),
+        }
+    }
+    if image::guess_format(&head[..n]).is_err() {
+        return Err(BakeError::input(path, "not a recognised image file (expected PNG or EXR)"));
+    }
+    let mut bytes = Vec::with_capacity(if meta.is_file() { meta.len() as usize } else { 1 << 20 });
+    bytes.extend_from_slice(&head[..n]);
+    reader.read_to_end(&mut bytes).map_err(read_err)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(too_large());
+    }
+    Ok(bytes)
+}
+
+/// "half (float16)" or "float32" for an EXR whose first colour channel is stored that way.
+fn exr_sample_type(bytes: &[u8]) -> Option<&'static str> {
+    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false).ok()?;
+    let channel = meta.headers.first()?.channels.list.first()?;
+    Some(match channel.sample_type {
+        exr::meta::attribute::SampleType::F16 => "float16 (half)",
+        exr::meta::attribute::SampleType::F32 => "float32",
+        exr::meta::attribute::SampleType::U32 => "uint32",
+    })
 }
 
 /// A normal map as its projected normals `s = (n.x, n.y)`, row-major, row 0 = top row.
@@ -89,7 +181,7 @@ impl NormalMap {
     /// [`GreenAxis::Down`]), blue = +z. Grey images, images smaller than
     /// [`MIN_SIDE`]² or larger than [`MAX_SIDE`] per side are refused.
     pub fn load(path: &Path, opts: &LoadOptions) -> Result<(NormalMap, LoadReport), BakeError> {
-        let bytes = std::fs::read(path).map_err(|source| BakeError::Read { path: path.to_path_buf(), source })?;
+        let bytes = read_image_file(path)?;
         let hash = xxhash_rust::xxh3::xxh3_64(&bytes);
         let reader = || {
             ImageReader::new(Cursor::new(&bytes[..]))
@@ -97,7 +189,8 @@ impl NormalMap {
                 .map_err(|source| BakeError::Read { path: path.to_path_buf(), source })
         };
         let probe = reader()?;
-        if probe.format().is_none() {
+        let probe_format = probe.format();
+        if probe_format.is_none() {
             return Err(BakeError::input(path, "not a recognised image file (expected PNG or EXR)"));
         }
         let decode = |source| BakeError::Decode { path: path.to_path_buf(), source };
@@ -111,21 +204,47 @@ impl NormalMap {
         reader.limits(limits);
         let img = reader.decode().map_err(decode)?;
         let file_bytes = bytes.len() as u64;
+        let exr = (probe_format == Some(image::ImageFormat::OpenExr)).then(|| exr_sample_type(&bytes)).flatten();
         drop(bytes);
-        let (encoding, rgb) = to_rgb_f32(path, img)?;
-        let mut repaired = 0u64;
+        let (mut encoding, rgb) = to_rgb_f32(path, img)?;
+        if let Some(t) = exr {
+            // The decoder widens every EXR to float32; say how the file stores it.
+            encoding = encoding.replace("float32", t);
+        }
+        let (mut repaired, mut inward) = (0u64, 0u64);
+        let mut sum = [0f64; 3];
         let flip = if opts.green == GreenAxis::Down { -1.0 } else { 1.0 };
         let mut s = Vec::with_capacity(w as usize * h as usize);
+        let at = |k: usize| (k as u32 % w, k as u32 / w);
         for (k, c) in rgb.chunks_exact(3).enumerate() {
             let n = [2.0 * c[0] - 1.0, flip * (2.0 * c[1] - 1.0), 2.0 * c[2] - 1.0];
             match normalize(n) {
-                Some(n) => s.push([n[0], n[1]]),
+                Some(n) => {
+                    for (a, v) in sum.iter_mut().zip(n) {
+                        *a += v as f64;
+                    }
+                    if n[2] < 0.0 {
+                        if !opts.repair {
+                            let (col, row) = at(k);
+                            return Err(BakeError::input(
+                                path,
+                                format!(
+                                    "texel ({col}, {row}) has a normal pointing into the surface (z = {:.3}); allow repair to mirror such normals to z > 0",
+                                    n[2]
+                                ),
+                            ));
+                        }
+                        inward += 1;
+                        repaired += 1;
+                    }
+                    s.push([n[0], n[1]]);
+                }
                 None if opts.repair => {
                     repaired += 1;
                     s.push([0.0, 0.0]);
                 }
                 None => {
-                    let (col, row) = (k as u32 % w, k as u32 / w);
+                    let (col, row) = at(k);
                     return Err(BakeError::input(
                         path,
                         format!(
@@ -135,7 +254,10 @@ impl NormalMap {
                 }
             }
         }
-        let report = LoadReport { encoding, file_bytes, hash, repaired };
+        let len = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt();
+        let mean_normal =
+            if len > 0.0 { [(sum[0] / len) as f32, (sum[1] / len) as f32, (sum[2] / len) as f32] } else { [0.0, 0.0, 1.0] };
+        let report = LoadReport { encoding, file_bytes, hash, repaired, inward, mean_normal };
         Ok((NormalMap { width: w, height: h, wrap: WrapMode::Repeat, s }, report))
     }
 
