@@ -10,7 +10,10 @@
 //!    (a file renamed into the cache, or baked with other parameters, is not used: issue 13, W4);
 //! 3. else a new bake of those levels, written atomically into the cache directory.
 //!
-//! Files that do not fit are reported ([`Skipped`]) and left alone.
+//! Files that do not fit are reported ([`Skipped`]) and left alone. Temporary files that bakes
+//! killed half-way (SIGKILL, a power cut) left in the cache directory are removed first, but only
+//! those no live process writes ([`pnd_format::atomic::remove_stale_temporaries`]); the
+//! directory is checked to be writable before a bake starts.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -114,6 +117,8 @@ pub struct Resolved {
     pub source: MixtureSource,
     /// Files looked at and not used, in the order they were tried.
     pub skipped: Vec<Skipped>,
+    /// Stale temporary files of killed bakes removed from the cache directory.
+    pub removed: Vec<PathBuf>,
 }
 
 /// The cache file name for a texture's `stem`, its hash, the bake parameters and the finest
@@ -171,15 +176,16 @@ fn check_cache_file(meta: &Metadata, map: &NormalMap, opts: &CacheOptions, first
 pub fn resolve(texture: &Path, map: &NormalMap, hash: u64, finest: u32, opts: &CacheOptions) -> Result<Resolved, BakeError> {
     let min_level = finest.saturating_sub(opts.margin_levels);
     let mut skipped = Vec::new();
-    let found = |path: PathBuf, m: Mixture, skipped| {
+    let removed = pnd_format::atomic::remove_stale_temporaries(&opts.dir);
+    let found = |path: PathBuf, m: Mixture, skipped, removed| {
         let source = MixtureSource { path, baked: false, levels: stored_levels(&m), bytes: m.file_len(), seconds: 0.0 };
-        Resolved { mixture: m, source, skipped }
+        Resolved { mixture: m, source, skipped, removed }
     };
     let stem = texture.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "texture".into());
     let beside = texture.with_extension("pnd");
     if beside.is_file() {
         match open_matching(&beside, hash) {
-            Ok(m) => return Ok(found(beside, m, skipped)),
+            Ok(m) => return Ok(found(beside, m, skipped, removed)),
             Err(why) => skipped.push(Skipped { path: beside, why }),
         }
     }
@@ -197,7 +203,7 @@ pub fn resolve(texture: &Path, map: &NormalMap, hash: u64, finest: u32, opts: &C
         candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
         for (k, path) in candidates {
             match open_matching(&path, hash).and_then(|m| check_cache_file(m.metadata(), map, opts, k).map(|()| m)) {
-                Ok(m) => return Ok(found(path, m, skipped)),
+                Ok(m) => return Ok(found(path, m, skipped, removed)),
                 Err(why) => skipped.push(Skipped { path, why }),
             }
         }
@@ -206,12 +212,14 @@ pub fn resolve(texture: &Path, map: &NormalMap, hash: u64, finest: u32, opts: &C
     let start = Instant::now();
     let coarsest = level_grids(map.width, map.height, opts.step).len() as u32 - 1;
     let min = min_level.min(coarsest);
+    let path = opts.dir.join(cache_name(&stem, hash, opts, min));
+    // Refused before the bake: a cache directory nothing can be written into, or the texture.
+    pnd_format::atomic::check_target(&path, &[texture])?;
     let name = texture.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let baked = bake(map, &name, hash, &opts.params(min), &NoProgress).map_err(|e| match e {
         BakeError::Param { name, reason } => BakeError::ParamFor { path: texture.to_path_buf(), name, reason },
         other => other,
     })?;
-    let path = opts.dir.join(cache_name(&stem, hash, opts, min));
     let bytes = pnd_format::write_mixture_protecting(
         &path,
         &[texture],
@@ -224,5 +232,5 @@ pub fn resolve(texture: &Path, map: &NormalMap, hash: u64, finest: u32, opts: &C
     let mixture = Mixture::open(&path)?;
     let source =
         MixtureSource { path, baked: true, levels: stored_levels(&mixture), bytes, seconds: start.elapsed().as_secs_f64() };
-    Ok(Resolved { mixture, source, skipped })
+    Ok(Resolved { mixture, source, skipped, removed })
 }

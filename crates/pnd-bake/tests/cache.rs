@@ -96,3 +96,38 @@ fn a_changed_texture_does_not_match_the_cached_hash() {
     assert!(matches!(r.skipped[0].why, Mismatch::Hash { .. }), "{}", r.skipped[0]);
     assert!(!r.source.baked && r.source.path != beside);
 }
+
+#[test]
+fn d6_temporaries_of_killed_bakes_are_removed_and_those_of_live_writers_kept() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tex, map, hash) = texture(dir.path());
+    let opts = options(dir.path());
+    std::fs::create_dir_all(&opts.dir).expect("cache dir");
+    // A bake killed by SIGKILL: its process is gone and nobody holds the file.
+    let mut child = std::process::Command::new("true").spawn().expect("spawn");
+    let dead = child.id();
+    child.wait().expect("wait");
+    let name = cache_name("bumps_micro", hash, &opts, 2);
+    let left = opts.dir.join(format!("{name}.tmp-{dead}-Ab12Cd"));
+    std::fs::write(&left, vec![0u8; 4096]).expect("write");
+    // A bake still running in another process (pid 1 always runs).
+    let live = opts.dir.join(format!("{name}.tmp-1-Ab12Cd"));
+    std::fs::write(&live, b"partial").expect("write");
+    let r = resolve(&tex, &map, hash, 2, &opts).expect("bake");
+    assert_eq!(r.removed, vec![left.clone()]);
+    assert!(!left.exists() && live.exists());
+    assert!(r.source.baked);
+}
+
+#[test]
+fn minor_an_unwritable_cache_directory_is_refused_before_the_bake() {
+    // Nothing, not even root, creates files in /proc/self.
+    if !Path::new("/proc/self").is_dir() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tex, map, hash) = texture(dir.path());
+    let opts = CacheOptions { dir: PathBuf::from("/proc/self"), ..options(dir.path()) };
+    let e = resolve(&tex, &map, hash, 0, &opts).map(|_| ()).expect_err("refused");
+    assert!(e.to_string().contains("cannot write into directory /proc/self"), "{e}");
+}
