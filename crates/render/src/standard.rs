@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 
-use crate::bsdf::{Bsdf, ShadingContext};
+use crate::bsdf::{Bsdf, ShadingContext, SurfaceParams};
 use crate::geometry::{Frame, SurfaceInteraction};
 use crate::scene::{Material, TextureMap, UvTransform};
 use crate::texture::{Texture, TextureCache, TextureEncoding};
@@ -75,13 +75,9 @@ impl SceneMaterial {
     }
 
     /// The material's parameters at `uv`: its own, with the diffuse colour from the diffuse map
-    /// when it has one.
-    pub fn params_at(&self, uv: Vec2) -> std::borrow::Cow<'_, Material> {
-        if self.diffuse_map.is_some() {
-            std::borrow::Cow::Owned(Material { diffuse: self.diffuse_at(uv), ..self.params.clone() })
-        } else {
-            std::borrow::Cow::Borrowed(&self.params)
-        }
+    /// when it has one. Plain numbers: nothing of the material (its name, its maps) is copied.
+    pub fn params_at(&self, uv: Vec2) -> SurfaceParams {
+        SurfaceParams { diffuse: self.diffuse_at(uv), ..SurfaceParams::from(&self.params) }
     }
 
     /// The shading frame at `si`, with the bump map applied in tangent space: the height map h

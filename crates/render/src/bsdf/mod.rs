@@ -63,6 +63,36 @@ pub fn shine_to_alpha(shine: f32) -> f32 {
     (2.0 / (n + 2.0)).sqrt()
 }
 
+/// The parameters of a material its BSDF is built from ([`Bsdf::from_parameters`]): plain
+/// numbers, copied per shading point instead of the whole [`Material`] with its name and maps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceParams {
+    pub diffuse: Vec3,
+    pub specular: Vec3,
+    /// Glossiness in [0, 1].
+    pub shine: f32,
+    pub shine_strength: f32,
+    pub transparency: f32,
+}
+
+impl From<&Material> for SurfaceParams {
+    fn from(m: &Material) -> Self {
+        SurfaceParams {
+            diffuse: m.diffuse,
+            specular: m.specular,
+            shine: m.shine,
+            shine_strength: m.shine_strength,
+            transparency: m.transparency,
+        }
+    }
+}
+
+impl From<&SurfaceParams> for SurfaceParams {
+    fn from(p: &SurfaceParams) -> Self {
+        *p
+    }
+}
+
 /// A material's lobes in a shading frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bsdf {
@@ -77,13 +107,14 @@ pub struct Bsdf {
 }
 
 impl Bsdf {
-    /// The BSDF of `material` in `frame`:
+    /// The BSDF of `material` (a [`Material`] or its [`SurfaceParams`]) in `frame`:
     /// - Rd = diffuse colour, F0 = specular colour × shine strength, both clamped to [0, 1];
     /// - opaque part: Torrance–Sparrow (Beckmann α = [`shine_to_alpha`], Schlick F from F0,
     ///   Smith G) plus, when F0 > 0, Ashikhmin–Shirley's coupled diffuse with Rs = F0, else
     ///   plain Lambert; this mix conserves energy (docs/rendering.md);
     /// - transparency t blends in a rough dielectric (index `ctx.ior`, same α) with weight t.
-    pub fn from_parameters(material: &Material, frame: Frame, ctx: &ShadingContext) -> Bsdf {
+    pub fn from_parameters(material: impl Into<SurfaceParams>, frame: Frame, ctx: &ShadingContext) -> Bsdf {
+        let material: SurfaceParams = material.into();
         let sanitize = |c: Vec3| if c.is_finite() { c.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ZERO };
         let rd = sanitize(material.diffuse);
         let f0 = sanitize(material.specular * material.shine_strength);
