@@ -1,5 +1,5 @@
-//! The image being rendered and its output: linear RGB pixels, sRGB-encoded PNG with an exposure,
-//! linear float EXR, both written atomically ([`pnd_format::atomic`]: temporary file in the
+//! The image being rendered and its output: linear RGB pixels, sRGB-encoded PNG or JPEG with an
+//! exposure, linear float EXR, each written atomically ([`pnd_format::atomic`]: temporary file in the
 //! target folder, then rename; the command's inputs are never replaced).
 
 use std::io::{BufWriter, Write};
@@ -26,8 +26,24 @@ pub type FilmError = AtomicError<ImageError>;
 pub enum ImageFile {
     /// 8-bit sRGB PNG, each channel multiplied by 2^exposure first.
     Png { exposure: f32 },
-    /// Linear 32-bit float EXR.
+    /// Linear 32-bit float EXR (no exposure: the values are the radiance).
     Exr,
+    /// 8-bit sRGB JPEG (quality 95), each channel multiplied by 2^exposure first.
+    Jpeg { exposure: f32 },
+}
+
+impl ImageFile {
+    /// The format the extension of `path` names, case-insensitively: `.png`, `.exr`, `.jpg` or
+    /// `.jpeg`; `None` for any other extension or none.
+    pub fn for_path(path: &Path, exposure: f32) -> Option<ImageFile> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "png" => Some(ImageFile::Png { exposure }),
+            "exr" => Some(ImageFile::Exr),
+            "jpg" | "jpeg" => Some(ImageFile::Jpeg { exposure }),
+            _ => None,
+        }
+    }
 }
 
 /// The sRGB transfer function (IEC 61966-2-1).
@@ -49,13 +65,14 @@ impl Film {
         self.pixels.iter().copied().sum::<Vec3>() / self.pixels.len().max(1) as f32
     }
 
-    /// 8-bit sRGB: each channel multiplied by 2^exposure, clamped to [0, 1], sRGB-encoded.
+    /// 8-bit sRGB: each channel multiplied by 2^exposure, clamped to [0, 1] (+∞, a value the
+    /// exposure scaled past the largest float, is white; NaN is black), sRGB-encoded.
     pub fn to_srgb8(&self, exposure: f32) -> RgbImage {
         let scale = 2f32.powf(exposure);
         let mut img = RgbImage::new(self.width, self.height);
         for (i, p) in img.pixels_mut().enumerate() {
             let c = self.pixels[i] * scale;
-            let enc = |v: f32| (linear_to_srgb(if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 }) * 255.0 + 0.5) as u8;
+            let enc = |v: f32| (linear_to_srgb(if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) }) * 255.0 + 0.5) as u8;
             p.0 = [enc(c.x), enc(c.y), enc(c.z)];
         }
         img
@@ -77,6 +94,9 @@ impl Film {
             match file {
                 ImageFile::Png { exposure } => self.to_srgb8(exposure).write_to(&mut w, ImageFormat::Png)?,
                 ImageFile::Exr => self.to_rgb32f().write_to(&mut w, ImageFormat::OpenExr)?,
+                ImageFile::Jpeg { exposure } => {
+                    self.to_srgb8(exposure).write_with_encoder(image::codecs::jpeg::JpegEncoder::new_with_quality(&mut w, 95))?
+                }
             }
             w.flush().map_err(ImageError::IoError)
         })
@@ -111,5 +131,29 @@ mod tests {
         let back = image::open(&exr).unwrap().to_rgb32f();
         assert_eq!(back.get_pixel(1, 0).0, [0.5, 2.0, 0.0]);
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "no temporary files left");
+    }
+
+    #[test]
+    fn w1_the_extension_names_the_format() {
+        for (name, want) in [
+            ("a.png", Some(ImageFile::Png { exposure: 1.0 })),
+            ("a.PNG", Some(ImageFile::Png { exposure: 1.0 })),
+            ("a.exr", Some(ImageFile::Exr)),
+            ("a.jpg", Some(ImageFile::Jpeg { exposure: 1.0 })),
+            ("a.JPEG", Some(ImageFile::Jpeg { exposure: 1.0 })),
+            ("a.tiff", None),
+            ("a", None),
+            ("dir.png/a", None),
+        ] {
+            assert_eq!(ImageFile::for_path(Path::new(name), 1.0), want, "{name}");
+        }
+    }
+
+    #[test]
+    fn w2_values_scaled_past_the_largest_float_are_white_and_nan_is_black() {
+        let mut film = Film::new(3, 1);
+        film.pixels = vec![Vec3::splat(1e30), Vec3::splat(f32::NAN), Vec3::splat(0.5)];
+        let img = film.to_srgb8(64.0);
+        assert_eq!((img.get_pixel(0, 0).0, img.get_pixel(1, 0).0, img.get_pixel(2, 0).0), ([255; 3], [0; 3], [255; 3]));
     }
 }
