@@ -122,12 +122,15 @@ pub struct Accel {
     /// (mesh, triangle) for each entry of `tris`.
     refs: Vec<(u32, u32)>,
     bounds: (Vec3, Vec3),
+    /// Triangles left out for a vertex beyond [`crate::limits::MAX_COORDINATE`].
+    left_out: usize,
 }
 
 impl Accel {
     /// Builds the BVH over all triangles of `meshes` (`BvhBuildParams::medium_build`, over padded
-    /// triangle boxes, see `PaddedTri`). Triangles
-    /// with non-finite vertices are left out.
+    /// triangle boxes, see `PaddedTri`). Triangles with non-finite vertices are left out, and so
+    /// are triangles with a coordinate beyond [`crate::limits::MAX_COORDINATE`] (counted by
+    /// [`Accel::left_out`]), on which the BVH builder would overflow.
     pub fn build(meshes: &[Mesh]) -> Self {
         Self::build_with(meshes, BvhBuildParams::medium_build())
     }
@@ -135,6 +138,7 @@ impl Accel {
     pub fn build_with(meshes: &[Mesh], params: BvhBuildParams) -> Self {
         let mut input = Vec::new();
         let mut refs_in = Vec::new();
+        let mut left_out = 0;
         let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for (mi, mesh) in meshes.iter().enumerate() {
             for (ti, tri) in mesh.triangles.iter().enumerate() {
@@ -142,6 +146,10 @@ impl Accel {
                     continue;
                 };
                 if !p.iter().all(|v| v.is_finite()) {
+                    continue;
+                }
+                if !p.iter().all(|v| crate::limits::within_limit(*v)) {
+                    left_out += 1;
                     continue;
                 }
                 for v in &p {
@@ -153,18 +161,23 @@ impl Accel {
             }
         }
         if input.is_empty() {
-            return Accel { bvh: None, tris: Vec::new(), refs: Vec::new(), bounds: (Vec3::ZERO, Vec3::ZERO) };
+            return Accel { bvh: None, tris: Vec::new(), refs: Vec::new(), bounds: (Vec3::ZERO, Vec3::ZERO), left_out };
         }
         let boxes: Vec<PaddedTri> = input.iter().map(padded_bounds).collect();
         let mut build_time = Duration::ZERO;
         let bvh = build_cwbvh(&boxes, params, &mut build_time);
         let tris = bvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
         let refs = bvh.primitive_indices.iter().map(|&i| refs_in[i as usize]).collect();
-        Accel { bvh: Some(bvh), tris, refs, bounds: (lo, hi) }
+        Accel { bvh: Some(bvh), tris, refs, bounds: (lo, hi), left_out }
     }
 
     pub fn triangle_count(&self) -> usize {
         self.tris.len()
+    }
+
+    /// Triangles left out because a vertex lies beyond [`crate::limits::MAX_COORDINATE`].
+    pub fn left_out(&self) -> usize {
+        self.left_out
     }
 
     /// Axis-aligned bounds of all triangles (zero for an empty scene).
@@ -282,6 +295,24 @@ impl Accel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn p1_triangles_near_1e19_are_left_out_of_the_bvh_instead_of_panicking_it() {
+        let quad = |s: f32| Mesh {
+            positions: vec![Vec3::new(-s, -s, 0.0), Vec3::new(s, -s, 0.0), Vec3::new(s, s, 0.0), Vec3::new(-s, s, 0.0)],
+            triangles: vec![
+                crate::scene::Triangle { v: [0, 1, 2], uv: None, material: 0 },
+                crate::scene::Triangle { v: [0, 2, 3], uv: None, material: 0 },
+            ],
+            ..Mesh::default()
+        };
+        for s in [1e19, 1e38, 3e38] {
+            let a = Accel::build(&[quad(5.0), quad(s)]);
+            assert_eq!((a.triangle_count(), a.left_out()), (2, 2), "{s}");
+        }
+        let a = Accel::build(&[quad(1e15)]);
+        assert_eq!((a.triangle_count(), a.left_out()), (2, 0));
+    }
 
     #[test]
     fn watertight_test_hits_inside_and_misses_outside() {

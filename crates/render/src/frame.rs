@@ -54,6 +54,13 @@ impl FrameScene {
         let (lo, hi) = accel.bounds();
         let diag = (hi - lo).length();
         let mut warnings = Vec::new();
+        if accel.left_out() > 0 {
+            warnings.push(format!(
+                "frame {frame}: {} triangles with a vertex beyond ±{:e} left out",
+                accel.left_out(),
+                crate::limits::MAX_COORDINATE
+            ));
+        }
         let radius = settings.light_radius.filter(|r| r.is_finite() && *r > 0.0).unwrap_or(0.01 * diag.max(1e-3));
         let spheres: Vec<SphereLight> = scene
             .lights

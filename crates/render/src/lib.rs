@@ -33,6 +33,7 @@ pub mod frame;
 pub mod geometry;
 pub mod integrator;
 pub mod light;
+pub mod limits;
 pub mod material;
 pub mod metrics;
 pub mod microstructure;

@@ -13,7 +13,8 @@ use rand_pcg::Pcg32;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum PixelPattern {
     /// Stratified: sample `i` of `n` falls in stratum `i` of a ⌈√n⌉×⌈√n⌉ grid (strata are
-    /// visited in a per-pixel random permutation when `n` is not a square), jittered inside it.
+    /// visited in a per-pixel random permutation when `n` is not a square), jittered inside it;
+    /// the grid is at most 65535×65535 (sample `i` then falls in stratum `i mod 65535²`).
     #[default]
     Jitter,
     /// Independent uniform positions.
@@ -71,7 +72,9 @@ pub fn pixel_offset(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u
     match pattern {
         PixelPattern::Uniform => jitter,
         PixelPattern::Jitter => {
-            let side = (count as f64).sqrt().ceil().max(1.0) as u32;
+            // At most 65535² strata, the most a u32 counts (65536² wraps to 0); larger counts
+            // put several samples in a stratum.
+            let side = ((count as f64).sqrt().ceil() as u32).clamp(1, 65535);
             let cells = side * side;
             // Per-pixel permutation of the strata (Kensler 2013, "Correlated multi-jittered
             // sampling", permute()), so that a non-square count still spreads over the pixel.
@@ -149,6 +152,17 @@ mod tests {
             let cell = (o.y * 4.0) as usize * 4 + (o.x * 4.0) as usize;
             assert!(!seen[cell], "stratum {cell} hit twice");
             seen[cell] = true;
+        }
+    }
+
+    #[test]
+    fn p2_jitter_offsets_of_counts_beyond_65535_squared_do_not_divide_by_zero() {
+        // ⌈√4294836226⌉ = 65536, whose square wrapped to 0 in u32.
+        for count in [65535 * 65535, 4_294_836_226, u32::MAX] {
+            for sample in [0, 1, count / 2, count - 1] {
+                let o = pixel_offset(PixelPattern::Jitter, 3, 0, (0, 0), sample, count);
+                assert!(o.x >= 0.0 && o.x < 1.0 && o.y >= 0.0 && o.y < 1.0, "{count} {sample}: {o}");
+            }
         }
     }
 
