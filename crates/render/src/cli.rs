@@ -14,6 +14,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use pnd_format::atomic::{TargetError, check_target, same_file};
 
 use crate::film::ImageFile;
+use crate::limits::{check_image, check_scene};
 use crate::filter::PixelFilter;
 use crate::microstructure::{CacheOptions, MicroError, NdfMethod, ShadingNormal};
 use crate::pipeline::PreparedScene;
@@ -74,15 +75,38 @@ fn positive(text: &str) -> Result<f32, BadValue> {
     }
 }
 
-/// `A..B` (inclusive, A ≤ B) or `A`.
+/// Most frames one command renders (`--frames A..B`): every frame's outputs are checked before
+/// the first is rendered.
+pub const MAX_FRAMES: u32 = 100_000;
+
+/// `A..B` (inclusive, A ≤ B, at most [`MAX_FRAMES`] frames) or `A`.
 pub fn parse_frames(s: &str) -> Result<(u32, u32), BadValue> {
-    let err = || BadValue { expected: "A..B or A with A <= B", got: s.to_string() };
+    let err = || BadValue { expected: "A..B or A with A <= B and at most 100000 frames", got: s.to_string() };
     let num = |t: &str| t.trim().parse::<u32>().map_err(|_| err());
     let (a, b) = match s.split_once("..") {
         Some((a, b)) => (num(a)?, num(b)?),
         None => (num(s)?, num(s)?),
     };
-    if a > b { Err(err()) } else { Ok((a, b)) }
+    if a > b || b - a >= MAX_FRAMES { Err(err()) } else { Ok((a, b)) }
+}
+
+/// A thread count from 1 to [`pnd_bake::thread_limit`] (256, or the number of cores when more).
+pub fn parse_threads(s: &str) -> Result<u32, BadValue> {
+    match s.trim().parse::<u64>() {
+        Ok(n) if n >= 1 && n <= pnd_bake::thread_limit() as u64 => Ok(n as u32),
+        _ => Err(BadValue { expected: "a thread count from 1 to 256 (or to the number of cores when more)", got: s.to_string() }),
+    }
+}
+
+/// Largest `--exposure` magnitude in stops: 2^±64 keeps every scaled value a finite float.
+pub const MAX_EXPOSURE: f32 = 64.0;
+
+/// Parses `--exposure`: a finite number of stops from −64 to 64.
+pub fn parse_exposure(s: &str) -> Result<f32, BadValue> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && v.abs() <= MAX_EXPOSURE => Ok(v),
+        _ => Err(BadValue { expected: "a number of stops from -64 to 64", got: s.to_string() }),
+    }
 }
 
 /// Parses `--pnd-step`: a number of texels in [1/8, 8] (below 1/8 level 0 alone would hold 64
@@ -100,12 +124,13 @@ pub struct RenderArgs {
     /// The ASE scene.
     #[arg(required = true)]
     pub scene: Option<PathBuf>,
-    /// Output PNG (sRGB, tone-mapped by --exposure). With --frames, frame numbers are inserted
-    /// before the extension (`out_0003.png`). Written atomically; never the scene, one of its
-    /// textures, the --exr file or an existing non-regular file.
+    /// Output image; the extension names the format: .png or .jpg/.jpeg (8-bit sRGB, tone-mapped
+    /// by --exposure) or .exr (linear float); other names are refused. With --frames, frame
+    /// numbers are inserted before the extension (`out_0003.png`). Written atomically; never the
+    /// scene, one of its textures, the --exr file or an existing non-regular file.
     #[arg(short = 'o', long, required_unless_present = "bake_only")]
     pub output: Option<PathBuf>,
-    /// Also write linear float EXR here.
+    /// Also write linear float EXR here (a name ending in .exr).
     #[arg(long)]
     pub exr: Option<PathBuf>,
     /// Image width in pixels (at least 1).
@@ -114,9 +139,9 @@ pub struct RenderArgs {
     /// Image height in pixels (at least 1).
     #[arg(long, default_value_t = 480, value_parser = clap::value_parser!(u32).range(1..))]
     pub height: u32,
-    /// Samples per pixel (at least 1; the default keeps the bundled demo, glints included, under
-    /// two minutes on two cores).
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Samples per pixel (1 to 16777216; the default keeps the bundled demo, glints included,
+    /// under two minutes on two cores).
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=crate::limits::MAX_SPP as i64))]
     pub spp: u32,
     /// Sub-pixel sample placement.
     #[arg(long, value_enum, default_value_t = PixelPattern::Jitter)]
@@ -144,13 +169,13 @@ pub struct RenderArgs {
     /// Frame range `A..B` (inclusive) or a single frame `A` [default: the scene's first frame].
     #[arg(long, value_parser = parse_frames)]
     pub frames: Option<(u32, u32)>,
-    /// Worker threads (at least 1) [default: all cores].
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Worker threads (1 to 256, or to the number of cores when more) [default: all cores].
+    #[arg(long, value_parser = parse_threads)]
     pub threads: Option<u32>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Exposure in stops applied before sRGB encoding of the PNG.
-    #[arg(long, default_value_t = 0.0)]
+    /// Exposure in stops (−64 to 64) applied before the sRGB encoding of PNG and JPEG outputs.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_exposure)]
     pub exposure: f32,
     /// Specular model of microstructure materials (bump maps whose file stem ends in `micro`).
     #[arg(long, value_enum, default_value_t = NdfMethod::Pndf)]
@@ -199,6 +224,12 @@ pub enum CliError {
     Target(#[from] TargetError),
     #[error("{}: given as both -o and --exr; refusing to write one over the other", path.display())]
     SameOutput { path: PathBuf },
+    #[error("{}: -o: cannot tell the image format from the name; use .png, .jpg, .jpeg or .exr", path.display())]
+    UnknownFormat { path: PathBuf },
+    #[error("{}: --exr writes OpenEXR, but the name does not end in .exr", path.display())]
+    ExrName { path: PathBuf },
+    #[error(transparent)]
+    Limit(#[from] crate::limits::LimitError),
     #[error("cannot start the thread pool: {0}")]
     Threads(#[from] rayon::ThreadPoolBuildError),
     #[error("cannot print JSON: {0}")]
@@ -283,7 +314,13 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         None if args.bake_only => PathBuf::new(),
         None => return Err(CliError::Usage("-o OUT.png is required")),
     };
+    // Refused before the scene is read: an image beyond the limits.
+    let format = ImageFile::for_path(&output, args.exposure);
+    if !args.bake_only {
+        check_image(settings.width, settings.height, args.exr.is_some() || format == Some(ImageFile::Exr))?;
+    }
     let scene = crate::ase::load(scene_path)?;
+    check_scene(&scene)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
@@ -309,6 +346,16 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
                     return Err(CliError::SameOutput { path: exr });
                 }
             }
+        }
+        // And a name that says no format (the extension names it), or an --exr name that says
+        // another.
+        if format.is_none() {
+            return Err(CliError::UnknownFormat { path: output });
+        }
+        if let Some(exr) = &args.exr
+            && ImageFile::for_path(exr, args.exposure) != Some(ImageFile::Exr)
+        {
+            return Err(CliError::ExrName { path: exr.clone() });
         }
     }
     let mut pool = rayon::ThreadPoolBuilder::new();
@@ -366,7 +413,7 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
             b.finish_and_clear();
         }
         let (png, exr) = outputs(args, &output, frame, numbered_out);
-        film.write(&png, ImageFile::Png { exposure: args.exposure }, &inputs)?;
+        film.write(&png, format.unwrap_or(ImageFile::Png { exposure: args.exposure }), &inputs)?;
         if let Some(exr) = &exr {
             film.write(exr, ImageFile::Exr, &inputs)?;
         }

@@ -222,3 +222,220 @@ fn bad_flag_values_exit_with_status_2_before_reading_the_scene() {
         assert!(String::from_utf8_lossy(&o.stderr).starts_with("error:"));
     }
 }
+
+/// Runs `render` with `args` under `ulimit -v kb` (an address-space limit of `kb` kilobytes).
+fn run_limited(kb: u64, args: &[&str]) -> std::process::Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {kb} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_render"))
+        .args(args)
+        .output()
+        .expect("run render under ulimit")
+}
+
+/// A clap refusal: status 2, `error:` first, naming `flag`.
+fn parser_refused(o: &std::process::Output, flag: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.starts_with("error:") && err.contains(flag), "{err}");
+}
+
+#[test]
+fn p1_vertices_near_1e19_are_refused_not_panicking() {
+    // obvhs's CWBVH builder panicked (index out of bounds in bvh2_to_cwbvh.rs) on a plate at ±1e19.
+    for v in ["1e19", "3e38"] {
+        let (dir, scene) = scene_dir();
+        let text = SCENE.replace("-5 -5 0", &format!("-{v} -{v} 0")).replace(" 5 -5 0", &format!(" {v} -{v} 0"));
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.path().join("o.png");
+        let o = run(&[&[scene.to_str().unwrap(), "-o", out.to_str().unwrap()][..], &SMALL].concat());
+        refused(&o, "s.ase", "object \"floor\": vertex 0");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("beyond ±1e15"));
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn p2_spp_beyond_the_limit_is_refused_by_the_parser() {
+    // --spp 4294836226 at 1×1 panicked with "remainder with a divisor of zero" (the strata count
+    // wrapped in u32); the sampler no longer wraps (unit test in sampler.rs) and the command line
+    // takes at most 2^24 samples per pixel.
+    let (dir, scene) = scene_dir();
+    let out = dir.path().join("o.png");
+    let o = run(&[scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--width", "1", "--height", "1", "--spp", "4294836226"]);
+    parser_refused(&o, "--spp");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1..=16777216"));
+}
+
+#[test]
+fn h2_threads_beyond_the_limit_are_refused_by_the_parser() {
+    let o = run(&["/nonexistent/x.ase", "-o", "/tmp/never.png", "--threads", "100000"]);
+    parser_refused(&o, "--threads");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("from 1 to 256"));
+}
+
+#[test]
+fn h3_render_refuses_dev_zero_after_its_first_bytes() {
+    // `render /dev/zero` read until memory ran out (24 GB, OOM-killed); under a 512 MB
+    // address-space limit it must still give its one-line error.
+    let o = run_limited(512 * 1024, &["/dev/zero", "-o", "/tmp/never.png"]);
+    refused(&o, "/dev/zero", "not an ASE file");
+}
+
+#[test]
+fn h4_huge_images_are_refused_with_their_memory_estimate() {
+    let (dir, scene) = scene_dir();
+    let out = dir.path().join("o.png");
+    let args = |w: &'static str| vec![scene.to_str().unwrap().to_string(), "-o".into(), out.to_str().unwrap().into(), "--width".into(), w.into(), "--height".into(), w.into()];
+    let a = args("100000");
+    let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    refused(&o, "--width 100000 --height 100000", "more than the limit of 2147483648 pixels");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("270.0 GB"));
+    // Within the pixel limit but not within the memory this process may allocate.
+    let a = args("20000");
+    let o = run_limited(2 * 1024 * 1024, &a.iter().map(String::as_str).collect::<Vec<_>>());
+    refused(&o, "--width 20000 --height 20000", "of memory");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("10.8 GB") && !out.exists());
+}
+
+#[test]
+fn h_bake_memory_of_the_render_cache_is_checked_before_baking() {
+    // The cache bakes at --pnd-step 0.125 (64 elements per texel); under a small address-space
+    // limit the bake is refused with its estimate instead of aborting on a failed allocation.
+    let (dir, scene) = scene_dir();
+    std::fs::write(&scene, micro_scene()).unwrap();
+    let map = dir.path().join("plate_micro.png");
+    pnd_bake::generate::to_rgb16(&pnd_bake::generate::generate(pnd_bake::generate::Kind::Bumps, 512, 1)).save(&map).unwrap();
+    let cache = dir.path().join("cache");
+    let o = run_limited(
+        400 * 1024,
+        &[scene.to_str().unwrap(), "--bake-only", "--pnd-cache", cache.to_str().unwrap(), "--pnd-step", "0.125", "--width", "640", "--height", "480"],
+    );
+    refused(&o, "plate_micro.png", "of memory to bake");
+}
+
+#[test]
+fn w1_the_output_format_follows_the_extension_or_is_refused() {
+    let (dir, scene) = scene_dir();
+    let s = scene.to_str().unwrap();
+    let magic = |p: &std::path::Path| std::fs::read(p).unwrap()[..4].to_vec();
+    for (name, bytes) in [("o.png", &b"\x89PNG"[..]), ("o.exr", &[0x76, 0x2f, 0x31, 0x01][..]), ("o.JPG", &[0xff, 0xd8, 0xff][..]), ("o.jpeg", &[0xff, 0xd8, 0xff][..])] {
+        let out = dir.path().join(name);
+        let o = run(&[&[s, "-o", out.to_str().unwrap()][..], &SMALL].concat());
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(magic(&out).starts_with(bytes), "{name}: {:?}", magic(&out));
+    }
+    for name in ["o.tiff", "o"] {
+        let out = dir.path().join(name);
+        refused(&run(&[&[s, "-o", out.to_str().unwrap()][..], &SMALL].concat()), name, "cannot tell the image format");
+        assert!(!out.exists());
+    }
+    let (png, exr) = (dir.path().join("a.png"), dir.path().join("b.png"));
+    refused(&run(&[&[s, "-o", png.to_str().unwrap(), "--exr", exr.to_str().unwrap()][..], &SMALL].concat()), "b.png", "--exr writes OpenEXR");
+    assert!(!exr.exists());
+}
+
+#[test]
+fn w2_exposure_must_be_a_finite_number_of_stops() {
+    for bad in ["128", "-128", "inf", "nan", "x"] {
+        let o = run(&["/nonexistent/x.ase", "-o", "/tmp/never.png", "--exposure", bad]);
+        parser_refused(&o, "--exposure");
+    }
+    // The largest exposure turns the lit floor white, not black.
+    let (dir, scene) = scene_dir();
+    let out = dir.path().join("o.png");
+    let o = run(&[&[scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--exposure", "64"][..], &SMALL].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert!(img.pixels().all(|p| p.0 == [255, 255, 255]), "{:?}", img.pixels().next());
+}
+
+#[test]
+fn w5_non_ase_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let utf16: Vec<u8> = SCENE.encode_utf16().flat_map(|u| u.to_le_bytes()).collect();
+    for (name, bytes) in [("passwd.ase", b"root:x:0:0:root:/root:/bin/bash\n".to_vec()), ("utf16.ase", utf16), ("nul.ase", b"a\0b\0c\0".to_vec())] {
+        let scene = dir.path().join(name);
+        std::fs::write(&scene, bytes).unwrap();
+        let out = dir.path().join("o.png");
+        refused(&run(&[&[scene.to_str().unwrap(), "-o", out.to_str().unwrap()][..], &SMALL].concat()), name, "not an ASE file");
+        assert!(!out.exists());
+    }
+    refused(&run(&["info", "/etc/passwd"]), "/etc/passwd", "not an ASE file");
+}
+
+#[test]
+fn frames_beyond_the_limit_are_refused_by_the_parser() {
+    // Every frame's outputs are checked before rendering: 2^32 frames would never start.
+    let o = run(&["/nonexistent/x.ase", "-o", "/tmp/never.png", "--frames", "0..4294967295"]);
+    parser_refused(&o, "--frames");
+}
+
+#[test]
+fn minor_an_unwritable_output_directory_is_refused_before_the_cache_bake() {
+    let (dir, scene) = scene_dir();
+    std::fs::write(&scene, micro_scene()).unwrap();
+    let map = dir.path().join("plate_micro.png");
+    pnd_bake::generate::to_rgb16(&pnd_bake::generate::generate(pnd_bake::generate::Kind::Bumps, 32, 1)).save(&map).unwrap();
+    let cache = dir.path().join("cache");
+    // Nobody, root included, creates files in /proc/self.
+    let o = run(&[&[scene.to_str().unwrap(), "-o", "/proc/self/o.png", "--pnd-cache", cache.to_str().unwrap()][..], &SMALL].concat());
+    refused(&o, "/proc/self/o.png", "cannot write into directory /proc/self");
+    assert!(!cache.exists(), "nothing baked before the refusal");
+}
+
+/// The temporary files (`NAME.tmp-PID-XXXXXX`) in `dir`.
+fn temporaries(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|d| d.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.contains(".tmp-")).collect())
+        .unwrap_or_default()
+}
+
+#[test]
+fn d6_a_cache_temporary_left_by_sigkill_is_removed_by_the_next_run() {
+    // SIGKILL cannot be handled: a bake killed while it writes leaves its temporary in the cache
+    // (three kills left 202 MB that later runs never cleaned). The next run removes it, since its
+    // writer is dead and nobody holds its lock.
+    let (dir, scene) = scene_dir();
+    std::fs::write(&scene, micro_scene()).unwrap();
+    let cache = dir.path().join("cache");
+    let bake_only = |extra: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_render"));
+        c.args([scene.to_str().unwrap(), "--bake-only", "--pnd-cache", cache.to_str().unwrap(), "--width", "640", "--height", "480"]).args(extra);
+        c
+    };
+    let mut left = Vec::new();
+    // The write lasts a fraction of a second: poll for the temporary and kill the writer when it
+    // appears; a larger map widens the window if an attempt misses it.
+    for size in [256, 512, 1024, 1024] {
+        let map = dir.path().join("plate_micro.png");
+        pnd_bake::generate::to_rgb16(&pnd_bake::generate::generate(pnd_bake::generate::Kind::Scratches, size, 1)).save(&map).unwrap();
+        let _ = std::fs::remove_dir_all(&cache);
+        let mut child = bake_only(&[]).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+        let caught = loop {
+            if !temporaries(&cache).is_empty() {
+                break true;
+            }
+            if child.try_wait().unwrap().is_some() {
+                break false;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(500));
+        };
+        if caught {
+            child.kill().unwrap();
+        }
+        child.wait().unwrap();
+        left = temporaries(&cache);
+        if !left.is_empty() {
+            break;
+        }
+    }
+    assert!(!left.is_empty(), "never caught a bake while it wrote");
+    let o = bake_only(&[]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("removed, a temporary file left by a killed bake"), "{stderr}");
+    assert!(temporaries(&cache).is_empty(), "{:?} left: {stderr}", temporaries(&cache));
+    assert_eq!(std::fs::read_dir(&cache).unwrap().count(), 1, "the baked file alone");
+}
