@@ -49,7 +49,7 @@ impl AseError {
 pub enum ErrorKind {
     #[error("cannot decode text: {}", excerpt(.0))]
     Encoding(String),
-    #[error("not an ASE file: {}", excerpt(.0))]
+    #[error("not an ASE file: {0}")]
     NotAse(String),
     #[error("string not closed by a '\"' before the end of the file")]
     UnterminatedString,
