@@ -177,7 +177,7 @@ impl Temporary {
             use std::os::unix::fs::PermissionsExt;
             builder.permissions(std::fs::Permissions::from_mode(0o666));
         }
-        let file = builder.tempfile_in(dir)?;
+        let file = builder.tempfile_in(dir).map_err(without_path)?;
         temporaries().push(file.path().to_path_buf());
         let registration = Registration(file.path().to_path_buf());
         // The lock tells `remove_stale_temporaries` in other processes that this file is being
@@ -185,6 +185,16 @@ impl Temporary {
         #[cfg(unix)]
         let _ = rustix::fs::flock(file.as_file(), rustix::fs::FlockOperation::NonBlockingLockExclusive);
         Ok(Temporary { file, registration })
+    }
+}
+
+/// tempfile's error without the random path it appends (`… at path "…"`): callers name the
+/// target instead.
+fn without_path(e: io::Error) -> io::Error {
+    let text = e.to_string();
+    match text.rfind(" at path ") {
+        Some(i) => io::Error::new(e.kind(), text[..i].to_string()),
+        None => e,
     }
 }
 
