@@ -55,7 +55,10 @@ impl<'a> MixtureView<'a> {
     /// Resolves `footprint` against the level chosen by `options`.
     pub fn query(&self, footprint: &Footprint, options: &QueryOptions) -> Result<Query<'_, 'a>, QueryError> {
         if !footprint.is_valid() {
-            return Err(QueryError::BadFootprint(format!("{footprint:?}")));
+            let ([x, y], [a, b, c]) = (footprint.center.to_array(), footprint.cov);
+            return Err(QueryError::BadFootprint(format!(
+                "centred at ({x}, {y}) with covariance [{a:e}, {b:e}, {c:e}]: not finite or not positive semi-definite"
+            )));
         }
         let (w, h) = (self.width as f32, self.height as f32);
         let tex = Sym2::from_array(footprint.cov).uv_to_texels(w, h);

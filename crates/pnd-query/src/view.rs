@@ -20,7 +20,7 @@ pub enum QueryError {
     Empty,
     #[error("the mixture has no level {0}")]
     NoSuchLevel(u32),
-    #[error("invalid footprint {0}")]
+    #[error("invalid footprint: {0}")]
     BadFootprint(String),
     #[error("invalid metadata: {0}")]
     BadMetadata(String),
