@@ -82,7 +82,16 @@ fn parse_step(text: &str) -> Result<f32, String> {
 }
 
 fn parse_sigma_r(text: &str) -> Result<f32, String> {
-    number_in(text, 0.0, true, 1.0, "a roughness in (0, 1]")
+    number_in(text, pnd_bake::MIN_SIGMA_R, false, 1.0, "a roughness from 1e-6 to 1")
+}
+
+/// A thread count from 1 to [`pnd_bake::thread_limit`].
+pub fn parse_threads(text: &str) -> Result<u32, String> {
+    let limit = pnd_bake::thread_limit();
+    match text.trim().parse::<u64>() {
+        Ok(n) if n >= 1 && n <= limit as u64 => Ok(n as u32),
+        _ => Err(format!("expected a thread count from 1 to {limit} (more threads than cores only contend), got {text:?}")),
+    }
 }
 
 /// `auto` or a positive count of levels.
@@ -109,7 +118,7 @@ pub struct BakeArgs {
     /// (`render --pnd-step`), which grooved maps need, for four times the elements.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = parse_step)]
     pub step: f32,
-    /// Intrinsic roughness σr in (0, 1]: standard deviation of each element in projected-normal
+    /// Intrinsic roughness σr in [1e-6, 1]: standard deviation of each element in projected-normal
     /// units (the renderer bakes with the same default).
     #[arg(long, default_value_t = 0.005, allow_negative_numbers = true, value_parser = parse_sigma_r)]
     pub sigma_r: f32,
@@ -128,11 +137,13 @@ pub struct BakeArgs {
     /// Compress the element and node sections with zstd (the file can then not be memory-mapped).
     #[arg(long)]
     pub compress: bool,
-    /// zstd level used with --compress.
-    #[arg(long, default_value_t = 3, requires = "compress")]
+    /// zstd level used with --compress (1 to 19; zstd's levels 20 to 22 need up to 1 GB of
+    /// compression memory).
+    #[arg(long, default_value_t = 3, requires = "compress", value_parser = clap::value_parser!(i32).range(1..=19))]
     pub zstd_level: i32,
-    /// Worker threads (at least 1; default: all cores). The output is identical for any count.
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    /// Worker threads (1 to 256, or to the number of cores when there are more; default: all
+    /// cores). The output is identical for any count.
+    #[arg(long, value_parser = parse_threads)]
     pub threads: Option<u32>,
     /// The map is DirectX-style (green = −y): flip green on load.
     #[arg(long)]
@@ -140,7 +151,8 @@ pub struct BakeArgs {
     /// How the normal field continues past the texture edges.
     #[arg(long, default_value = "repeat", value_parser = library_enum::<WrapMode>(WrapMode::ALL.map(|m| (m.name(), m.about()))))]
     pub wrap: WrapMode,
-    /// Refuse maps with NaN or zero-length normals instead of replacing them by +z.
+    /// Refuse maps with NaN, zero-length or inward (z < 0) normals instead of repairing them
+    /// (+z for the first two, mirrored to z > 0 for the last).
     #[arg(long)]
     pub no_repair: bool,
     /// No progress bars and no summary.
@@ -213,6 +225,9 @@ fn run_bake(a: &BakeArgs) -> Result<(), CliError> {
         BakeError::Param { name, reason } => BakeError::ParamFor { path: a.input.clone(), name, reason },
         other => other,
     })?;
+    for w in summary.load.warnings(&a.input) {
+        eprintln!("warning: {w}");
+    }
     if !a.quiet {
         println!("{}", summary.paragraph(&a.input, &a.output));
     }
@@ -269,6 +284,9 @@ mod tests {
             &["bake", "a.png", "-o", "a.pnd", "--levels", "0"],
             &["bake", "a.png", "-o", "a.pnd", "--leaf-size", "0"],
             &["bake", "a.png", "-o", "a.pnd", "--threads", "0"],
+            &["bake", "a.png", "-o", "a.pnd", "--threads", "100000"],
+            &["bake", "a.png", "-o", "a.pnd", "--sigma-r", "1e-30"],
+            &["bake", "a.png", "-o", "a.pnd", "--compress", "--zstd-level", "22"],
             &["bake", "a.png", "-o", "a.pnd", "--wrap", "mirror"],
             &["gen", "waves", "-o", "a.png"],
             &["gen", "bumps", "-o", "a.png", "--size", "4"],

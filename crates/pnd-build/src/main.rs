@@ -12,6 +12,10 @@ use clap::Parser;
 
 fn main() {
     let args = cli::Cli::parse();
+    // Temporary files of unfinished writes are removed on SIGTERM, SIGHUP and SIGINT.
+    if let Err(e) = pnd_format::atomic::remove_temporaries_on_signals() {
+        eprintln!("warning: cannot install the signal handler: {e}");
+    }
     if let Err(e) = cli::run(&args) {
         eprintln!("error: {e}");
         std::process::exit(1);

@@ -110,11 +110,11 @@ fn parse_pair(text: &str) -> Result<(f32, f32), String> {
     parse_floats::<2>(text).map(|[a, b]| (a, b))
 }
 
-/// `SX,SY,ANGLE` with non-negative standard deviations.
+/// `SX,SY,ANGLE` with standard deviations from 0 to 1e6 texels (as `--sigma`).
 fn parse_aniso(text: &str) -> Result<(f32, f32, f32), String> {
     match parse_floats::<3>(text)? {
-        [a, b, c] if a >= 0.0 && b >= 0.0 => Ok((a, b, c)),
-        [a, b, _] => Err(format!("standard deviations {a}, {b} must be non-negative")),
+        [a, b, c] if (0.0..=1e6).contains(&a) && (0.0..=1e6).contains(&b) => Ok((a, b, c)),
+        _ => Err(format!("standard deviations must be from 0 to 1e6 texels, got {text:?}")),
     }
 }
 
@@ -199,6 +199,9 @@ pub fn write_exr(
     })
 }
 
+/// Queries `bench` holds at once (28 bytes each); more are drawn and timed batch by batch.
+pub const BENCH_BATCH: usize = 1 << 16;
+
 /// The measured figures of one `bench` run.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct BenchReport {
@@ -222,31 +225,40 @@ pub fn bench_view(
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let mut uni = || (rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0);
     let opts = QueryOptions { level, ..Default::default() };
-    let mut work = Vec::with_capacity(queries as usize);
+    // Queries are drawn (untimed) and timed in batches, so memory stays bounded whatever the count.
+    let mut work = Vec::with_capacity((queries as usize).min(BENCH_BATCH));
     let mut used_level = 0;
-    while work.len() < queries as usize {
-        let fp = Footprint::isotropic_texels(Vec2::new(uni(), uni()), sigma, view.width, view.height);
-        let q = view.query(&fp, &opts)?;
-        used_level = q.level();
-        let s = match normals {
-            QueryNormals::Uniform => {
-                let (r, phi) = (uni().sqrt(), std::f32::consts::TAU * uni());
-                Some(Vec2::new(r * phi.cos(), r * phi.sin()))
-            }
-            QueryNormals::Sampled => q.sample(uni(), uni(), uni()).map(|(s, _)| s),
-        };
-        if let Some(s) = s {
-            work.push((fp, s));
-        }
-    }
     let mut stats = QueryStats::default();
     let mut sink = 0.0f32;
-    let start = Instant::now();
-    for (fp, s) in &work {
-        let q = view.query(fp, &opts)?;
-        sink += q.eval_with_stats(*s, &mut stats);
+    let mut elapsed = std::time::Duration::ZERO;
+    let mut done = 0u64;
+    while done < queries as u64 {
+        let batch = (queries as u64 - done).min(BENCH_BATCH as u64) as usize;
+        work.clear();
+        while work.len() < batch {
+            let fp = Footprint::isotropic_texels(Vec2::new(uni(), uni()), sigma, view.width, view.height);
+            let q = view.query(&fp, &opts)?;
+            used_level = q.level();
+            let s = match normals {
+                QueryNormals::Uniform => {
+                    let (r, phi) = (uni().sqrt(), std::f32::consts::TAU * uni());
+                    Some(Vec2::new(r * phi.cos(), r * phi.sin()))
+                }
+                QueryNormals::Sampled => q.sample(uni(), uni(), uni()).map(|(s, _)| s),
+            };
+            if let Some(s) = s {
+                work.push((fp, s));
+            }
+        }
+        let start = Instant::now();
+        for (fp, s) in &work {
+            let q = view.query(fp, &opts)?;
+            sink += q.eval_with_stats(*s, &mut stats);
+        }
+        elapsed += start.elapsed();
+        done += batch as u64;
     }
-    let ns = start.elapsed().as_nanos() as f64;
+    let ns = elapsed.as_nanos() as f64;
     std::hint::black_box(sink);
     let nq = queries as f64;
     Ok(BenchReport {

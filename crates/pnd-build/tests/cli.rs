@@ -343,3 +343,181 @@ fn d7_outputs_get_the_mode_of_a_plain_create_and_replaced_files_keep_theirs() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(mode(&pnd), 0o644);
 }
+
+/// Runs `pnd-build` with `args` under `ulimit -v kb` (an address-space limit of `kb` kilobytes).
+fn run_limited(kb: u64, args: &[&str]) -> Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {kb} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_pnd-build"))
+        .args(args)
+        .output()
+        .expect("spawn pnd-build under ulimit")
+}
+
+/// A clap refusal: status 2, `error:` first, naming `flag`.
+fn parser_refused(args: &[&str], flag: &str) -> String {
+    let o = run(args);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.starts_with("error:") && err.contains(flag), "{err}");
+    err
+}
+
+/// A 64² bumps map and its default bake in `d`.
+fn small_bake(d: &Path) -> (PathBuf, PathBuf) {
+    let (map, pnd) = (d.join("m.png"), d.join("m.pnd"));
+    ok(&["gen", "bumps", "-o", s(&map), "--size", "64", "--quiet"]);
+    ok(&["bake", s(&map), "-o", s(&pnd), "--quiet"]);
+    (map, pnd)
+}
+
+#[test]
+fn a1_bench_holds_a_bounded_batch_of_queries() {
+    // `bench --queries 4294967295` allocated 120 GB up front and aborted; 4 M queries (112 MB up
+    // front) now run under a 64 MB address-space limit.
+    let d = tempfile::tempdir().expect("tempdir");
+    let (_, pnd) = small_bake(d.path());
+    let o = run_limited(64 * 1024, &["bench", s(&pnd), "--sigma", "0.01", "--queries", "4000000", "--query-normals", "uniform"]);
+    assert!(o.status.success(), "{:?}: {}", o.status, String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    assert_eq!(v["queries"], 4_000_000);
+}
+
+#[test]
+fn h2_bake_threads_beyond_the_limit_are_refused_by_the_parser() {
+    let err = parser_refused(&["bake", "a.png", "-o", "a.pnd", "--threads", "100000"], "--threads");
+    assert!(err.contains("from 1 to"), "{err}");
+}
+
+#[test]
+fn h5_a_10_gb_sparse_file_is_refused_by_its_header_not_mapped_whole() {
+    // It was mapped with MAP_POPULATE and read whole (10.5 GB) before "bad magic bytes"; under a
+    // 1 GB address-space limit the map itself failed.
+    let d = tempfile::tempdir().expect("tempdir");
+    let big = d.path().join("big.pnd");
+    std::fs::File::create(&big).and_then(|f| f.set_len(10 << 30)).expect("sparse file");
+    refused(&run_limited(1 << 20, &["inspect", s(&big)]), "big.pnd", "bad magic bytes");
+}
+
+#[test]
+fn bake_memory_step_0_01_on_a_64_map_is_refused_up_front_with_its_estimate() {
+    // 54.6 M elements: 4.3 GB of bake memory and a 3.7 GB file. Under a 1.5 GB address-space
+    // limit the bake is refused before it allocates, saying what it needs and what there is.
+    let d = tempfile::tempdir().expect("tempdir");
+    let map = d.path().join("m.png");
+    ok(&["gen", "bumps", "-o", s(&map), "--size", "64", "--quiet"]);
+    let out = d.path().join("m.pnd");
+    let o = run_limited(1536 * 1024, &["bake", s(&map), "-o", s(&out), "--step", "0.01"]);
+    refused(&o, "m.png", "invalid step");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("54613269 elements") && err.contains("5.6 GB of memory") && err.contains("is available"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn minor_sigma_r_1e_30_is_refused_as_the_parameter() {
+    // It used to fail after the bake, blaming the output's "elements section".
+    let err = parser_refused(&["bake", "a.png", "-o", "a.pnd", "--sigma-r", "1e-30"], "--sigma-r");
+    assert!(err.contains("1e-6") && !err.contains("elements section"), "{err}");
+}
+
+#[test]
+fn minor_huge_footprints_are_refused_without_a_debug_dump() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let (_, pnd) = small_bake(d.path());
+    let out = d.path().join("n.exr");
+    for args in [
+        &["ndf", s(&pnd), "--at", "0.5,0.5", "--sigma", "1e30", "-o", s(&out)][..],
+        &["ndf", s(&pnd), "--at", "0.5,0.5", "--aniso", "1e30,1,0", "-o", s(&out)],
+        &["bench", s(&pnd), "--sigma", "1e30"],
+    ] {
+        let err = parser_refused(args, "1e30");
+        assert!(!err.contains("Footprint {") && err.contains("1e6"), "{err}");
+    }
+}
+
+#[test]
+fn minor_zstd_level_22_is_refused() {
+    // Level 22 used 727 MB for a 337 KB output; levels above 19 are refused.
+    parser_refused(&["bake", "a.png", "-o", "a.pnd", "--compress", "--zstd-level", "22"], "--zstd-level");
+    let d = tempfile::tempdir().expect("tempdir");
+    let (map, _) = small_bake(d.path());
+    ok(&["bake", s(&map), "-o", s(&d.path().join("z.pnd")), "--compress", "--zstd-level", "19", "--quiet"]);
+}
+
+#[test]
+fn minor_an_unwritable_output_directory_is_refused_before_the_bake() {
+    // Nobody, root included, creates files in /proc/self: the output is refused before the input
+    // is even read (it does not exist here).
+    let o = run(&["bake", "/nonexistent/m.png", "-o", "/proc/self/x.pnd"]);
+    refused(&o, "/proc/self/x.pnd", "cannot write into directory /proc/self");
+}
+
+#[test]
+fn w3_inward_normals_are_reported_and_refused_under_no_repair() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let map = d.path().join("inward.png");
+    image::RgbImage::from_pixel(16, 16, image::Rgb([128, 128, 0])).save(&map).expect("png");
+    let out = d.path().join("inward.pnd");
+    let o = ok(&["bake", s(&map), "-o", s(&out)]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("256 texels repaired (256 pointing into the surface)"), "{stdout}");
+    assert!(stderr.contains("warning:") && stderr.contains("into the surface") && stderr.contains("mean normal"), "{stderr}");
+    let o = run(&["bake", s(&map), "-o", s(&d.path().join("refused.pnd")), "--no-repair"]);
+    refused(&o, "inward.png", "pointing into the surface");
+}
+
+/// The temporary files (`NAME.tmp-PID-XXXXXX`) in `dir`.
+fn temporaries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .expect("read_dir")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp-"))
+        .collect()
+}
+
+#[test]
+fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
+    use std::os::unix::process::ExitStatusExt;
+    let d = tempfile::tempdir().expect("tempdir");
+    let out_dir = d.path().join("out");
+    std::fs::create_dir(&out_dir).expect("mkdir");
+    for (signal, number) in [("TERM", 15), ("HUP", 1), ("INT", 2)] {
+        let mut caught = false;
+        // The write lasts a fraction of a second: poll for the temporary and signal the writer
+        // when it appears; a larger map widens the window if an attempt misses it.
+        for size in [512, 1024, 2048] {
+            let map = d.path().join(format!("m{size}.png"));
+            if !map.exists() {
+                ok(&["gen", "scratches", "-o", s(&map), "--size", &size.to_string(), "--quiet"]);
+            }
+            let out = out_dir.join("m.pnd");
+            let mut child = bin().args(["bake", s(&map), "-o", s(&out), "--quiet"]).spawn().expect("spawn");
+            let seen = loop {
+                if !temporaries(&out_dir).is_empty() {
+                    break true;
+                }
+                if child.try_wait().expect("try_wait").is_some() {
+                    break false;
+                }
+                std::thread::sleep(std::time::Duration::from_micros(500));
+            };
+            if seen {
+                let kill = Command::new("sh").arg("-c").arg(format!("kill -{signal} {}", child.id())).status().expect("kill");
+                assert!(kill.success());
+            }
+            let status = child.wait().expect("wait");
+            assert!(temporaries(&out_dir).is_empty(), "SIG{signal} left {:?}", temporaries(&out_dir));
+            // The bake may have finished before the signal landed; otherwise it died of it.
+            if status.signal() == Some(number) {
+                caught = true;
+                break;
+            }
+            assert!(status.success(), "SIG{signal}: {status:?}");
+            let _ = std::fs::remove_file(&out);
+        }
+        assert!(caught, "never caught a write to signal it with SIG{signal}");
+    }
+}
