@@ -91,6 +91,11 @@ enum Cmd {
 
 fn main() {
     let cli = Cli::parse();
+    // Temporary files of unfinished writes (CSV, SVG, cache bakes) are removed on SIGTERM,
+    // SIGHUP and SIGINT.
+    if let Err(e) = pnd_format::atomic::remove_temporaries_on_signals() {
+        eprintln!("warning: cannot install the signal handler: {e}");
+    }
     if let Err(e) = run(&cli) {
         eprintln!("error: {e}");
         std::process::exit(1);

@@ -521,3 +521,24 @@ fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
         assert!(caught, "never caught a write to signal it with SIG{signal}");
     }
 }
+
+#[test]
+fn d6_a_file_size_limit_is_a_write_error_that_leaves_no_temporary() {
+    // SIGXFSZ used to kill the writer and leave its temporary; it is now a write error.
+    let d = tempfile::tempdir().expect("tempdir");
+    let map = d.path().join("m.png");
+    ok(&["gen", "bumps", "-o", s(&map), "--size", "256", "--quiet"]);
+    let out_dir = d.path().join("out");
+    std::fs::create_dir(&out_dir).expect("mkdir");
+    let out = out_dir.join("m.pnd");
+    // 1 MB: the input is read, the 5 MB output cannot be written.
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -f 1024 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_pnd-build"))
+        .args(["bake", s(&map), "-o", s(&out), "--quiet"])
+        .output()
+        .expect("spawn");
+    refused(&o, "m.pnd", "write");
+    assert!(files_in(&out_dir).is_empty(), "{:?}", files_in(&out_dir));
+}
