@@ -481,10 +481,7 @@ fn h3_scene_reads_are_bounded_and_binary_streams_refused_early() {
 fn minor_a_face_index_of_2_pow_32_is_reported_as_written() {
     let text = geom("a", "").replace("A: 0 B: 1", "A: 4294967296 B: 1");
     let e = fail(&text);
-    assert!(
-        matches!(e.kind(), Some(ErrorKind::FaceIndexOutOfRange { vertex: 4_294_967_296, .. })),
-        "{e}"
-    );
+    assert!(matches!(e.kind(), Some(ErrorKind::FaceIndexOutOfRange { vertex: 4_294_967_296, .. })), "{e}");
     assert!(e.to_string().contains("vertex 4294967296"), "{e}");
 }
 

@@ -95,9 +95,7 @@ fn read_image_file(path: &Path) -> Result<Vec<u8>, BakeError> {
     let read_err = |source| BakeError::Read { path: path.to_path_buf(), source };
     let file = std::fs::File::open(path).map_err(read_err)?;
     let meta = file.metadata().map_err(read_err)?;
-    let too_large = || {
-        BakeError::input(path, format!("more than {} bytes, the limit of a normal-map file", MAX_FILE_BYTES))
-    };
+    let too_large = || BakeError::input(path, format!("more than {} bytes, the limit of a normal-map file", MAX_FILE_BYTES));
     if meta.is_file() && meta.len() > MAX_FILE_BYTES {
         return Err(too_large());
     }

@@ -451,8 +451,8 @@ mod tests {
     fn temporaries_are_registered_while_written_and_forgotten_after() {
         let dir = tempfile::tempdir().unwrap();
         let target = dir.path().join("t.bin");
-        let seen = write_atomic(&target, &[], |_| Ok::<_, io::Error>(temporaries().iter().any(|p| p.starts_with(dir.path()))))
-            .unwrap();
+        let seen =
+            write_atomic(&target, &[], |_| Ok::<_, io::Error>(temporaries().iter().any(|p| p.starts_with(dir.path())))).unwrap();
         assert!(seen, "the temporary is registered while it is written");
         assert!(!temporaries().iter().any(|p| p.starts_with(dir.path())), "and forgotten once renamed");
         let _ = write_atomic(&target, &[], |_| Err::<(), _>(io::Error::other("fail")));

@@ -14,8 +14,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use pnd_format::atomic::{TargetError, check_target, same_file};
 
 use crate::film::ImageFile;
-use crate::limits::{check_image, check_scene};
 use crate::filter::PixelFilter;
+use crate::limits::{check_image, check_scene};
 use crate::microstructure::{CacheOptions, MicroError, NdfMethod, ShadingNormal};
 use crate::pipeline::PreparedScene;
 use crate::sampler::PixelPattern;

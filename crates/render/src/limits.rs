@@ -59,9 +59,7 @@ pub fn check_image(width: u32, height: u32, exr: bool) -> Result<(), LimitError>
         return Err(LimitError::TooManyPixels { width, height, pixels, bytes });
     }
     match pnd_bake::memory::available() {
-        Some(available) if bytes > available => {
-            Err(LimitError::ImageMemory { width, height, per_pixel, bytes, available })
-        }
+        Some(available) if bytes > available => Err(LimitError::ImageMemory { width, height, per_pixel, bytes, available }),
         _ => Ok(()),
     }
 }

@@ -287,7 +287,17 @@ fn h3_render_refuses_dev_zero_after_its_first_bytes() {
 fn h4_huge_images_are_refused_with_their_memory_estimate() {
     let (dir, scene) = scene_dir();
     let out = dir.path().join("o.png");
-    let args = |w: &'static str| vec![scene.to_str().unwrap().to_string(), "-o".into(), out.to_str().unwrap().into(), "--width".into(), w.into(), "--height".into(), w.into()];
+    let args = |w: &'static str| {
+        vec![
+            scene.to_str().unwrap().to_string(),
+            "-o".into(),
+            out.to_str().unwrap().into(),
+            "--width".into(),
+            w.into(),
+            "--height".into(),
+            w.into(),
+        ]
+    };
     let a = args("100000");
     let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
     refused(&o, "--width 100000 --height 100000", "more than the limit of 2147483648 pixels");
@@ -310,7 +320,18 @@ fn h_bake_memory_of_the_render_cache_is_checked_before_baking() {
     let cache = dir.path().join("cache");
     let o = run_limited(
         400 * 1024,
-        &[scene.to_str().unwrap(), "--bake-only", "--pnd-cache", cache.to_str().unwrap(), "--pnd-step", "0.125", "--width", "640", "--height", "480"],
+        &[
+            scene.to_str().unwrap(),
+            "--bake-only",
+            "--pnd-cache",
+            cache.to_str().unwrap(),
+            "--pnd-step",
+            "0.125",
+            "--width",
+            "640",
+            "--height",
+            "480",
+        ],
     );
     refused(&o, "plate_micro.png", "of memory to bake");
 }
@@ -320,7 +341,12 @@ fn w1_the_output_format_follows_the_extension_or_is_refused() {
     let (dir, scene) = scene_dir();
     let s = scene.to_str().unwrap();
     let magic = |p: &std::path::Path| std::fs::read(p).unwrap()[..4].to_vec();
-    for (name, bytes) in [("o.png", &b"\x89PNG"[..]), ("o.exr", &[0x76, 0x2f, 0x31, 0x01][..]), ("o.JPG", &[0xff, 0xd8, 0xff][..]), ("o.jpeg", &[0xff, 0xd8, 0xff][..])] {
+    for (name, bytes) in [
+        ("o.png", &b"\x89PNG"[..]),
+        ("o.exr", &[0x76, 0x2f, 0x31, 0x01][..]),
+        ("o.JPG", &[0xff, 0xd8, 0xff][..]),
+        ("o.jpeg", &[0xff, 0xd8, 0xff][..]),
+    ] {
         let out = dir.path().join(name);
         let o = run(&[&[s, "-o", out.to_str().unwrap()][..], &SMALL].concat());
         assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
@@ -332,7 +358,11 @@ fn w1_the_output_format_follows_the_extension_or_is_refused() {
         assert!(!out.exists());
     }
     let (png, exr) = (dir.path().join("a.png"), dir.path().join("b.png"));
-    refused(&run(&[&[s, "-o", png.to_str().unwrap(), "--exr", exr.to_str().unwrap()][..], &SMALL].concat()), "b.png", "--exr writes OpenEXR");
+    refused(
+        &run(&[&[s, "-o", png.to_str().unwrap(), "--exr", exr.to_str().unwrap()][..], &SMALL].concat()),
+        "b.png",
+        "--exr writes OpenEXR",
+    );
     assert!(!exr.exists());
 }
 
@@ -355,7 +385,9 @@ fn w2_exposure_must_be_a_finite_number_of_stops() {
 fn w5_non_ase_input_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let utf16: Vec<u8> = SCENE.encode_utf16().flat_map(|u| u.to_le_bytes()).collect();
-    for (name, bytes) in [("passwd.ase", b"root:x:0:0:root:/root:/bin/bash\n".to_vec()), ("utf16.ase", utf16), ("nul.ase", b"a\0b\0c\0".to_vec())] {
+    for (name, bytes) in
+        [("passwd.ase", b"root:x:0:0:root:/root:/bin/bash\n".to_vec()), ("utf16.ase", utf16), ("nul.ase", b"a\0b\0c\0".to_vec())]
+    {
         let scene = dir.path().join(name);
         std::fs::write(&scene, bytes).unwrap();
         let out = dir.path().join("o.png");
@@ -380,7 +412,8 @@ fn minor_an_unwritable_output_directory_is_refused_before_the_cache_bake() {
     pnd_bake::generate::to_rgb16(&pnd_bake::generate::generate(pnd_bake::generate::Kind::Bumps, 32, 1)).save(&map).unwrap();
     let cache = dir.path().join("cache");
     // Nobody, root included, creates files in /proc/self.
-    let o = run(&[&[scene.to_str().unwrap(), "-o", "/proc/self/o.png", "--pnd-cache", cache.to_str().unwrap()][..], &SMALL].concat());
+    let o =
+        run(&[&[scene.to_str().unwrap(), "-o", "/proc/self/o.png", "--pnd-cache", cache.to_str().unwrap()][..], &SMALL].concat());
     refused(&o, "/proc/self/o.png", "cannot write into directory /proc/self");
     assert!(!cache.exists(), "nothing baked before the refusal");
 }
@@ -402,7 +435,17 @@ fn d6_a_cache_temporary_left_by_sigkill_is_removed_by_the_next_run() {
     let cache = dir.path().join("cache");
     let bake_only = |extra: &[&str]| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_render"));
-        c.args([scene.to_str().unwrap(), "--bake-only", "--pnd-cache", cache.to_str().unwrap(), "--width", "640", "--height", "480"]).args(extra);
+        c.args([
+            scene.to_str().unwrap(),
+            "--bake-only",
+            "--pnd-cache",
+            cache.to_str().unwrap(),
+            "--width",
+            "640",
+            "--height",
+            "480",
+        ])
+        .args(extra);
         c
     };
     let mut left = Vec::new();
@@ -410,7 +453,9 @@ fn d6_a_cache_temporary_left_by_sigkill_is_removed_by_the_next_run() {
     // appears; a larger map widens the window if an attempt misses it.
     for size in [256, 512, 1024, 1024] {
         let map = dir.path().join("plate_micro.png");
-        pnd_bake::generate::to_rgb16(&pnd_bake::generate::generate(pnd_bake::generate::Kind::Scratches, size, 1)).save(&map).unwrap();
+        pnd_bake::generate::to_rgb16(&pnd_bake::generate::generate(pnd_bake::generate::Kind::Scratches, size, 1))
+            .save(&map)
+            .unwrap();
         let _ = std::fs::remove_dir_all(&cache);
         let mut child = bake_only(&[]).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
         let caught = loop {

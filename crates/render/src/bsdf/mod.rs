@@ -87,9 +87,20 @@ impl From<&Material> for SurfaceParams {
     }
 }
 
-impl From<&SurfaceParams> for SurfaceParams {
-    fn from(p: &SurfaceParams) -> Self {
-        *p
+/// What a BSDF is built from: a [`Material`] or its [`SurfaceParams`].
+pub trait ToSurfaceParams {
+    fn surface_params(&self) -> SurfaceParams;
+}
+
+impl ToSurfaceParams for Material {
+    fn surface_params(&self) -> SurfaceParams {
+        SurfaceParams::from(self)
+    }
+}
+
+impl ToSurfaceParams for SurfaceParams {
+    fn surface_params(&self) -> SurfaceParams {
+        *self
     }
 }
 
@@ -113,8 +124,8 @@ impl Bsdf {
     ///   Smith G) plus, when F0 > 0, Ashikhmin–Shirley's coupled diffuse with Rs = F0, else
     ///   plain Lambert; this mix conserves energy (docs/rendering.md);
     /// - transparency t blends in a rough dielectric (index `ctx.ior`, same α) with weight t.
-    pub fn from_parameters(material: impl Into<SurfaceParams>, frame: Frame, ctx: &ShadingContext) -> Bsdf {
-        let material: SurfaceParams = material.into();
+    pub fn from_parameters(material: &impl ToSurfaceParams, frame: Frame, ctx: &ShadingContext) -> Bsdf {
+        let material = material.surface_params();
         let sanitize = |c: Vec3| if c.is_finite() { c.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ZERO };
         let rd = sanitize(material.diffuse);
         let f0 = sanitize(material.specular * material.shine_strength);

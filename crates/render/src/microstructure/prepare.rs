@@ -126,7 +126,8 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
         // The finest level pnd-query reads for the smallest footprint the camera sees.
         let finest = sizes.get(&k).map_or(0, |&(lo, _)| pnd_query::level_for_footprint(lo, opts.step, bias));
         let resolved = pnd_bake::cache::resolve(&path, &normals, hash, finest, opts)?;
-        notes.extend(resolved.removed.iter().map(|p| format!("{}: removed, a temporary file left by a killed bake", p.display())));
+        notes
+            .extend(resolved.removed.iter().map(|p| format!("{}: removed, a temporary file left by a killed bake", p.display())));
         notes.extend(resolved.skipped.iter().map(|s| s.to_string()));
         let source = resolved.source;
         let sigma_r = resolved.mixture.metadata().sigma_r;
