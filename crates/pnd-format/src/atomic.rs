@@ -146,10 +146,10 @@ fn temporaries() -> MutexGuard<'static, Vec<PathBuf>> {
 }
 
 /// A temporary file beside a target, locked and registered for removal on a signal while it
-/// lives; dropping it removes the file, then forgets it.
+/// lives; dropping it removes the file, then forgets it (tempfile removes the file before it drops
+/// the registration it holds with it).
 struct Temporary {
-    file: NamedTempFile,
-    registration: Registration,
+    file: NamedTempFile<(File, Registration)>,
 }
 
 /// A path in [`TEMPORARIES`], taken out again on drop.
@@ -167,24 +167,37 @@ impl Drop for Registration {
 impl Temporary {
     /// `NAME.tmp-PID-XXXXXX` in `dir` for the target `path`, created with `0o666` minus the umask
     /// (as `File::create` would; tempfile's default is `0o600`) and locked (`flock`, exclusive).
+    /// The name is registered before the file exists, so a signal never finds a temporary it
+    /// does not know.
     fn create(dir: &Path, path: &Path) -> io::Result<Temporary> {
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let prefix = format!("{name}{TEMPORARY_MARK}{}-", std::process::id());
-        let mut builder = tempfile::Builder::new();
-        builder.prefix(&prefix).rand_bytes(6);
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            builder.permissions(std::fs::Permissions::from_mode(0o666));
-        }
-        let file = builder.tempfile_in(dir).map_err(without_path)?;
-        temporaries().push(file.path().to_path_buf());
-        let registration = Registration(file.path().to_path_buf());
+        let file = tempfile::Builder::new()
+            .prefix(&prefix)
+            .rand_bytes(6)
+            .make_in(dir, |candidate| {
+                let registration = Registration::new(candidate);
+                let mut options = std::fs::OpenOptions::new();
+                options.read(true).write(true).create_new(true);
+                #[cfg(unix)]
+                std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o666);
+                let file = options.open(candidate)?;
+                Ok((file, registration))
+            })
+            .map_err(without_path)?;
         // The lock tells `remove_stale_temporaries` in other processes that this file is being
         // written; on a file system without locks only the process id protects it.
         #[cfg(unix)]
-        let _ = rustix::fs::flock(file.as_file(), rustix::fs::FlockOperation::NonBlockingLockExclusive);
-        Ok(Temporary { file, registration })
+        let _ = rustix::fs::flock(&file.as_file().0, rustix::fs::FlockOperation::NonBlockingLockExclusive);
+        Ok(Temporary { file })
+    }
+}
+
+impl Registration {
+    /// Adds `path` to [`TEMPORARIES`] (until the registration is dropped).
+    fn new(path: &Path) -> Registration {
+        temporaries().push(path.to_path_buf());
+        Registration(path.to_path_buf())
     }
 }
 
@@ -198,18 +211,12 @@ fn without_path(e: io::Error) -> io::Error {
     }
 }
 
-/// Removes every temporary file this process is writing (the signal handler's work).
-fn remove_registered_temporaries() {
-    for path in temporaries().iter() {
-        let _ = std::fs::remove_file(path);
-    }
-}
-
 /// Makes the process remove the temporary files of its unfinished atomic writes when it is asked
 /// to stop (SIGTERM, SIGHUP, SIGINT) and then die of that signal, as it would have without the
 /// handler; and turns SIGXFSZ (the file-size limit reached) into a write error, which removes the
-/// temporary like any other error. The binaries call it once at start; the handler runs on a
-/// thread of its own, so it may take the registry's lock.
+/// temporary like any other error. The binaries call it once at start. The handler runs on a
+/// thread of its own and keeps the registry locked until the process is gone, so no write
+/// registers (and so creates) a temporary after the cleanup.
 #[cfg(unix)]
 pub fn remove_temporaries_on_signals() -> io::Result<()> {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
@@ -217,7 +224,10 @@ pub fn remove_temporaries_on_signals() -> io::Result<()> {
     let mut signals = signal_hook::iterator::Signals::new([SIGTERM, SIGHUP, SIGINT])?;
     std::thread::Builder::new().name("pnd-signals".into()).spawn(move || {
         if let Some(signal) = signals.forever().next() {
-            remove_registered_temporaries();
+            let registered = temporaries();
+            for path in registered.iter() {
+                let _ = std::fs::remove_file(path);
+            }
             let _ = signal_hook::low_level::emulate_default_handler(signal);
             std::process::exit(128 + signal);
         }
@@ -303,17 +313,19 @@ pub fn write_atomic<T, E: std::error::Error + 'static>(
     let dir = directory(path);
     let io_err = |op: &'static str| move |source: io::Error| AtomicError::Io { path: path.to_path_buf(), op, source };
     let mut temporary = Temporary::create(&dir, path).map_err(io_err("create temporary file"))?;
-    let tmp = &mut temporary.file;
-    let value = encode(tmp.as_file_mut()).map_err(|source| AtomicError::Encode { path: path.to_path_buf(), source })?;
+    let file = &mut temporary.file.as_file_mut().0;
+    let value = encode(file).map_err(|source| AtomicError::Encode { path: path.to_path_buf(), source })?;
     if let Some(permissions) = existing {
         // Replacing a file keeps its mode, as writing into it would.
-        tmp.as_file().set_permissions(permissions).map_err(io_err("set permissions"))?;
+        file.set_permissions(permissions).map_err(io_err("set permissions"))?;
     }
-    tmp.as_file().sync_all().map_err(io_err("fsync"))?;
-    let Temporary { file, registration } = temporary;
-    // Forgotten once renamed, or removed by tempfile when the rename fails.
-    let _registration = registration;
-    file.persist(path).map_err(|e| AtomicError::Io { path: path.to_path_buf(), op: "rename temporary file", source: e.error })?;
+    file.sync_all().map_err(io_err("fsync"))?;
+    // Forgotten once renamed (the registration drops with the returned pair), or removed by
+    // tempfile when the rename fails.
+    let _renamed = temporary
+        .file
+        .persist(path)
+        .map_err(|e| AtomicError::Io { path: path.to_path_buf(), op: "rename temporary file", source: e.error })?;
     // Persist the rename itself.
     if let Ok(d) = File::open(&dir) {
         let _ = d.sync_all();
@@ -431,6 +443,7 @@ mod tests {
         // A live writer of this process, locked as `write_atomic` locks it.
         let writing = Temporary::create(dir.path(), &target).unwrap();
         assert_eq!(temporary_pid(&writing.file.path().file_name().unwrap().to_string_lossy()), Some(std::process::id()));
+        assert!(temporaries().iter().any(|p| p == writing.file.path()), "registered");
         assert_eq!(remove_stale_temporaries(dir.path()), vec![left.clone()]);
         for kept in [&mine, &live, &legacy, &target, &writing.file.path().to_path_buf()] {
             assert!(kept.exists(), "{} removed", kept.display());
