@@ -154,7 +154,9 @@ pub fn pixel_offset(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u
     match pattern {
         PixelPattern::Uniform => jitter,
         PixelPattern::Jitter | PixelPattern::Stratified => {
-            let side = (count as f64).sqrt().ceil().max(1.0) as u32;
+            // At most 65535² strata, the most a u32 counts (65536² wraps to 0); larger counts
+            // put several samples in a stratum.
+            let side = ((count as f64).sqrt().ceil() as u32).clamp(1, 65535);
             let cells = side * side;
             // Per-pixel permutation of the strata (Kensler 2013, "Correlated multi-jittered
             // sampling", permute()), so that a non-square count still spreads over the pixel.
@@ -299,9 +301,22 @@ mod tests {
             }
         }
         let expected = 8.0 * 4096.0 / 9.0;
-        let sd: f64 = (8.0 * 4096.0 * (1.0 / 9.0) * (8.0 / 9.0)).sqrt();
+        let sd = (8.0f64 * 4096.0 * (1.0 / 9.0) * (8.0 / 9.0)).sqrt();
         for (c, &h) in hist.iter().enumerate() {
             assert!((h as f64 - expected).abs() < 5.0 * sd, "cell {c}: {h} against {expected:.0} ± {sd:.0}");
+        }
+    }
+
+    #[test]
+    fn p2_jitter_offsets_of_counts_beyond_65535_squared_do_not_divide_by_zero() {
+        // ⌈√4294836226⌉ = 65536, whose square wrapped to 0 in u32.
+        for count in [65535 * 65535, 4_294_836_226, u32::MAX] {
+            for sample in [0, 1, count / 2, count - 1] {
+                for pattern in [PixelPattern::Jitter, PixelPattern::Stratified] {
+                    let o = pixel_offset(pattern, 3, 0, (0, 0), sample, count);
+                    assert!(o.x >= 0.0 && o.x < 1.0 && o.y >= 0.0 && o.y < 1.0, "{pattern:?} {count} {sample}: {o}");
+                }
+            }
         }
     }
 

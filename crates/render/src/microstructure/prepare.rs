@@ -112,6 +112,7 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
             continue;
         };
         let (normals, report) = NormalMap::load(&path, &pnd_bake::LoadOptions::default()).map_err(MicroError::Bake)?;
+        notes.extend(report.warnings(&path).into_iter().map(|w| format!("warning: {w}")));
         loaded.insert(i as u32, (path, normals, report.hash, map.uv));
     }
     let dims: HashMap<u32, (UvTransform, (u32, u32))> =
@@ -128,6 +129,8 @@ pub fn prepare(scene: &Scene, fs: &FrameScene, settings: &RenderSettings, opts: 
         let lo = sizes.get(&k).map(|&(lo, _)| lo);
         let finest = lo.map_or(0, |lo| pnd_query::level_for_footprint(lo, opts.step, bias));
         let mut resolved = pnd_bake::cache::resolve(&path, &normals, hash, finest, opts)?;
+        notes
+            .extend(resolved.removed.iter().map(|p| format!("{}: removed, a temporary file left by a killed bake", p.display())));
         if let Some(lo) = lo {
             let need =
                 pnd_query::level_for_footprint_among(lo, bias, settings.glints.max_error, &resolved.mixture.metadata().levels);
