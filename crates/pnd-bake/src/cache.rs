@@ -11,6 +11,12 @@
 //! 3. else a new bake of those levels, written atomically into the cache directory.
 //!
 //! Files that do not fit are reported ([`Skipped`]) and left alone.
+//!
+//! Concurrent renders (the tasks of a Slurm job array sharing one cache directory) never bake
+//! the same entry twice: before baking, [`resolve`] takes an exclusive `flock` on
+//! `<cache name>.lock` in the cache directory (the kernel releases it when the holder exits,
+//! also when it is killed), then looks for the entry again, so that a process that waited for
+//! another one's bake maps its file. The empty lock files are left in place.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -165,6 +171,46 @@ fn check_cache_file(meta: &Metadata, map: &NormalMap, opts: &CacheOptions, first
     Ok(())
 }
 
+/// The cache file for `stem` with finest level at most `min_level` that serves the request, the
+/// coarsest first; files that do not fit are added to `skipped`.
+fn find_in_cache(
+    stem: &str,
+    map: &NormalMap,
+    hash: u64,
+    min_level: u32,
+    opts: &CacheOptions,
+    skipped: &mut Vec<Skipped>,
+) -> Option<(PathBuf, Mixture)> {
+    let prefix = name_prefix(stem, hash, opts);
+    let entries = std::fs::read_dir(&opts.dir).ok()?;
+    let mut candidates: Vec<(u32, PathBuf)> = entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let k: u32 = name.strip_prefix(&prefix)?.strip_suffix(".pnd")?.parse().ok()?;
+            (k <= min_level).then_some((k, e.path()))
+        })
+        .collect();
+    // The coarsest suitable file is the smallest.
+    candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
+    for (k, path) in candidates {
+        match open_matching(&path, hash).and_then(|m| check_cache_file(m.metadata(), map, opts, k).map(|()| m)) {
+            Ok(m) => return Some((path, m)),
+            Err(why) => skipped.push(Skipped { path, why }),
+        }
+    }
+    None
+}
+
+/// An exclusive advisory lock on `path` (created if missing), held until the file is dropped.
+fn lock_entry(path: &Path) -> Result<std::fs::File, BakeError> {
+    let err = |source| BakeError::CacheLock { path: path.to_path_buf(), source };
+    let file = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(path).map_err(err)?;
+    #[cfg(unix)]
+    rustix::fs::flock(&file, rustix::fs::FlockOperation::LockExclusive).map_err(|e| err(e.into()))?;
+    Ok(file)
+}
+
 /// Finds or bakes the mixture of `texture` (`map`, whose file has xxh3-64 `hash`) holding every
 /// level from `finest` (the finest level a request reads, less the options' margin) to the
 /// coarsest; see the module documentation for the order of the search.
@@ -183,29 +229,20 @@ pub fn resolve(texture: &Path, map: &NormalMap, hash: u64, finest: u32, opts: &C
             Err(why) => skipped.push(Skipped { path: beside, why }),
         }
     }
-    let prefix = name_prefix(&stem, hash, opts);
-    if let Ok(entries) = std::fs::read_dir(&opts.dir) {
-        let mut candidates: Vec<(u32, PathBuf)> = entries
-            .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                let k: u32 = name.strip_prefix(&prefix)?.strip_suffix(".pnd")?.parse().ok()?;
-                (k <= min_level).then_some((k, e.path()))
-            })
-            .collect();
-        // The coarsest suitable file is the smallest.
-        candidates.sort_by_key(|c| std::cmp::Reverse(c.0));
-        for (k, path) in candidates {
-            match open_matching(&path, hash).and_then(|m| check_cache_file(m.metadata(), map, opts, k).map(|()| m)) {
-                Ok(m) => return Ok(found(path, m, skipped)),
-                Err(why) => skipped.push(Skipped { path, why }),
-            }
-        }
+    if let Some(m) = find_in_cache(&stem, map, hash, min_level, opts, &mut skipped) {
+        return Ok(found(m.0, m.1, skipped));
     }
     std::fs::create_dir_all(&opts.dir).map_err(|source| BakeError::CacheDir { dir: opts.dir.clone(), source })?;
-    let start = Instant::now();
     let coarsest = level_grids(map.width, map.height, opts.step).len() as u32 - 1;
     let min = min_level.min(coarsest);
+    // One baker per entry: wait for the lock, then look again (another process may have baked
+    // the file while this one waited). Files skipped in the first search are not reported twice.
+    let _lock = lock_entry(&opts.dir.join(format!("{}.lock", cache_name(&stem, hash, opts, min))))?;
+    let mut again = Vec::new();
+    if let Some(m) = find_in_cache(&stem, map, hash, min_level, opts, &mut again) {
+        return Ok(found(m.0, m.1, skipped));
+    }
+    let start = Instant::now();
     let name = texture.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let baked = bake(map, &name, hash, &opts.params(min), &NoProgress).map_err(|e| match e {
         BakeError::Param { name, reason } => BakeError::ParamFor { path: texture.to_path_buf(), name, reason },

@@ -30,6 +30,9 @@ pub enum BakeError {
     /// The cache directory could not be created.
     #[error("{}: cannot create the cache directory: {source}", dir.display())]
     CacheDir { dir: PathBuf, source: std::io::Error },
+    /// The lock file of a cache entry could not be created or locked.
+    #[error("{}: cannot lock the cache entry: {source}", path.display())]
+    CacheLock { path: PathBuf, source: std::io::Error },
     /// The `.pnd` reader or writer failed.
     #[error(transparent)]
     Format(#[from] FormatError),

@@ -96,3 +96,21 @@ fn a_changed_texture_does_not_match_the_cached_hash() {
     assert!(matches!(r.skipped[0].why, Mismatch::Hash { .. }), "{}", r.skipped[0]);
     assert!(!r.source.baked && r.source.path != beside);
 }
+
+#[test]
+fn concurrent_resolves_bake_an_entry_once() {
+    // Four "tasks" of a job array asking for the same entry at once: one bakes under the entry's
+    // lock, the others wait for it and map its file.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tex, map, hash) = texture(dir.path());
+    let opts = options(dir.path());
+    let sources: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..4).map(|_| s.spawn(|| resolve(&tex, &map, hash, 2, &opts).expect("resolve").source)).collect();
+        handles.into_iter().map(|h| h.join().expect("thread")).collect()
+    });
+    assert_eq!(sources.iter().filter(|s| s.baked).count(), 1, "{sources:?}");
+    assert!(sources.iter().all(|s| s.path == sources[0].path));
+    let pnds =
+        std::fs::read_dir(&opts.dir).unwrap().flatten().filter(|e| e.path().extension().is_some_and(|x| x == "pnd")).count();
+    assert_eq!(pnds, 1);
+}
