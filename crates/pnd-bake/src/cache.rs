@@ -16,7 +16,8 @@
 //! the same entry twice: before baking, [`resolve`] takes an exclusive `flock` on
 //! `<cache name>.lock` in the cache directory (the kernel releases it when the holder exits,
 //! also when it is killed), then looks for the entry again, so that a process that waited for
-//! another one's bake maps its file. The empty lock files are left in place.
+//! another one's bake maps its file. The lock file is removed by its holder when the entry is
+//! written.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -202,13 +203,38 @@ fn find_in_cache(
     None
 }
 
-/// An exclusive advisory lock on `path` (created if missing), held until the file is dropped.
-fn lock_entry(path: &Path) -> Result<std::fs::File, BakeError> {
+/// An exclusive advisory lock on a cache entry's lock file; the file is removed when the lock
+/// is dropped (before it is released).
+struct EntryLock {
+    path: PathBuf,
+    _file: std::fs::File,
+}
+
+impl Drop for EntryLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Locks `path` (created if missing), waiting for another holder. Holders remove the file when
+/// they are done, so a lock taken on a file that was meanwhile removed (or replaced) is dropped
+/// and taken again on the file now at `path`.
+fn lock_entry(path: &Path) -> Result<EntryLock, BakeError> {
     let err = |source| BakeError::CacheLock { path: path.to_path_buf(), source };
-    let file = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(path).map_err(err)?;
-    #[cfg(unix)]
-    rustix::fs::flock(&file, rustix::fs::FlockOperation::LockExclusive).map_err(|e| err(e.into()))?;
-    Ok(file)
+    loop {
+        let file = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(path).map_err(err)?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::MetadataExt;
+            rustix::fs::flock(&file, rustix::fs::FlockOperation::LockExclusive).map_err(|e| err(e.into()))?;
+            let held = file.metadata().map_err(err)?;
+            match std::fs::metadata(path) {
+                Ok(now) if now.dev() == held.dev() && now.ino() == held.ino() => {}
+                _ => continue,
+            }
+        }
+        return Ok(EntryLock { path: path.to_path_buf(), _file: file });
+    }
 }
 
 /// Finds or bakes the mixture of `texture` (`map`, whose file has xxh3-64 `hash`) holding every
