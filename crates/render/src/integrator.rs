@@ -5,9 +5,11 @@
 //! [`SurfaceMaterial::bsdf`]: what a material is (Standard, microstructure) is not its concern.
 //!
 //! Determinism: each camera sample draws from its own stream ([`SampleStream`], keyed by seed,
-//! frame, pixel and sample index) and each pixel sums its samples in order, so the image is
-//! bit-identical for any thread count or tile schedule.
+//! frame, pixel and sample index) and each pixel sums its samples exactly ([`RgbSum`]), so the
+//! image is bit-identical for any thread count or tile schedule, and a pixel rendered in parts
+//! (rows of a [`crate::tiles::Tile`], samples of a [`SampleRange`]) sums to the same bits.
 
+use std::ops::Range;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -21,6 +23,8 @@ use crate::geometry::{Ray, offset_origin, power_heuristic};
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
 use crate::sampler::{SampleStream, pixel_offset};
 use crate::settings::{RenderSettings, Strategy};
+use crate::sum::RgbSum;
+use crate::tiles::SampleRange;
 
 /// Counters of a finished render.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -86,8 +90,10 @@ impl<'a> Integrator<'a> {
     }
 
     /// Radiance arriving along the camera ray `ray` (one path sample), whose film position is
-    /// `film_offset` pixels from its pixel's centre.
-    fn li(&self, mut ray: Ray, film_offset: Vec2, stream: &mut SampleStream, c: &mut Counters) -> Vec3 {
+    /// `film_offset` pixels from its pixel's centre. With `camera_vertex_only` the path stops
+    /// once the camera vertex's BSDF is built (what the pixel's scratch state remembers of a
+    /// sample; see [`Integrator::render_pixel`]) and the radiance is zero.
+    fn li(&self, mut ray: Ray, film_offset: Vec2, stream: &mut SampleStream, c: &mut Counters, camera_vertex_only: bool) -> Vec3 {
         let strategy = self.settings.strategy;
         let lights = &self.scene.lights;
         let env_index = lights.spheres.len();
@@ -138,6 +144,9 @@ impl<'a> Integrator<'a> {
             // do not.
             let film = (depth == 0).then_some(film_offset);
             let (bsdf, cos_normal) = material.bsdf(&si, self.settings, &self.ctx, film, &mut c.scratch);
+            if camera_vertex_only {
+                return Vec3::ZERO;
+            }
             if bsdf.is_black() {
                 break;
             }
@@ -198,17 +207,24 @@ impl<'a> Integrator<'a> {
         l
     }
 
-    /// The mean radiance of pixel (x, y) over `spp` samples.
-    fn render_pixel(&self, x: u32, y: u32, c: &mut Counters) -> Vec3 {
+    /// The exact sum of the radiance of samples `samples` of pixel (x, y). The pixel's scratch
+    /// state (the P-NDF candidate list its first camera sample gathered) is what one sample
+    /// leaves for the next; a range starting after sample 0 first replays the camera vertices of
+    /// the samples before it, so that its samples see the state they see in a whole render.
+    fn render_pixel(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
         let s = self.settings;
-        let mut sum = Vec3::ZERO;
+        let mut sum = RgbSum::default();
         c.scratch.start_pixel();
-        for i in 0..s.spp {
-            let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, s.spp);
+        let replay = if self.materials.microstructure().next().is_some() { 0..samples.first } else { 0..0 };
+        for i in replay.chain(samples.indices()) {
+            let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, samples.total);
             let off = s.filter.offset(u);
             let mut stream = SampleStream::new(s.seed, self.scene.frame, (x, y), i);
             let ray = self.scene.camera.generate_ray(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off);
-            let mut li = self.li(ray, off, &mut stream, c);
+            let mut li = self.li(ray, off, &mut stream, c, i < samples.first);
+            if i < samples.first {
+                continue;
+            }
             if !li.is_finite() {
                 c.nonfinite += 1;
                 li = Vec3::ZERO;
@@ -219,30 +235,49 @@ impl<'a> Integrator<'a> {
                     li *= m / mx;
                 }
             }
-            sum += li;
+            sum.add(li);
         }
-        sum / s.spp.max(1) as f32
+        sum
     }
 
     /// Renders the image, calling `progress(pixels)` after each tile.
     pub fn render(&self, progress: &(dyn Fn(u64) + Sync)) -> (Film, RenderStats) {
+        let (w, h) = (self.scene.camera.width, self.scene.camera.height);
+        let spp = self.settings.spp;
+        let (pixels, stats) = self.render_rows(0..h, SampleRange::all(spp), &|sum| sum.mean(spp), progress);
+        (Film { width: w, height: h, pixels }, stats)
+    }
+
+    /// Renders samples `samples` of the pixels of `rows` (full width), turning each pixel's exact
+    /// sum into a value by `finish`; returns the values row by row and the counters.
+    pub fn render_rows<T: Send + Copy + Default>(
+        &self,
+        rows: Range<u32>,
+        samples: SampleRange,
+        finish: &(dyn Fn(&RgbSum) -> T + Sync),
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> (Vec<T>, RenderStats) {
         let s = self.settings;
         let (w, h) = (self.scene.camera.width, self.scene.camera.height);
+        let rows = rows.start.min(h)..rows.end.min(h);
         let ts = s.tile_size.max(1);
-        let tiles: Vec<(u32, u32)> = (0..h.div_ceil(ts)).flat_map(|ty| (0..w.div_ceil(ts)).map(move |tx| (tx, ty))).collect();
+        let tiles: Vec<(u32, u32)> = (0..rows.len() as u32)
+            .step_by(ts as usize)
+            .flat_map(|y| (0..w.div_ceil(ts)).map(move |tx| (tx, rows.start + y)))
+            .collect();
         let rays = AtomicU64::new(0);
         let nonfinite = AtomicU64::new(0);
         let materials = Mutex::new(MaterialStats::default());
-        let done: Vec<(u32, u32, Vec<Vec3>)> = tiles
+        let done: Vec<(u32, u32, Vec<T>)> = tiles
             .par_iter()
-            .map(|&(tx, ty)| {
+            .map(|&(tx, y0)| {
                 let mut c = Counters { rays: 0, nonfinite: 0, scratch: PixelScratch::default() };
-                let (x0, y0) = (tx * ts, ty * ts);
-                let (x1, y1) = ((x0 + ts).min(w), (y0 + ts).min(h));
+                let x0 = tx * ts;
+                let (x1, y1) = ((x0 + ts).min(w), (y0 + ts).min(rows.end));
                 let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
                 for y in y0..y1 {
                     for x in x0..x1 {
-                        px.push(self.render_pixel(x, y, &mut c));
+                        px.push(finish(&self.render_pixel(x, y, samples, &mut c)));
                     }
                 }
                 rays.fetch_add(c.rays, Ordering::Relaxed);
@@ -251,24 +286,23 @@ impl<'a> Integrator<'a> {
                     *m = *m + c.scratch.stats();
                 }
                 progress(px.len() as u64);
-                (tx, ty, px)
+                (x0, y0, px)
             })
             .collect();
-        let mut film = Film::new(w, h);
-        for (tx, ty, px) in done {
-            let (x0, y0) = (tx * ts, ty * ts);
+        let mut out = vec![T::default(); w as usize * rows.len()];
+        for (x0, y0, px) in done {
             let tw = (x0 + ts).min(w) - x0;
             for (k, v) in px.into_iter().enumerate() {
-                let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
-                film.pixels[(y * w + x) as usize] = v;
+                let (x, y) = (x0 + k as u32 % tw, y0 - rows.start + k as u32 / tw);
+                out[(y * w + x) as usize] = v;
             }
         }
         let stats = RenderStats {
-            samples: w as u64 * h as u64 * s.spp as u64,
+            samples: w as u64 * rows.len() as u64 * samples.count as u64,
             rays: rays.into_inner(),
             nonfinite_samples: nonfinite.into_inner(),
             materials: materials.into_inner().unwrap_or_default(),
         };
-        (film, stats)
+        (out, stats)
     }
 }

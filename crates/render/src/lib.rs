@@ -42,5 +42,7 @@ pub mod sampler;
 pub mod scene;
 pub mod settings;
 pub mod standard;
+pub mod sum;
 pub mod testing;
 pub mod texture;
+pub mod tiles;

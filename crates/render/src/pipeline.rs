@@ -12,6 +12,8 @@ use crate::material::MaterialTable;
 use crate::microstructure::{MicroError, is_microstructure_map, prepare};
 use crate::scene::Scene;
 use crate::settings::RenderSettings;
+use crate::sum::RgbSum;
+use crate::tiles::{SampleRange, Tile};
 
 /// A scene with its materials resolved, ready to render any of its frames.
 #[derive(Debug)]
@@ -54,6 +56,20 @@ impl<'s> PreparedScene<'s> {
     /// Path-traces the posed frame `fs`, calling `progress(pixels)` after each tile.
     pub fn render(&self, fs: &FrameScene, settings: &RenderSettings, progress: &(dyn Fn(u64) + Sync)) -> (Film, RenderStats) {
         Integrator::new(fs, &self.materials, settings).render(progress)
+    }
+
+    /// Path-traces samples `samples` of the rows of `tile` of the posed frame `fs`: the exact
+    /// sums of their pixels, row by row, as [`RgbSum::to_digits`] (what a part stores).
+    pub fn render_part(
+        &self,
+        fs: &FrameScene,
+        settings: &RenderSettings,
+        tile: Tile,
+        samples: SampleRange,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> (Vec<[[u32; crate::sum::DIGITS]; 3]>, RenderStats) {
+        let rows = tile.rows(settings.height);
+        Integrator::new(fs, &self.materials, settings).render_rows(rows, samples, &RgbSum::to_digits, progress)
     }
 }
 
