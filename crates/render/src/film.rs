@@ -3,7 +3,7 @@
 //! target folder, then rename; the command's inputs are never replaced).
 
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use image::{ImageError, ImageFormat, Rgb32FImage, RgbImage};
@@ -28,6 +28,16 @@ pub enum ImageFile {
     Png { exposure: f32 },
     /// Linear 32-bit float EXR.
     Exr,
+}
+
+/// `out.png` → `out_0007.png`: the file of frame 7 when `render --frames` writes several.
+pub fn numbered(path: &Path, frame: u32) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match path.extension() {
+        Some(e) => format!("{stem}_{frame:04}.{}", e.to_string_lossy()),
+        None => format!("{stem}_{frame:04}"),
+    };
+    path.with_file_name(name)
 }
 
 /// The sRGB transfer function (IEC 61966-2-1).
