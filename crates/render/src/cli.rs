@@ -1,24 +1,30 @@
 //! The `render` command line: argument structs (clap derive, with value parsers so that a bad
 //! flag exits with status 2 before any work), their resolution into [`RenderSettings`], and the
-//! render/info commands, which run frames through [`crate::pipeline`].
+//! render/info/merge/farm commands, which run frames through [`crate::pipeline`], parts through
+//! [`crate::merge`] and job arrays through [`crate::farm`].
 //!
 //! To add a flag: add a field to [`RenderArgs`] and map it in [`RenderArgs::settings`] (or read
 //! it in [`run_render`]).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use clap::builder::PossibleValue;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use pnd_format::atomic::{TargetError, check_target, same_file};
 
+use crate::farm::{FarmError, FarmRequest, SlurmArgs};
 use crate::film::ImageFile;
 use crate::filter::PixelFilter;
-use crate::microstructure::{CacheOptions, MicroError, NdfMethod, ShadingNormal};
+use crate::merge::{MergeError, MergeOptions};
+use crate::microstructure::{CacheOptions, MicroError, NdfMethod, ShadingNormal, is_microstructure_map};
+use crate::part::{Part, PartError, PartInfo};
 use crate::pipeline::PreparedScene;
 use crate::sampler::PixelPattern;
 use crate::settings::{GlintSettings, RenderSettings, Strategy};
+use crate::tiles::{SampleRange, Tile, WorkError};
 
 /// `render SCENE.ase -o OUT.png [options]` or `render info SCENE.ase [--json]`.
 #[derive(Parser, Debug)]
@@ -40,6 +46,55 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Assemble parts (`render --tile`, `--spp-offset`) into frames, bit-identical to one
+    /// process; refuses a missing, overlapping or mismatched part, naming it (docs/farm.md).
+    Merge(MergeArgs),
+    /// Render frames as a Slurm job array (one task per frame and tile) and a dependent merge
+    /// job (docs/farm.md). Takes every option of `render` that changes the image.
+    Farm(Box<FarmArgs>),
+}
+
+/// Options of `render merge`.
+#[derive(Args, Debug, Clone)]
+pub struct MergeArgs {
+    /// The part files (EXR files written by `render --tile` or `--spp-offset`).
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// Output PNG. With --frames, frame numbers are inserted before the extension, as `render`
+    /// does.
+    #[arg(short = 'o', long)]
+    pub output: PathBuf,
+    /// Also write linear float EXR here.
+    #[arg(long)]
+    pub exr: Option<PathBuf>,
+    /// Exposure in stops applied before sRGB encoding of the PNG.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+    /// Frames to assemble, `A..B` or `A` (every one must be complete; outputs are numbered)
+    /// [default: the parts' one frame, output not numbered].
+    #[arg(long, value_parser = parse_frames)]
+    pub frames: Option<(u32, u32)>,
+    /// Refuse parts whose identity (scene contents, settings, seed, size) is not this one
+    /// (`render farm` passes the identity of the image it submitted).
+    #[arg(long)]
+    pub expect_identity: Option<String>,
+}
+
+/// Options of `render farm`: the image options of `render` and the Slurm options (the options
+/// the farm sets per task are hidden from its help, and refused).
+#[derive(Args, Debug, Clone)]
+#[command(
+    mut_arg("tile", |a| a.hide(true)),
+    mut_arg("spp_offset", |a| a.hide(true)),
+    mut_arg("spp_total", |a| a.hide(true)),
+    mut_arg("footprint_frame", |a| a.hide(true)),
+    mut_arg("bake_only", |a| a.hide(true))
+)]
+pub struct FarmArgs {
+    #[command(flatten)]
+    pub render: RenderArgs,
+    #[command(flatten)]
+    pub slurm: SlurmArgs,
 }
 
 /// The standard deviation, in pixels, of `--filter gaussian`.
@@ -83,6 +138,14 @@ pub fn parse_frames(s: &str) -> Result<(u32, u32), BadValue> {
         None => (num(s)?, num(s)?),
     };
     if a > b { Err(err()) } else { Ok((a, b)) }
+}
+
+/// `I/N` with 0 ≤ I < N (`--tile`; the image height is checked later, [`Tile::new`]).
+pub fn parse_tile(s: &str) -> Result<Tile, BadValue> {
+    let err = || BadValue { expected: "I/N with 0 <= I < N", got: s.to_string() };
+    let (i, n) = s.split_once('/').ok_or_else(err)?;
+    let (index, count) = (i.trim().parse::<u32>().map_err(|_| err())?, n.trim().parse::<u32>().map_err(|_| err())?);
+    if index >= count { Err(err()) } else { Ok(Tile { index, count }) }
 }
 
 /// Parses `--pnd-step`: a number of texels in [1/8, 8] (below 1/8 level 0 alone would hold 64
@@ -147,6 +210,7 @@ pub struct RenderArgs {
     /// Worker threads (at least 1) [default: all cores].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub threads: Option<u32>,
+    /// Seed of the sample streams (an image is determined by its seed, frame and settings).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Exposure in stops applied before sRGB encoding of the PNG.
@@ -186,7 +250,64 @@ pub struct RenderArgs {
     /// Bake (or find) the mixtures of the microstructure materials, report them and exit.
     #[arg(long)]
     pub bake_only: bool,
+    /// Render only tile I of N (0-based): the rows ⌊I·H/N⌋..⌊(I+1)·H/N⌋, full width, written to
+    /// -o as a part (an EXR of exact sample sums, counts and metadata) for `render merge`.
+    #[arg(long, value_parser = parse_tile)]
+    pub tile: Option<Tile>,
+    /// Render samples K..K+spp of each pixel (of --spp-total) as a part, so that passes rendered
+    /// apart merge into one image of the total spp (docs/farm.md).
+    #[arg(long)]
+    pub spp_offset: Option<u32>,
+    /// Samples per pixel of the image the parts of a pass merge into [default: --spp-offset +
+    /// --spp]. The jittered pattern's strata depend on it: give every pass of an image the same
+    /// total. Writes a part, as --tile does.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub spp_total: Option<u32>,
+    /// Frame whose camera footprints choose the finest level of the microstructure mixtures
+    /// [default: the first rendered frame]. `render farm` gives every task its first frame, so
+    /// each renders as one process over the whole range does.
+    #[arg(long)]
+    pub footprint_frame: Option<u32>,
 }
+
+/// The options of [`RenderArgs`] that `render farm` forwards to every task as they were given
+/// (those that change the image); the others are set by the farm per task or job, or do not
+/// apply ([`NOT_FORWARDED`]). A test checks that every option is in one of the two lists.
+pub const FORWARDED: &[&str] = &[
+    "width",
+    "height",
+    "spp",
+    "sampler",
+    "max_depth",
+    "direct_only",
+    "no_mis",
+    "light_radius",
+    "ior",
+    "clamp",
+    "seed",
+    "ndf",
+    "shading_normal",
+    "filter",
+    "pnd_step",
+    "pndf_level_bias",
+    "no_pndf_pixel_reuse",
+];
+
+/// The options of [`RenderArgs`] that `render farm` does not forward as given (see [`FORWARDED`]).
+pub const NOT_FORWARDED: &[&str] = &[
+    "scene",
+    "output",
+    "exr",
+    "frames",
+    "threads",
+    "exposure",
+    "pnd_cache",
+    "bake_only",
+    "tile",
+    "spp_offset",
+    "spp_total",
+    "footprint_frame",
+];
 
 /// Errors of the command line tool.
 #[derive(Debug, thiserror::Error)]
@@ -207,19 +328,69 @@ pub enum CliError {
     Usage(&'static str),
     #[error(transparent)]
     Micro(#[from] MicroError),
+    #[error(transparent)]
+    Work(#[from] WorkError),
+    #[error(transparent)]
+    Part(#[from] PartError),
+    #[error(transparent)]
+    Merge(#[from] MergeError),
+    #[error(transparent)]
+    Farm(#[from] FarmError),
+    #[error("cannot hash the scene: {0}")]
+    Hash(std::io::Error),
 }
 
-/// `out.png` → `out_0007.png`.
-pub fn numbered(path: &Path, frame: u32) -> PathBuf {
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let name = match path.extension() {
-        Some(e) => format!("{stem}_{frame:04}.{}", e.to_string_lossy()),
-        None => format!("{stem}_{frame:04}"),
-    };
-    path.with_file_name(name)
+pub use crate::film::numbered;
+
+/// The command-line name of a value of a `ValueEnum`.
+fn value_name<T: ValueEnum>(v: &T) -> String {
+    v.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
 }
 
 impl RenderArgs {
+    /// The [`FORWARDED`] options as command-line arguments that parse back to the same settings
+    /// (the arguments `render farm` gives every task).
+    pub fn image_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = Vec::new();
+        let mut push = |flag: &str, value: String| a.push(format!("--{flag}={value}"));
+        push("width", self.width.to_string());
+        push("height", self.height.to_string());
+        push("spp", self.spp.to_string());
+        push("sampler", value_name(&self.sampler));
+        push("max-depth", self.max_depth.to_string());
+        if let Some(r) = self.light_radius {
+            push("light-radius", r.to_string());
+        }
+        push("ior", self.ior.to_string());
+        if let Some(c) = self.clamp {
+            push("clamp", c.to_string());
+        }
+        push("seed", self.seed.to_string());
+        push("ndf", value_name(&self.ndf));
+        push("shading-normal", value_name(&self.shading_normal));
+        push("filter", value_name(&self.filter));
+        push("pnd-step", self.pnd_step.to_string());
+        push("pndf-level-bias", self.pndf_level_bias.to_string());
+        for (set, flag) in
+            [(self.direct_only, "--direct-only"), (self.no_mis, "--no-mis"), (self.no_pndf_pixel_reuse, "--no-pndf-pixel-reuse")]
+        {
+            if set {
+                a.push(flag.to_string());
+            }
+        }
+        a
+    }
+
+    /// Whether the output is a part (`--tile`, `--spp-offset` or `--spp-total`).
+    pub fn writes_part(&self) -> bool {
+        self.tile.is_some() || self.spp_offset.is_some() || self.spp_total.is_some()
+    }
+
+    /// The samples each pixel renders: `--spp` of them from `--spp-offset` of `--spp-total`.
+    pub fn samples(&self) -> Result<SampleRange, WorkError> {
+        SampleRange::new(self.spp_offset.unwrap_or(0), self.spp, self.spp_total)
+    }
+
     /// The integrator settings these arguments ask for (every value was validated by its parser).
     pub fn settings(&self) -> RenderSettings {
         RenderSettings {
@@ -262,6 +433,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             }
             Ok(())
         }
+        Some(Command::Merge(args)) => run_merge(&args),
+        Some(Command::Farm(args)) => run_farm(&args),
         None => run_render(&cli.render),
     }
 }
@@ -272,9 +445,90 @@ fn outputs(args: &RenderArgs, output: &Path, frame: u32, numbered_out: bool) -> 
     (name(output), args.exr.as_deref().map(name))
 }
 
-/// Loads the scene and renders the requested frames.
+/// Progress of one frame on stderr: a bar with ETA on a terminal, otherwise (batch jobs, logs)
+/// a line at every tenth of the pixels, `frame 3: 40% in 12.0 s`.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    label: String,
+    total: u64,
+    done: AtomicU64,
+    tenths: AtomicU64,
+    start: Instant,
+}
+
+impl Progress {
+    fn new(label: String, total: u64) -> Progress {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{msg} [{elapsed_precise}] {wide_bar} {percent}% (ETA {eta})")
+            {
+                b.set_style(style);
+            }
+            b.set_message(label.clone());
+            b
+        });
+        Progress { bar, label, total: total.max(1), done: AtomicU64::new(0), tenths: AtomicU64::new(0), start: Instant::now() }
+    }
+
+    fn inc(&self, n: u64) {
+        if let Some(b) = &self.bar {
+            b.inc(n);
+            return;
+        }
+        let done = self.done.fetch_add(n, Ordering::Relaxed) + n;
+        let tenth = done * 10 / self.total;
+        if tenth < 10 && self.tenths.fetch_max(tenth, Ordering::Relaxed) < tenth {
+            eprintln!("{}: {}% in {:.1} s", self.label, tenth * 10, self.start.elapsed().as_secs_f64());
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// The files a render of `scene` reads: the scene and every texture it found.
+fn scene_inputs<'a>(scene_path: &'a Path, scene: &'a crate::scene::Scene) -> Vec<&'a Path> {
+    let maps = scene
+        .materials
+        .iter()
+        .flat_map(|m| [&m.diffuse_map, &m.specular_map, &m.shine_map, &m.opacity_map, &m.bump_map].into_iter().flatten());
+    let mut inputs: Vec<&Path> = vec![scene_path];
+    inputs.extend(maps.filter_map(|t| t.path.as_deref()));
+    inputs
+}
+
+/// Whether `scene` has materials whose bump map makes them microstructure materials.
+fn has_microstructure_maps(scene: &crate::scene::Scene) -> bool {
+    scene.materials.iter().any(|m| m.bump_map.as_ref().is_some_and(is_microstructure_map))
+}
+
+/// The cache options of `args` for the scene at `scene_path`.
+fn cache_options(args: &RenderArgs, scene_path: &Path) -> CacheOptions {
+    let mut cache = CacheOptions::for_scene(scene_path);
+    if let Some(dir) = &args.pnd_cache {
+        cache.dir = dir.clone();
+    }
+    cache.step = args.pnd_step;
+    cache
+}
+
+/// A thread pool of `--threads` threads (all cores without it).
+fn thread_pool(threads: Option<u32>) -> Result<rayon::ThreadPool, CliError> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        pool = pool.num_threads(n as usize);
+    }
+    Ok(pool.build()?)
+}
+
+/// Loads the scene and renders the requested frames (whole images, or parts with `--tile`,
+/// `--spp-offset` or `--spp-total`).
 pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
-    let settings = args.settings();
+    let mut settings = args.settings();
     let Some(scene_path) = &args.scene else {
         return Err(CliError::Usage("a scene is required"));
     };
@@ -283,6 +537,17 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         None if args.bake_only => PathBuf::new(),
         None => return Err(CliError::Usage("-o OUT.png is required")),
     };
+    let part = args.writes_part();
+    let samples = args.samples()?;
+    let tile = match args.tile {
+        Some(t) => Tile::new(t.index, t.count, settings.height)?,
+        None => Tile::WHOLE,
+    };
+    if part && args.exr.is_some() {
+        return Err(CliError::Usage("--exr does not apply to a part (-o is the part's EXR); render merge writes it"));
+    }
+    // The pattern is stratified for the image's total.
+    settings.spp = samples.total;
     let scene = crate::ase::load(scene_path)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
@@ -291,13 +556,7 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         Some(range) => (range, true),
         None => ((scene.frames.first, scene.frames.first), false),
     };
-    // The files the render reads: the scene and every texture it found.
-    let maps = scene
-        .materials
-        .iter()
-        .flat_map(|m| [&m.diffuse_map, &m.specular_map, &m.shine_map, &m.opacity_map, &m.bump_map].into_iter().flatten());
-    let mut inputs: Vec<&Path> = vec![scene_path.as_path()];
-    inputs.extend(maps.filter_map(|t| t.path.as_deref()));
+    let inputs = scene_inputs(scene_path, &scene);
     if !args.bake_only {
         // Refused before any work: an output that is an input, or -o and --exr the same file.
         for frame in first..=last {
@@ -311,20 +570,13 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
             }
         }
     }
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = args.threads {
-        pool = pool.num_threads(n as usize);
-    }
-    let pool = pool.build()?;
-    let mut cache = CacheOptions::for_scene(scene_path);
-    if let Some(dir) = &args.pnd_cache {
-        cache.dir = dir.clone();
-    }
-    cache.step = args.pnd_step;
+    let pool = thread_pool(args.threads)?;
+    let cache = cache_options(args, scene_path);
+    let footprint_frame = args.footprint_frame.unwrap_or(first);
     // Materials: textures loaded, microstructure mixtures found or baked for the footprints of
-    // the first rendered frame, before any rendering.
+    // the first rendered frame (or --footprint-frame), before any rendering.
     let start = Instant::now();
-    let prepared = pool.install(|| PreparedScene::new(&scene, first, &settings, &cache))?;
+    let prepared = pool.install(|| PreparedScene::new(&scene, footprint_frame, &settings, &cache))?;
     for w in &prepared.texture_warnings {
         eprintln!("warning: {w}");
     }
@@ -337,45 +589,49 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
     if args.bake_only {
         return Ok(());
     }
+    let scene_hash = if part { crate::part::content_hash(&inputs).map_err(CliError::Hash)? } else { 0 };
+    let micro = has_microstructure_maps(&scene).then_some((footprint_frame, args.pnd_step));
+    let mixtures: Vec<String> = prepared
+        .materials
+        .microstructure()
+        .map(|m| m.source.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
+        .collect();
     for frame in first..=last {
         let start = Instant::now();
         let fs = prepared.pose(frame, &settings);
         for w in &fs.warnings {
             eprintln!("warning: {w}");
         }
-        let bar = if std::io::stderr().is_terminal() {
-            let b = indicatif::ProgressBar::new(settings.width as u64 * settings.height as u64);
-            if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{msg} [{elapsed_precise}] {wide_bar} {percent}% (ETA {eta})")
-            {
-                b.set_style(style);
-            }
-            b.set_message(format!("frame {frame}"));
-            Some(b)
-        } else {
-            None
-        };
-        let (film, stats) = pool.install(|| {
-            prepared.render(&fs, &settings, &|n| {
-                if let Some(b) = &bar {
-                    b.inc(n);
-                }
-            })
-        });
-        if let Some(b) = &bar {
-            b.finish_and_clear();
-        }
+        let rows = tile.rows(settings.height);
+        let label = if part { format!("frame {frame} tile {tile}") } else { format!("frame {frame}") };
+        let progress = Progress::new(label.clone(), settings.width as u64 * rows.len() as u64);
         let (png, exr) = outputs(args, &output, frame, numbered_out);
-        film.write(&png, ImageFile::Png { exposure: args.exposure }, &inputs)?;
-        if let Some(exr) = &exr {
-            film.write(exr, ImageFile::Exr, &inputs)?;
-        }
+        let stats = if part {
+            let (sums, stats) = pool.install(|| prepared.render_part(&fs, &settings, tile, samples, &|n| progress.inc(n)));
+            progress.finish();
+            let info = PartInfo::new(scene_path, scene_hash, &settings, micro, mixtures.clone(), frame, tile, samples);
+            Part::new(info, &sums).write(&png, &inputs)?;
+            stats
+        } else {
+            let (film, stats) = pool.install(|| prepared.render(&fs, &settings, &|n| progress.inc(n)));
+            progress.finish();
+            film.write(&png, ImageFile::Png { exposure: args.exposure }, &inputs)?;
+            if let Some(exr) = &exr {
+                film.write(exr, ImageFile::Exr, &inputs)?;
+            }
+            stats
+        };
         let secs = start.elapsed().as_secs_f64();
         if stats.nonfinite_samples > 0 {
             eprintln!("warning: {} samples had non-finite radiance and were dropped", stats.nonfinite_samples);
         }
+        let what = if part {
+            format!(" (part: samples {}..{} of {})", samples.first, samples.end(), samples.total)
+        } else {
+            String::new()
+        };
         eprintln!(
-            "frame {frame}: {} in {secs:.2} s, {} samples, {} rays, {:.2} Mrays/s",
+            "{label}: {}{what} in {secs:.2} s, {} samples, {} rays, {:.2} Mrays/s",
             png.display(),
             stats.samples,
             stats.rays,
@@ -392,6 +648,111 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
             );
         }
     }
+    Ok(())
+}
+
+/// Checks the parts, then assembles and writes each frame.
+pub fn run_merge(args: &MergeArgs) -> Result<(), CliError> {
+    let opts = MergeOptions { frames: args.frames, expect_identity: args.expect_identity.clone() };
+    let inputs: Vec<&Path> = args.parts.iter().map(PathBuf::as_path).collect();
+    let numbered_out = args.frames.is_some();
+    let name = |p: &Path, frame: u32| if numbered_out { numbered(p, frame) } else { p.to_path_buf() };
+    let start = Instant::now();
+    let plan = crate::merge::plan(&args.parts, &opts)?;
+    for frame in plan.frames() {
+        let png = name(&args.output, frame);
+        check_target(&png, &inputs)?;
+        if let Some(exr) = &args.exr {
+            let exr = name(exr, frame);
+            check_target(&exr, &inputs)?;
+            if same_file(&png, &exr) {
+                return Err(CliError::SameOutput { path: exr });
+            }
+        }
+    }
+    for frame in plan.frames() {
+        let film = plan.assemble(frame)?;
+        let png = name(&args.output, frame);
+        film.write(&png, ImageFile::Png { exposure: args.exposure }, &inputs)?;
+        if let Some(exr) = &args.exr {
+            film.write(&name(exr, frame), ImageFile::Exr, &inputs)?;
+        }
+        eprintln!(
+            "frame {frame}: {} from {} parts, {} spp ({:.2} s)",
+            png.display(),
+            plan.parts(frame).count(),
+            plan.spp(frame),
+            start.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+/// Checks the farm's render options, then hands the image's description to [`crate::farm`].
+pub fn run_farm(args: &FarmArgs) -> Result<(), CliError> {
+    let r = &args.render;
+    let Some(scene_path) = &r.scene else {
+        return Err(CliError::Usage("a scene is required"));
+    };
+    if r.bake_only {
+        return Err(CliError::Usage("render farm bakes before it submits; --bake-only does not apply"));
+    }
+    if r.writes_part() || r.footprint_frame.is_some() {
+        return Err(CliError::Usage(
+            "render farm chooses --tile and --footprint-frame per task and renders whole sample ranges (no --spp-offset or --spp-total)",
+        ));
+    }
+    let Some(output) = &r.output else { return Err(CliError::Usage("-o OUT.png is required")) };
+    let settings = r.settings();
+    Tile::new(0, args.slurm.tiles, settings.height)?;
+    let scene = crate::ase::load(scene_path)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let (frames, numbered_out) = match r.frames {
+        Some(range) => (range, true),
+        None => ((scene.frames.first, scene.frames.first), false),
+    };
+    let inputs = scene_inputs(scene_path, &scene);
+    for frame in frames.0..=frames.1 {
+        let (png, exr) = outputs(r, output, frame, numbered_out);
+        check_target(&png, &inputs)?;
+        if let Some(exr) = exr {
+            check_target(&exr, &inputs)?;
+            if same_file(&png, &exr) {
+                return Err(CliError::SameOutput { path: exr });
+            }
+        }
+    }
+    let scene_hash = crate::part::content_hash(&inputs).map_err(CliError::Hash)?;
+    let micro = has_microstructure_maps(&scene).then_some((frames.0, r.pnd_step));
+    let identity = PartInfo::new(
+        scene_path,
+        scene_hash,
+        &settings,
+        micro,
+        Vec::new(),
+        frames.0,
+        Tile::WHOLE,
+        SampleRange::all(settings.spp),
+    )
+    .identity();
+    let request = FarmRequest {
+        scene_path: scene_path.clone(),
+        scene: &scene,
+        settings: &settings,
+        image_args: r.image_args(),
+        frames,
+        numbered: numbered_out,
+        output: output.clone(),
+        exr: r.exr.clone(),
+        exposure: r.exposure,
+        cache: cache_options(r, scene_path),
+        threads: r.threads,
+        identity,
+    };
+    let pool = thread_pool(r.threads)?;
+    crate::farm::run(&request, &args.slurm, &pool)?;
     Ok(())
 }
 
@@ -416,6 +777,74 @@ mod tests {
         let cli = Cli::try_parse_from(["render", "info", "s.ase", "--json"]).unwrap();
         assert!(matches!(cli.command, Some(Command::Info { json: true, .. })));
         assert!(Cli::try_parse_from(["render", "s.ase"]).is_err(), "-o is required");
+    }
+
+    #[test]
+    fn farm_forwards_every_image_option_and_the_forwarded_options_parse_back_to_the_same_settings() {
+        use clap::CommandFactory;
+        let cmd = Cli::command();
+        for arg in cmd.get_arguments() {
+            let id = arg.get_id().as_str();
+            if id == "help" || id == "version" {
+                continue;
+            }
+            assert!(
+                FORWARDED.contains(&id) != NOT_FORWARDED.contains(&id),
+                "{id}: put the new option in cli::FORWARDED (changes the image) or cli::NOT_FORWARDED"
+            );
+        }
+        let full = [
+            "render",
+            "s.ase",
+            "-o",
+            "o.png",
+            "--width",
+            "33",
+            "--height",
+            "17",
+            "--spp",
+            "5",
+            "--sampler",
+            "uniform",
+            "--max-depth",
+            "3",
+            "--direct-only",
+            "--no-mis",
+            "--light-radius",
+            "0.25",
+            "--ior",
+            "1.33",
+            "--clamp",
+            "7.5",
+            "--seed",
+            "42",
+            "--ndf",
+            "classic",
+            "--shading-normal",
+            "mixture",
+            "--filter",
+            "box",
+            "--pnd-step",
+            "1",
+            "--pndf-level-bias=-0.5",
+            "--no-pndf-pixel-reuse",
+        ];
+        for argv in [&full[..], &full[..4]] {
+            let a = Cli::try_parse_from(argv).unwrap().render;
+            let mut again: Vec<String> = ["render", "s.ase", "-o", "o.png"].map(String::from).to_vec();
+            again.extend(a.image_args());
+            let b = Cli::try_parse_from(&again).unwrap().render;
+            assert_eq!(a.settings(), b.settings(), "{again:?}");
+            assert_eq!(a.pnd_step, b.pnd_step);
+        }
+    }
+
+    #[test]
+    fn tiles_parse_as_index_over_count() {
+        assert_eq!(parse_tile("2/4"), Ok(Tile { index: 2, count: 4 }));
+        for bad in ["4/4", "1", "a/b", "-1/4", "1/0", ""] {
+            assert!(parse_tile(bad).is_err(), "{bad:?}");
+        }
     }
 
     #[test]
