@@ -610,7 +610,7 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
             let (sums, stats) = pool.install(|| prepared.render_part(&fs, &settings, tile, samples, &|n| progress.inc(n)));
             progress.finish();
             let info = PartInfo::new(scene_path, scene_hash, &settings, micro, mixtures.clone(), frame, tile, samples);
-            Part::new(info, &sums).write(&png, &inputs)?;
+            Part::new(info, &sums)?.write(&png, &inputs)?;
             stats
         } else {
             let (film, stats) = pool.install(|| prepared.render(&fs, &settings, &|n| progress.inc(n)));
@@ -748,7 +748,6 @@ pub fn run_farm(args: &FarmArgs) -> Result<(), CliError> {
         exr: r.exr.clone(),
         exposure: r.exposure,
         cache: cache_options(r, scene_path),
-        threads: r.threads,
         identity,
     };
     let pool = thread_pool(r.threads)?;

@@ -101,8 +101,6 @@ pub struct FarmRequest<'a> {
     pub exr: Option<PathBuf>,
     pub exposure: f32,
     pub cache: CacheOptions,
-    /// Threads of the bake in the submitting process.
-    pub threads: Option<u32>,
     /// [`crate::part::PartInfo::identity`] of the image's parts.
     pub identity: String,
 }
@@ -129,9 +127,14 @@ pub enum FarmError {
     Changed { path: PathBuf, found: String, expected: String },
     #[error("job {job} of the farm in {} is still queued or running; wait for it or scancel {job} first", dir.display())]
     Running { job: String, dir: PathBuf },
+    #[error("{tasks} tasks (frames × tiles) are more than a farm submits ({MAX_TASKS}); split the frame range")]
+    TooManyTasks { tasks: u64 },
     #[error(transparent)]
     Micro(#[from] crate::microstructure::MicroError),
 }
+
+/// The most tasks one farm submits (the merge job's command lists every part).
+pub const MAX_TASKS: u64 = 1 << 20;
 
 /// What `farm.json` records.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -258,6 +261,10 @@ pub struct Farm {
 impl Farm {
     /// Builds the scripts of `req` split by `slurm` (paths made absolute, nothing written).
     pub fn new(req: &FarmRequest<'_>, slurm: &SlurmArgs) -> Result<Farm, FarmError> {
+        let tasks = (req.frames.1 as u64).saturating_sub(req.frames.0 as u64).saturating_add(1) * slurm.tiles as u64;
+        if tasks > MAX_TASKS {
+            return Err(FarmError::TooManyTasks { tasks });
+        }
         let output = absolute(&req.output)?;
         let work = match &slurm.work_dir {
             Some(w) => absolute(w)?,

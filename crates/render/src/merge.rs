@@ -294,7 +294,7 @@ mod tests {
         static COUNT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let path = dir.join(format!("f{frame}_t{}of{}_s{}_{}_{n}.exr", tile.index, tile.count, samples.first, samples.end()));
-        Part::new(info, &sums).write(&path, &[]).unwrap();
+        Part::new(info, &sums).unwrap().write(&path, &[]).unwrap();
         path
     }
 
@@ -360,7 +360,13 @@ mod tests {
         let cases: [(&str, Edit); 5] = [
             ("other scene contents", Box::new(|i| i.scene_hash = "00000000000000bb".into())),
             ("seed 9, not 0", Box::new(|i| i.seed = 9)),
-            ("size 3x6, not 3x5", Box::new(|i| i.height = 6)),
+            (
+                "size 3x6, not 3x5",
+                Box::new(|i| {
+                    i.height = 6;
+                    i.rows = [3, 6];
+                }),
+            ),
             ("settings differ: max_depth: 4, not max_depth: 8", Box::new(|i| i.settings = "max_depth: 4, seed: 0".into())),
             ("stratified for 8 spp, not 4", Box::new(|i| i.samples.total = 8)),
         ];

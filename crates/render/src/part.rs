@@ -141,6 +141,8 @@ pub enum PartError {
     Version { path: PathBuf, found: u32 },
     #[error("{}: {what}", path.display())]
     Layout { path: PathBuf, what: String },
+    #[error("rows {}..{} of width {width} are not the {sums} pixel sums given", rows[0], rows[1])]
+    Sums { rows: [u32; 2], width: u32, sums: usize },
 }
 
 /// A part in memory: its metadata and, per channel, the stored digit planes of its sums.
@@ -184,7 +186,11 @@ fn ascii_json(info: &PartInfo) -> Result<String, serde_json::Error> {
 
 impl Part {
     /// The part of `info` from the exact sums of its pixels, row by row over `info.rows`.
-    pub fn new(info: PartInfo, sums: &[[[u32; DIGITS]; 3]]) -> Part {
+    pub fn new(info: PartInfo, sums: &[[[u32; DIGITS]; 3]]) -> Result<Part, PartError> {
+        let pixels = info.width as usize * info.rows[1].saturating_sub(info.rows[0]) as usize;
+        if info.rows[0] > info.rows[1] || sums.len() != pixels {
+            return Err(PartError::Sums { rows: info.rows, width: info.width, sums: sums.len() });
+        }
         let mut planes = Vec::new();
         for c in 0..3 {
             for d in 0..DIGITS {
@@ -193,7 +199,7 @@ impl Part {
                 }
             }
         }
-        Part { info, planes }
+        Ok(Part { info, planes })
     }
 
     /// Pixels held (width × rows).
@@ -274,13 +280,6 @@ impl Part {
         let layer = image.layer_data;
         let info = info_of(path, &layer.attributes)?;
         let rows = info.rows;
-        let consistent = rows[0] <= rows[1]
-            && rows[1] <= info.height
-            && Tile::new(info.tile.index, info.tile.count, info.height).is_ok_and(|t| t.rows(info.height) == (rows[0]..rows[1]))
-            && info.samples.end() <= info.samples.total;
-        if !consistent {
-            return Err(layout(format!("inconsistent metadata: {} of a {}x{} image", info.describe(), info.width, info.height)));
-        }
         let size = (info.width as usize, (rows[1] - rows[0]) as usize);
         if (layer.size.0, layer.size.1) != size || layer.attributes.layer_position != Vec2(0, rows[0] as i32) {
             return Err(layout(format!(
@@ -338,7 +337,17 @@ fn info_of(path: &Path, attributes: &LayerAttributes) -> Result<PartInfo, PartEr
     {
         return Err(PartError::Version { path: path.to_path_buf(), found: found.min(u32::MAX as u64) as u32 });
     }
-    serde_json::from_str(&text).map_err(|source| PartError::Metadata { path: path.to_path_buf(), source })
+    let info: PartInfo =
+        serde_json::from_str(&text).map_err(|source| PartError::Metadata { path: path.to_path_buf(), source })?;
+    let (rows, s) = (info.rows, info.samples);
+    let consistent = Tile::new(info.tile.index, info.tile.count, info.height)
+        .is_ok_and(|t| t.rows(info.height) == (rows[0]..rows[1]))
+        && s.first.checked_add(s.count).is_some_and(|end| end <= s.total);
+    if !consistent {
+        let what = format!("inconsistent metadata: {} of a {}x{} image", info.describe(), info.width, info.height);
+        return Err(PartError::Layout { path: path.to_path_buf(), what });
+    }
+    Ok(info)
 }
 
 #[cfg(test)]
@@ -379,7 +388,8 @@ mod tests {
                 s.to_digits()
             })
             .collect();
-        let part = Part::new(info.clone(), &sums);
+        let part = Part::new(info.clone(), &sums).unwrap();
+        assert!(Part::new(info.clone(), &sums[1..]).is_err());
         let path = dir.path().join("p.exr");
         part.write(&path, &[]).unwrap();
         assert_eq!(Part::read_info(&path).unwrap(), info);
@@ -407,10 +417,20 @@ mod tests {
         // A truncated part.
         let path = dir.path().join("cut.exr");
         let t = Tile { index: 0, count: 1 };
-        Part::new(info(0, t, SampleRange::all(2)), &vec![[[7; DIGITS]; 3]; 35]).write(&path, &[]).unwrap();
+        Part::new(info(0, t, SampleRange::all(2)), &vec![[[7; DIGITS]; 3]; 35]).unwrap().write(&path, &[]).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 20]).unwrap();
         let e = Part::read(&path).unwrap_err();
         assert!(e.to_string().contains("cut.exr"), "{e}");
+        // Metadata that contradicts itself: rows that are not its tile's, samples past u32.
+        let mut bad = info(0, Tile { index: 1, count: 3 }, SampleRange::all(2));
+        bad.rows = [0, 2];
+        let lying = dir.path().join("lying.exr");
+        Part::new(bad, &vec![[[0; DIGITS]; 3]; 10]).unwrap().write(&lying, &[]).unwrap();
+        let e = Part::read_info(&lying).unwrap_err();
+        assert!(matches!(e, PartError::Layout { .. }) && e.to_string().contains("inconsistent"), "{e}");
+        let huge = info(0, Tile::WHOLE, SampleRange { first: u32::MAX, count: 5, total: 7 });
+        Part::new(huge, &vec![[[0; DIGITS]; 3]; 35]).unwrap().write(&lying, &[]).unwrap();
+        assert!(matches!(Part::read(&lying), Err(PartError::Layout { .. })));
     }
 }

@@ -85,9 +85,9 @@ impl SampleRange {
         Ok(SampleRange { first, count, total })
     }
 
-    /// One past the last sample index.
+    /// One past the last sample index (saturating: a range read from a file may not fit).
     pub fn end(&self) -> u32 {
-        self.first + self.count
+        self.first.saturating_add(self.count)
     }
 
     /// The sample indices.
