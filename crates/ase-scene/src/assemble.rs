@@ -1,16 +1,19 @@
 //! Turning the parser's raw records into a [`Scene`]: material flattening, mesh validation,
 //! normals, cameras, lights and motion.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use glam::{Mat3, Vec3};
+use glam::{Affine3A, Mat3, Quat, Vec3};
 
 use crate::error::{AseError, ErrorKind};
 use crate::normals::{self, NormalSpace};
-use crate::parser::{NodeTm, RawAnimation, RawCamera, RawGeom, RawLight, RawMap, RawMaterial, RawScene};
+use crate::parser::{RawCamera, RawGeom, RawLight, RawMap, RawMaterial, RawNode, RawScene};
 use crate::paths;
-use crate::scene::{Camera, Key, Material, Mesh, Motion, OmniLight, Scene, TextureMap, Triangle};
+use crate::scene::{
+    Camera, Key, Light, LightKind, Material, Mesh, Motion, NodeMotion, RotationInterpolation, RotationKey, RotationTrack, Scene,
+    TextureMap, Triangle,
+};
 
 /// Field of view used when a camera has no `*CAMERA_FOV` (3ds Max's default, 45°).
 const DEFAULT_FOV: f32 = std::f32::consts::FRAC_PI_4;
@@ -23,15 +26,42 @@ struct MaterialSlot {
     subs: u32,
 }
 
+/// Deepest `*NODE_PARENT` chain followed (MotionCaptureROM's biped is 30 links deep).
+const MAX_HIERARCHY_DEPTH: usize = 256;
+
+/// A node of the hierarchy, as the motion of its descendants needs it.
+struct HierarchyNode {
+    parent: Option<String>,
+    motion: NodeMotion,
+    line: u32,
+}
+
 struct Assembler<'a> {
     file: &'a Path,
     dir: &'a Path,
     warnings: Vec<String>,
+    ticks_per_frame: f32,
+    /// Every named node (meshes, helpers, lights, cameras), first of each name.
+    nodes: HashMap<String, HierarchyNode>,
 }
 
 pub fn assemble(raw: RawScene, file: &Path) -> Result<Scene, AseError> {
     let dir = file.parent().unwrap_or(Path::new(""));
-    let mut a = Assembler { file, dir, warnings: raw.warnings };
+    let ticks_per_frame = raw.frames.ticks_per_frame as f32;
+    let mut a = Assembler { file, dir, warnings: raw.warnings, ticks_per_frame, nodes: HashMap::new() };
+    let all_nodes = raw
+        .geoms
+        .iter()
+        .map(|g| &g.node)
+        .chain(&raw.helpers)
+        .chain(raw.lights.iter().map(|l| &l.node))
+        .chain(raw.cameras.iter().map(|c| &c.node));
+    for node in all_nodes {
+        if !node.name.is_empty() && !a.nodes.contains_key(&node.name) {
+            let motion = a.node_motion(node);
+            a.nodes.insert(node.name.clone(), HierarchyNode { parent: node.parent.clone(), motion, line: node.line });
+        }
+    }
     let mut materials = Vec::new();
     let mut slots: BTreeMap<u32, MaterialSlot> = BTreeMap::new();
     for (&i, m) in &raw.materials {
@@ -49,7 +79,6 @@ pub fn assemble(raw: RawScene, file: &Path) -> Result<Scene, AseError> {
     }
     let mut default_material: Option<u32> = None;
     let mut meshes = Vec::new();
-    let fps = raw.frames.ticks_per_frame as f32;
     for g in raw.geoms {
         let slot = match g.material_ref {
             Some((i, line)) => match slots.get(&i) {
@@ -71,22 +100,15 @@ pub fn assemble(raw: RawScene, file: &Path) -> Result<Scene, AseError> {
             });
             MaterialSlot { first: d, subs: 0 }
         });
-        if let Some(m) = a.mesh(g, slot, fps)? {
+        if let Some(m) = a.mesh(g, slot)? {
             meshes.push(m);
         }
     }
-    let mut lights = Vec::new();
-    for l in raw.lights {
-        if let Some(l) = a.light(l, fps) {
-            lights.push(l);
-        }
-    }
-    let mut cameras = raw.cameras.into_iter();
-    let camera = cameras.next().map(|c| a.camera(c, fps));
-    let extra = cameras.count();
-    if extra > 0 {
-        a.warn(0, format_args!("{extra} more camera(s) ignored; the first *CAMERAOBJECT is used"));
-    }
+    let lights = raw.lights.into_iter().filter_map(|l| a.light(l)).collect();
+    let cameras = raw.cameras.into_iter().map(|c| a.camera(c)).collect();
+    // A problem of a shared ancestor is met once per descendant: report it once.
+    let mut seen = std::collections::HashSet::new();
+    a.warnings.retain(|w| seen.insert(w.clone()));
     Ok(Scene {
         source: file.to_path_buf(),
         frames: raw.frames,
@@ -94,7 +116,7 @@ pub fn assemble(raw: RawScene, file: &Path) -> Result<Scene, AseError> {
         materials,
         meshes,
         lights,
-        camera,
+        cameras,
         warnings: a.warnings,
     })
 }
@@ -141,7 +163,7 @@ impl Assembler<'_> {
         Some(TextureMap { bitmap: bitmap.to_string(), path, amount: m.amount, uv: m.uv })
     }
 
-    fn mesh(&mut self, g: RawGeom, slot: MaterialSlot, ticks_per_frame: f32) -> Result<Option<Mesh>, AseError> {
+    fn mesh(&mut self, g: RawGeom, slot: MaterialSlot) -> Result<Option<Mesh>, AseError> {
         let name = g.node.name.clone();
         let Some(raw) = g.mesh else {
             return Ok(None);
@@ -212,7 +234,7 @@ impl Assembler<'_> {
             None if groups.iter().all(|&s| s == 0) => Vec::new(),
             None => normals::smoothing_group_normals(&raw.positions, &faces, &groups),
         };
-        let motion = self.motion(&name, g.node.animation.as_ref(), &tm, g.node.parent.as_deref(), ticks_per_frame);
+        let motion = self.motion(&g.node);
         Ok(Some(Mesh {
             name,
             positions: raw.positions,
@@ -223,27 +245,57 @@ impl Assembler<'_> {
         }))
     }
 
-    fn light(&mut self, l: RawLight, ticks_per_frame: f32) -> Option<OmniLight> {
+    /// A light of a known `*LIGHT_TYPE` (an unknown one is skipped with a warning). Its
+    /// direction is local −Z of `*NODE_TM`; spots without `*LIGHT_HOTSPOT`/`*LIGHT_FALLOFF`
+    /// get 3ds Max's defaults (43°, 45°).
+    fn light(&mut self, l: RawLight) -> Option<Light> {
         let name = l.node.name.clone();
-        if !l.kind.eq_ignore_ascii_case("omni") {
-            let kind = if l.kind.is_empty() { "Target Direct (no value)" } else { l.kind.as_str() };
-            self.warn(l.node.line, format_args!("light '{name}' of type {kind} is not supported (only Omni); skipped"));
-            return None;
-        }
-        if !l.enabled {
-            self.warn(l.node.line, format_args!("light '{name}' is switched off (*LIGHT_USELIGHT 0); skipped"));
-            return None;
-        }
+        let kind = match l.kind.to_ascii_lowercase().as_str() {
+            "omni" => LightKind::Omni,
+            "target" => LightKind::TargetSpot,
+            "free" if l.hotspot == Some(0.0) && l.falloff == Some(0.0) => LightKind::Sky,
+            "free" => LightKind::FreeSpot,
+            "directional" => LightKind::FreeDirect,
+            // A Target Direct light writes `*LIGHT_TYPE` with no value (3ds Max SDK sample).
+            "" => LightKind::TargetDirect,
+            _ => {
+                let line = if l.kind_line > 0 { l.kind_line } else { l.node.line };
+                self.warn(line, format_args!("light '{name}' has the unknown *LIGHT_TYPE '{}'; skipped", l.kind));
+                return None;
+            }
+        };
         let tm = l.node.tm.clone().unwrap_or_default();
-        let motion = self.motion(&name, l.node.animation.as_ref(), &tm, l.node.parent.as_deref(), ticks_per_frame);
-        Some(OmniLight { name, position: tm.rows[3], color: l.color, intensity: l.intensity, motion })
+        let direction = match orthonormal_frame(tm.rows[0], tm.rows[1], tm.rows[2]) {
+            Some(m) => -m.z_axis,
+            None => {
+                self.warn(l.node.line, format_args!("light '{name}' has a degenerate *NODE_TM; it shines along −z"));
+                -Vec3::Z
+            }
+        };
+        let (hotspot, falloff) = match kind {
+            LightKind::Omni | LightKind::Sky => (0.0, 0.0),
+            _ => (l.hotspot.unwrap_or(43.0), l.falloff.unwrap_or(45.0)),
+        };
+        let motion = self.motion(&l.node);
+        Some(Light {
+            name,
+            kind,
+            position: tm.rows[3],
+            direction,
+            color: l.color,
+            intensity: l.intensity,
+            hotspot,
+            falloff,
+            enabled: l.enabled,
+            motion,
+        })
     }
 
     /// The camera frame from `*NODE_TM`: the rows are the images of the local axes; the camera
     /// looks along local −Z with local +Y up (3ds Max). The rows are orthonormalized (Gram–Schmidt
     /// from Z, then Y) into a right-handed frame; nothing is inverted, so a singular TM falls
     /// back to the remaining axes or to the identity with a warning.
-    fn camera(&mut self, c: RawCamera, ticks_per_frame: f32) -> Camera {
+    fn camera(&mut self, c: RawCamera) -> Camera {
         let name = c.node.name.clone();
         let tm = c.node.tm.clone().unwrap_or_default();
         let orientation = match orthonormal_frame(tm.rows[0], tm.rows[1], tm.rows[2]) {
@@ -260,44 +312,93 @@ impl Assembler<'_> {
                 DEFAULT_FOV
             }
         };
-        let motion = self.motion(&name, c.node.animation.as_ref(), &tm, c.node.parent.as_deref(), ticks_per_frame);
+        let motion = self.motion(&c.node);
         Camera { name, position: tm.rows[3], orientation, fov_x, motion }
     }
 
-    /// Position and scale tracks in frames. A track counts only with more than one key (3ds Max
-    /// writes one-key tracks for static nodes); rotation tracks are reported and ignored.
-    fn motion(
-        &mut self,
-        name: &str,
-        anim: Option<&RawAnimation>,
-        tm: &NodeTm,
-        parent: Option<&str>,
-        ticks_per_frame: f32,
-    ) -> Option<Motion> {
-        let anim = anim?;
-        if anim.rotation_keys > 1 {
-            self.warn(anim.line, format_args!("rotation animation of '{name}' is not supported; ignored"));
-        }
+    /// A node's `*NODE_TM` and tracks in frames. A track counts only with more than one key
+    /// (3ds Max writes one-key tracks for static nodes). Rotation keys are relative to the
+    /// previous key (the first to the identity) and are accumulated into absolute orientations:
+    /// q_k = Δq_k · q_(k−1), where 3ds Max's axis-angle (a, θ) is the rotation by −θ about a
+    /// (Max's handedness; checked on TargetCameraAnim.ase, whose rotation track keeps the camera
+    /// aimed at its animated target within 0.2°).
+    fn node_motion(&mut self, node: &RawNode) -> NodeMotion {
+        let tm = node.tm.clone().unwrap_or_default();
+        let node_tm = Affine3A::from_cols(tm.rows[0].into(), tm.rows[1].into(), tm.rows[2].into(), tm.rows[3].into());
+        let tpf = self.ticks_per_frame;
         let to_frames = |keys: &[(f32, Vec3)]| -> Vec<Key<Vec3>> {
             if keys.len() < 2 {
                 return Vec::new();
             }
-            let mut k: Vec<Key<Vec3>> = keys.iter().map(|&(t, v)| Key { frame: t / ticks_per_frame, value: v }).collect();
+            let mut k: Vec<Key<Vec3>> = keys.iter().map(|&(t, v)| Key { frame: t / tpf, value: v }).collect();
             k.sort_by(|a, b| a.frame.total_cmp(&b.frame));
             k
         };
-        let position_keys = to_frames(&anim.position);
-        let scale_keys = to_frames(&anim.scale);
-        if position_keys.is_empty() && scale_keys.is_empty() {
+        let Some(anim) = &node.animation else {
+            return NodeMotion {
+                name: node.name.clone(),
+                node_tm,
+                position_keys: Vec::new(),
+                rotation: RotationTrack::default(),
+                scale_keys: Vec::new(),
+            };
+        };
+        let mut rotation = RotationTrack {
+            keys: Vec::new(),
+            interpolation: if anim.rotation_smooth { RotationInterpolation::Tcb } else { RotationInterpolation::Linear },
+        };
+        if anim.rotation.len() > 1 {
+            let mut sorted = anim.rotation.clone();
+            sorted.sort_by(|a, b| a.time.total_cmp(&b.time));
+            let mut q = Quat::IDENTITY;
+            for k in &sorted {
+                let delta = k.axis.try_normalize().map_or(Quat::IDENTITY, |axis| Quat::from_axis_angle(axis, -k.angle));
+                q = (delta * q).normalize();
+                rotation.keys.push(RotationKey { frame: k.time / tpf, value: q, tcb: k.tcb });
+            }
+        }
+        NodeMotion {
+            name: node.name.clone(),
+            node_tm,
+            position_keys: to_frames(&anim.position),
+            rotation,
+            scale_keys: to_frames(&anim.scale),
+        }
+    }
+
+    /// The motion of `node`: its tracks and its ancestors' (`*NODE_PARENT`, resolved by name);
+    /// `None` when nothing in the chain is animated. An unknown parent ends the chain with a
+    /// warning, as does a cycle.
+    fn motion(&mut self, node: &RawNode) -> Option<Motion> {
+        let mut chain = vec![self.node_motion(node)];
+        let mut parent = node.parent.clone();
+        let mut line = node.line;
+        let mut problem = None;
+        while let Some(p) = parent.take() {
+            if chain.len() > MAX_HIERARCHY_DEPTH || chain.iter().any(|n| n.name == p) {
+                problem = Some((line, format!("the *NODE_PARENT chain of '{}' loops or is too deep; cut at '{p}'", node.name)));
+                break;
+            }
+            match self.nodes.get(&p) {
+                Some(h) => {
+                    chain.push(h.motion.clone());
+                    parent = h.parent.clone();
+                    line = h.line;
+                }
+                None => problem = Some((line, format!("*NODE_PARENT '{p}' is not in the file; its child is animated as a root"))),
+            }
+        }
+        if !chain.iter().any(|n| !n.position_keys.is_empty() || !n.rotation.keys.is_empty() || !n.scale_keys.is_empty()) {
             return None;
         }
-        if let Some(p) = parent {
-            self.warn(
-                anim.line,
-                format_args!("'{name}' is animated relative to its parent '{p}'; keys are used as world values"),
-            );
+        if let Some((line, message)) = problem {
+            self.warn(line, message);
         }
-        Some(Motion { base_position: tm.rows[3], base_scale: tm.scale, position_keys, scale_keys })
+        if chain[0].node_tm.matrix3.determinant().abs() < 1e-12 {
+            self.warn(node.line, format_args!("animated node '{}' has a singular *NODE_TM; its animation is ignored", node.name));
+            return None;
+        }
+        Some(Motion { chain })
     }
 }
 

@@ -6,7 +6,7 @@
 //!   byte-order mark) or its text to a [`Scene`], or an [`AseError`] naming file, line and column.
 //! - [`Scene`] and its parts ([`scene`]): world-space triangle [`Mesh`]es with UVs and per-corner
 //!   normals (from `*MESH_NORMALS` or smoothing groups), 3ds Max Standard [`Material`]s as parsed
-//!   (colours, shine, transparency, bitmaps resolved beside the file), [`OmniLight`]s,
+//!   (colours, shine, transparency, bitmaps resolved beside the file), [`Light`]s of every type,
 //!   [`Camera`]s and the [`Motion`] tracks of animated nodes.
 //! - [`summary`]: counts of a loaded scene (text or JSON through serde).
 //!
@@ -40,8 +40,11 @@ use std::path::Path;
 pub use assemble::orthonormal_frame;
 pub use error::{AseError, ErrorKind};
 pub use paths::resolve as resolve_bitmap;
-pub use scene::{Camera, FrameInfo, Key, Material, Mesh, Motion, OmniLight, Scene, TextureMap, Triangle, UvTransform};
-pub use summary::{SceneSummary, summary};
+pub use scene::{
+    Camera, FrameInfo, Key, Light, LightKind, Material, Mesh, Motion, NodeMotion, RotationInterpolation, RotationKey,
+    RotationTrack, Scene, TextureMap, Triangle, UvTransform,
+};
+pub use summary::{CameraSummary, LightSummary, SceneSummary, summary};
 
 /// Reads and parses an ASE file (UTF-8, Latin-1, or UTF-16 with a byte-order mark).
 pub fn load(path: &Path) -> Result<Scene, AseError> {

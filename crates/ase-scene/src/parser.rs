@@ -91,14 +91,25 @@ pub struct RawMesh {
 /// Position or scale keys in ticks.
 pub type TickKeys = Vec<(f32, Vec3)>;
 
+/// A rotation key as written: time in ticks, 3ds Max axis and angle (relative to the previous
+/// key), and tension, continuity, bias for TCB keys (0 otherwise).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RawRotKey {
+    pub time: f32,
+    pub axis: Vec3,
+    pub angle: f32,
+    pub tcb: [f32; 3],
+}
+
 /// A `*TM_ANIMATION` block.
 #[derive(Clone, Debug, Default)]
 pub struct RawAnimation {
     pub node_name: String,
     pub position: TickKeys,
     pub scale: TickKeys,
-    pub rotation_keys: usize,
-    pub line: u32,
+    pub rotation: Vec<RawRotKey>,
+    /// The rotation keys came from a TCB or Bezier controller (interpolated as a spline).
+    pub rotation_smooth: bool,
 }
 
 /// A `*GEOMOBJECT`, `*LIGHTOBJECT` or `*CAMERAOBJECT` node.
@@ -122,9 +133,13 @@ pub struct RawGeom {
 pub struct RawLight {
     pub node: RawNode,
     pub kind: String,
+    /// Line of `*LIGHT_TYPE`.
+    pub kind_line: u32,
     pub enabled: bool,
     pub color: Vec3,
     pub intensity: f32,
+    pub hotspot: Option<f32>,
+    pub falloff: Option<f32>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -142,6 +157,8 @@ pub struct RawScene {
     pub geoms: Vec<RawGeom>,
     pub lights: Vec<RawLight>,
     pub cameras: Vec<RawCamera>,
+    /// `*HELPEROBJECT`s (dummies, bones): only nodes of the hierarchy.
+    pub helpers: Vec<RawNode>,
     pub warnings: Vec<String>,
 }
 
@@ -196,6 +213,11 @@ impl<'a> Parser<'a> {
             "CAMERAOBJECT" => {
                 let c = self.cameraobject(t)?;
                 self.raw.cameras.push(c);
+            }
+            "HELPEROBJECT" => {
+                let mut node = RawNode { line: t.line, ..RawNode::default() };
+                self.block(&[], |p, t| p.node_keyword(&mut node, t))?;
+                self.raw.helpers.push(node);
             }
             "GROUP" => {
                 // `*GROUP "name" { objects }`: groups are flattened.
@@ -571,7 +593,7 @@ impl<'a> Parser<'a> {
                 }
             }
             "TM_ANIMATION" => {
-                let a = self.tm_animation(t.line)?;
+                let a = self.tm_animation()?;
                 if node.animation.is_none() && !a.node_name.ends_with(".Target") {
                     node.animation = Some(a);
                 }
@@ -598,8 +620,8 @@ impl<'a> Parser<'a> {
         Ok(tm)
     }
 
-    fn tm_animation(&mut self, line: u32) -> Result<RawAnimation> {
-        let mut a = RawAnimation { line, ..RawAnimation::default() };
+    fn tm_animation(&mut self) -> Result<RawAnimation> {
+        let mut a = RawAnimation::default();
         self.block(&[], |p, t| {
             match t.text {
                 "NODE_NAME" => a.node_name = p.string("node name")?,
@@ -611,10 +633,15 @@ impl<'a> Parser<'a> {
                 "CONTROL_SCALE_LINEAR" => a.scale = p.keys(&["CONTROL_SCALE_KEY"])?,
                 "CONTROL_SCALE_TCB" => a.scale = p.keys(&["CONTROL_TCB_SCALE_KEY"])?,
                 "CONTROL_SCALE_BEZIER" => a.scale = p.keys(&["CONTROL_BEZIER_SCALE_KEY"])?,
-                "CONTROL_ROT_TRACK" | "CONTROL_ROT_LINEAR" | "CONTROL_ROT_TCB" | "CONTROL_ROT_BEZIER" => {
-                    a.rotation_keys += p
-                        .keys(&["CONTROL_ROT_SAMPLE", "CONTROL_ROT_KEY", "CONTROL_TCB_ROT_KEY", "CONTROL_BEZIER_ROT_KEY"])?
-                        .len();
+                "CONTROL_ROT_TRACK" => a.rotation = p.rotation_keys("CONTROL_ROT_SAMPLE", false)?,
+                "CONTROL_ROT_LINEAR" => a.rotation = p.rotation_keys("CONTROL_ROT_KEY", false)?,
+                "CONTROL_ROT_TCB" => {
+                    a.rotation = p.rotation_keys("CONTROL_TCB_ROT_KEY", true)?;
+                    a.rotation_smooth = true;
+                }
+                "CONTROL_ROT_BEZIER" => {
+                    a.rotation = p.rotation_keys("CONTROL_BEZIER_ROT_KEY", false)?;
+                    a.rotation_smooth = true;
                 }
                 _ => return Ok(Step::Skip),
             }
@@ -623,8 +650,8 @@ impl<'a> Parser<'a> {
         Ok(a)
     }
 
-    /// A key block: each key is `time x y z` followed by values that are not used (rotation
-    /// axis/angle, TCB parameters, Bezier tangents), skipped as stray words.
+    /// A key block: each key is `time x y z` followed by values that are not used (TCB
+    /// parameters, Bezier tangents, the scale axis), skipped as stray words.
     fn keys(&mut self, key_keywords: &[&str]) -> Result<TickKeys> {
         let mut keys = Vec::new();
         self.block(&[], |p, t| {
@@ -634,6 +661,29 @@ impl<'a> Parser<'a> {
             let time = p.float("key time in ticks")?;
             let v = p.vec3("key value")?;
             keys.push((time, v));
+            Ok(Step::Done)
+        })?;
+        Ok(keys)
+    }
+
+    /// A rotation key block: `time ax ay az angle`, then for TCB keys `tension continuity bias
+    /// easeIn easeOut` on the same line (missing ones are 0; the eases are not used).
+    fn rotation_keys(&mut self, key_keyword: &str, tcb: bool) -> Result<Vec<RawRotKey>> {
+        let mut keys = Vec::new();
+        self.block(&[], |p, t| {
+            if t.text != key_keyword {
+                return Ok(Step::Skip);
+            }
+            let time = p.float("key time in ticks")?;
+            let axis = p.vec3("rotation axis")?;
+            let angle = p.float("rotation angle")?;
+            let mut params = [0.0f32; 3];
+            if tcb {
+                for (slot, w) in params.iter_mut().zip(p.rest_of_line(t.line)?) {
+                    *slot = p.parse_float(w, "TCB parameter")?;
+                }
+            }
+            keys.push(RawRotKey { time, axis, angle, tcb: params.map(|x| if x.is_finite() { x } else { 0.0 }) });
             Ok(Step::Done)
         })?;
         Ok(keys)
@@ -666,7 +716,10 @@ impl<'a> Parser<'a> {
         self.block(&[], |p, t| {
             match t.text {
                 // A Target Direct light writes `*LIGHT_TYPE` with no value (3ds Max SDK sample).
-                "LIGHT_TYPE" => l.kind = p.rest_of_line(t.line)?.first().map(|w| w.text.to_string()).unwrap_or_default(),
+                "LIGHT_TYPE" => {
+                    l.kind = p.rest_of_line(t.line)?.first().map(|w| w.text.to_string()).unwrap_or_default();
+                    l.kind_line = t.line;
+                }
                 "LIGHT_USELIGHT" => l.enabled = p.int("0 or 1")? != 0,
                 "LIGHT_SETTINGS" => p.light_settings(&mut l)?,
                 _ => return p.node_keyword(&mut l.node, t),
@@ -681,6 +734,8 @@ impl<'a> Parser<'a> {
             match t.text {
                 "LIGHT_COLOR" => l.color = p.vec3("colour")?,
                 "LIGHT_INTENS" | "LIGHT_INTENSITY" => l.intensity = p.float("intensity")?,
+                "LIGHT_HOTSPOT" => l.hotspot = Some(p.float("hotspot")?),
+                "LIGHT_FALLOFF" => l.falloff = Some(p.float("falloff")?),
                 _ => return Ok(Step::Skip),
             }
             Ok(Step::Done)

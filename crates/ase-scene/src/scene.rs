@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use glam::{Affine3A, Mat3, Vec2, Vec3};
+use glam::{Affine3A, Mat3, Quat, Vec2, Vec3};
 
 /// A loaded scene.
 #[derive(Clone, Debug, Default)]
@@ -20,9 +20,11 @@ pub struct Scene {
     /// the resolved entry.
     pub materials: Vec<Material>,
     pub meshes: Vec<Mesh>,
-    pub lights: Vec<OmniLight>,
-    /// The first camera of the file.
-    pub camera: Option<Camera>,
+    /// Every `*LIGHTOBJECT` of a known type, in file order (switched-off lights included, with
+    /// [`Light::enabled`] false).
+    pub lights: Vec<Light>,
+    /// Every `*CAMERAOBJECT`, in file order.
+    pub cameras: Vec<Camera>,
     /// Non-fatal problems met while loading (unsupported light types, dropped UVs, missing
     /// textures), one line each, naming the file and line.
     pub warnings: Vec<String>,
@@ -148,16 +150,90 @@ pub struct Triangle {
     pub material: u32,
 }
 
-/// An omni light (rendered as a spherical area light).
+/// The kinds of `*LIGHTOBJECT` (3ds Max's standard lights, `*LIGHT_TYPE`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LightKind {
+    /// `Omni`: a point light shining in all directions.
+    Omni,
+    /// `Target`: a spot light aimed at a target node.
+    TargetSpot,
+    /// `Free`: a spot light aimed along its local −Z.
+    FreeSpot,
+    /// `*LIGHT_TYPE` with no value: a directional light aimed at a target node.
+    TargetDirect,
+    /// `Directional`: a directional light along its local −Z.
+    FreeDirect,
+    /// A `Free` light whose hotspot and falloff are both written as 0 (a spot with an empty
+    /// cone cannot emit): how 3ds Max's exporter writes a Skylight (anim2's `Sky01`). Read as a
+    /// uniform sky of its colour × intensity.
+    Sky,
+}
+
+impl LightKind {
+    /// The name shown by `render info` ("Omni", "Target Spot", ...).
+    pub fn label(self) -> &'static str {
+        match self {
+            LightKind::Omni => "Omni",
+            LightKind::TargetSpot => "Target Spot",
+            LightKind::FreeSpot => "Free Spot",
+            LightKind::TargetDirect => "Target Direct",
+            LightKind::FreeDirect => "Free Direct",
+            LightKind::Sky => "Skylight",
+        }
+    }
+
+    /// Spot lights (a cone of `hotspot`/`falloff` degrees).
+    pub fn is_spot(self) -> bool {
+        matches!(self, LightKind::TargetSpot | LightKind::FreeSpot)
+    }
+
+    /// Directional lights (parallel rays in a beam of `hotspot`/`falloff` diameter).
+    pub fn is_directional(self) -> bool {
+        matches!(self, LightKind::TargetDirect | LightKind::FreeDirect)
+    }
+}
+
+/// A light as 3ds Max describes it. Emitted colour = `color` × `intensity` (`*LIGHT_COLOR` ×
+/// `*LIGHT_INTENS`); how that becomes radiance is the renderer's choice (docs/rendering.md).
 #[derive(Clone, Debug, PartialEq)]
-pub struct OmniLight {
+pub struct Light {
     pub name: String,
+    pub kind: LightKind,
+    /// World position at the export frame (`*TM_ROW3`).
     pub position: Vec3,
+    /// Unit world direction the light shines along: its local −Z (`−*TM_ROW2`, which for a
+    /// targeted light points at the target). Unused by omni lights and skylights.
+    pub direction: Vec3,
     /// `*LIGHT_COLOR`.
     pub color: Vec3,
-    /// `*LIGHT_INTENSITY`.
+    /// `*LIGHT_INTENS` (the multiplier).
     pub intensity: f32,
+    /// `*LIGHT_HOTSPOT` and `*LIGHT_FALLOFF`: for spots the full cone angles in degrees (full
+    /// intensity inside the hotspot, none outside the falloff); for directional lights the beam
+    /// diameters in scene units; 0 for omni lights and skylights.
+    pub hotspot: f32,
+    pub falloff: f32,
+    /// `*LIGHT_USELIGHT`: a switched-off light is kept (for `render info`) but emits nothing.
+    pub enabled: bool,
     pub motion: Option<Motion>,
+}
+
+impl Light {
+    /// A switched-on omni light without motion.
+    pub fn omni(name: &str, position: Vec3, color: Vec3, intensity: f32) -> Light {
+        Light {
+            name: name.into(),
+            kind: LightKind::Omni,
+            position,
+            direction: -Vec3::Z,
+            color,
+            intensity,
+            hotspot: 0.0,
+            falloff: 0.0,
+            enabled: true,
+            motion: None,
+        }
+    }
 }
 
 /// A pinhole camera.
@@ -180,25 +256,101 @@ pub struct Key<T> {
     pub value: T,
 }
 
-/// `*TM_ANIMATION` position and scale tracks, absolute values per key, interpolated linearly.
+/// How the keys of a rotation track are interpolated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RotationInterpolation {
+    /// Spherical linear interpolation between neighbouring keys (`*CONTROL_ROT_TRACK` samples,
+    /// `*CONTROL_ROT_LINEAR`).
+    #[default]
+    Linear,
+    /// A Kochanek–Bartels spline on the unit quaternions (squad with tangents set by each
+    /// key's tension, continuity and bias; `*CONTROL_ROT_TCB`, and `*CONTROL_ROT_BEZIER`, whose
+    /// keys carry no tangents and are taken as smooth TCB keys with all three parameters 0).
+    Tcb,
+}
+
+/// One rotation key: the node's absolute (parent-relative) orientation, after accumulating the
+/// file's relative keys.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RotationKey {
+    pub frame: f32,
+    pub value: Quat,
+    /// Tension, continuity and bias in [−1, 1] (0 = a Catmull–Rom-like spline) for
+    /// [`RotationInterpolation::Tcb`].
+    pub tcb: [f32; 3],
+}
+
+/// A rotation track.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Motion {
-    /// Node position and scale at frame 0 (from `*NODE_TM`), the pose the geometry is stored in.
-    pub base_position: Vec3,
-    pub base_scale: Vec3,
+pub struct RotationTrack {
+    pub keys: Vec<RotationKey>,
+    pub interpolation: RotationInterpolation,
+}
+
+/// One node of an animated hierarchy: its `*NODE_TM` at the export frame and its
+/// `*TM_ANIMATION` tracks, which 3ds Max writes relative to the node's parent.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeMotion {
+    pub name: String,
+    /// The world transform at the export frame (`*NODE_TM`: column k = `*TM_ROWk`).
+    pub node_tm: Affine3A,
+    /// Parent-relative position keys, interpolated linearly (TCB and Bezier tangents ignored).
     pub position_keys: Vec<Key<Vec3>>,
+    pub rotation: RotationTrack,
+    /// Parent-relative scale keys, interpolated linearly (the scale axis is ignored).
     pub scale_keys: Vec<Key<Vec3>>,
 }
 
-impl Motion {
-    /// The transform taking the stored (frame-0) pose to the pose at `frame`: scale about the
-    /// node's pivot, then move the pivot.
-    pub fn transform_at(&self, frame: f32) -> Affine3A {
-        let pos = sample_keys(&self.position_keys, frame).unwrap_or(self.base_position);
-        let scale = sample_keys(&self.scale_keys, frame).unwrap_or(self.base_scale);
-        let rel = scale / self.base_scale.max(Vec3::splat(1e-20));
-        Affine3A::from_translation(pos) * Affine3A::from_scale(rel) * Affine3A::from_translation(-self.base_position)
+impl NodeMotion {
+    fn has_tracks(&self) -> bool {
+        !(self.position_keys.is_empty() && self.rotation.keys.is_empty() && self.scale_keys.is_empty())
     }
+}
+
+/// The animation of a node: its own tracks and those of its ancestors.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Motion {
+    /// The node first, then its parent, up to a root.
+    pub chain: Vec<NodeMotion>,
+}
+
+impl Motion {
+    /// The transform taking the stored (export-frame) pose to the pose at `frame`:
+    /// W(frame) · W₀⁻¹, where W₀ is the node's `*NODE_TM` and W(frame) = W_parent(frame) · L(frame)
+    /// with the local transform L = translation · rotation · scale from the node's tracks at
+    /// `frame` (a missing track keeps that part of the export-frame local transform
+    /// `NODE_TM_parent⁻¹ · NODE_TM`). The identity if a transform cannot be inverted.
+    pub fn transform_at(&self, frame: f32) -> Affine3A {
+        let Some(node) = self.chain.first() else { return Affine3A::IDENTITY };
+        let mut world = Affine3A::IDENTITY;
+        for (k, n) in self.chain.iter().enumerate().rev() {
+            let parent_tm = self.chain.get(k + 1).map_or(Affine3A::IDENTITY, |p| p.node_tm);
+            let static_local = invert(parent_tm).map_or(n.node_tm, |inv| inv * n.node_tm);
+            let local = if n.has_tracks() {
+                let (s0, r0, t0) = static_local.to_scale_rotation_translation();
+                let t = sample_keys(&n.position_keys, frame).unwrap_or(t0);
+                let r = sample_rotation(&n.rotation, frame).unwrap_or(r0);
+                let s = sample_keys(&n.scale_keys, frame).unwrap_or(s0);
+                Affine3A::from_scale_rotation_translation(s, r, t)
+            } else {
+                static_local
+            };
+            world *= local;
+        }
+        let out = invert(node.node_tm).map_or(Affine3A::IDENTITY, |inv| world * inv);
+        if out.is_finite() { out } else { Affine3A::IDENTITY }
+    }
+}
+
+/// The inverse of `m`, if it has one that is finite.
+fn invert(m: Affine3A) -> Option<Affine3A> {
+    let det = m.matrix3.determinant();
+    let scale = m.matrix3.x_axis.length() * m.matrix3.y_axis.length() * m.matrix3.z_axis.length();
+    if det.is_nan() || det.abs() <= 1e-12 * scale.max(1e-30) {
+        return None;
+    }
+    let inv = m.inverse();
+    inv.is_finite().then_some(inv)
 }
 
 /// Linear interpolation between keys sorted by frame; clamps outside the keyed range.
@@ -217,20 +369,142 @@ fn sample_keys(keys: &[Key<Vec3>], frame: f32) -> Option<Vec3> {
     keys.last().map(|k| k.value)
 }
 
+/// The unit quaternion's logarithm as a vector (axis × half angle), for `q.w ≥ 0`.
+fn quat_log(q: Quat) -> Vec3 {
+    let q = if q.w < 0.0 { -q } else { q };
+    let v = Vec3::new(q.x, q.y, q.z);
+    let s = v.length();
+    if s < 1e-9 { v } else { v * (s.atan2(q.w) / s) }
+}
+
+fn quat_exp(v: Vec3) -> Quat {
+    let a = v.length();
+    if a < 1e-9 {
+        return Quat::from_xyzw(v.x, v.y, v.z, 1.0).normalize();
+    }
+    let s = a.sin() / a;
+    Quat::from_xyzw(v.x * s, v.y * s, v.z * s, a.cos())
+}
+
+/// The orientation of a rotation track at `frame` (clamped to the keyed range).
+pub fn sample_rotation(track: &RotationTrack, frame: f32) -> Option<Quat> {
+    let keys = &track.keys;
+    let first = keys.first()?;
+    if frame <= first.frame || keys.len() == 1 {
+        return Some(first.value);
+    }
+    let Some(i) = keys.windows(2).position(|w| frame <= w[1].frame) else {
+        return keys.last().map(|k| k.value);
+    };
+    let (k0, k1) = (&keys[i], &keys[i + 1]);
+    let span = k1.frame - k0.frame;
+    let u = if span > 0.0 { ((frame - k0.frame) / span).clamp(0.0, 1.0) } else { 1.0 };
+    let q0 = k0.value;
+    let q1 = if q0.dot(k1.value) < 0.0 { -k1.value } else { k1.value };
+    let q = match track.interpolation {
+        RotationInterpolation::Linear => q0.slerp(q1, u),
+        RotationInterpolation::Tcb => {
+            let a = tcb_control(keys, i, true);
+            let b = tcb_control(keys, i + 1, false);
+            let b = if q0.dot(b) < 0.0 { -b } else { b };
+            let a = if q0.dot(a) < 0.0 { -a } else { a };
+            q0.slerp(q1, u).slerp(a.slerp(b, u), 2.0 * u * (1.0 - u))
+        }
+    };
+    Some(q.normalize())
+}
+
+/// The inner squad control point of key `i` of a Kochanek–Bartels quaternion spline (Dam, Koch
+/// & Lillholm 1998, sec. 6.2): with g₁ = log(q_{i−1}⁻¹ q_i) and g₂ = log(q_i⁻¹ q_{i+1}) (g₁ = g₂
+/// at the ends), the outgoing tangent T = ((1−t)(1+c)(1+b)g₁ + (1−t)(1−c)(1−b)g₂)/2 gives
+/// a_i = q_i exp((T − g₂)/2), the incoming one T' = ((1−t)(1−c)(1+b)g₁ + (1−t)(1+c)(1−b)g₂)/2
+/// gives b_i = q_i exp((g₁ − T')/2). With t = c = b = 0 both are squad's
+/// q_i exp((g₁ − g₂)/4).
+fn tcb_control(keys: &[RotationKey], i: usize, outgoing: bool) -> Quat {
+    let q = keys[i].value;
+    let near = |j: usize| {
+        let p = keys[j].value;
+        if q.dot(p) < 0.0 { -p } else { p }
+    };
+    let g_next = (i + 1 < keys.len()).then(|| quat_log(q.inverse() * near(i + 1)));
+    let g_prev = (i > 0).then(|| quat_log(near(i - 1).inverse() * q));
+    let (g1, g2) = match (g_prev, g_next) {
+        (Some(a), Some(b)) => (a, b),
+        (Some(a), None) => (a, a),
+        (None, Some(b)) => (b, b),
+        (None, None) => return q,
+    };
+    let [t, c, b] = keys[i].tcb.map(|x| if x.is_finite() { x.clamp(-1.0, 1.0) } else { 0.0 });
+    if outgoing {
+        let tan = 0.5 * ((1.0 - t) * (1.0 + c) * (1.0 + b) * g1 + (1.0 - t) * (1.0 - c) * (1.0 - b) * g2);
+        q * quat_exp(0.5 * (tan - g2))
+    } else {
+        let tan = 0.5 * ((1.0 - t) * (1.0 - c) * (1.0 + b) * g1 + (1.0 - t) * (1.0 + c) * (1.0 - b) * g2);
+        q * quat_exp(0.5 * (g1 - tan))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn node(tm: Affine3A) -> NodeMotion {
+        NodeMotion {
+            name: "n".into(),
+            node_tm: tm,
+            position_keys: vec![],
+            rotation: RotationTrack::default(),
+            scale_keys: vec![],
+        }
+    }
+
     #[test]
     fn motion_interpolates_position_linearly_and_clamps() {
-        let m = Motion {
-            base_position: Vec3::ZERO,
-            base_scale: Vec3::ONE,
-            position_keys: vec![Key { frame: 0.0, value: Vec3::ZERO }, Key { frame: 10.0, value: Vec3::new(10.0, 0.0, 0.0) }],
-            scale_keys: vec![],
-        };
+        let mut n = node(Affine3A::IDENTITY);
+        n.position_keys = vec![Key { frame: 0.0, value: Vec3::ZERO }, Key { frame: 10.0, value: Vec3::new(10.0, 0.0, 0.0) }];
+        let m = Motion { chain: vec![n] };
         assert!((m.transform_at(5.0).transform_point3(Vec3::ZERO) - Vec3::new(5.0, 0.0, 0.0)).length() < 1e-6);
         assert!((m.transform_at(20.0).transform_point3(Vec3::ZERO) - Vec3::new(10.0, 0.0, 0.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn rotation_keys_slerp_and_tcb_splines_pass_through_their_keys() {
+        let rot = |deg: f32| Quat::from_rotation_z(deg.to_radians());
+        let keys: Vec<RotationKey> = [0.0f32, 90.0, 180.0, 200.0]
+            .iter()
+            .enumerate()
+            .map(|(i, &d)| RotationKey { frame: 10.0 * i as f32, value: rot(d), tcb: [0.0; 3] })
+            .collect();
+        let linear = RotationTrack { keys: keys.clone(), interpolation: RotationInterpolation::Linear };
+        let half = sample_rotation(&linear, 5.0).unwrap();
+        assert!(half.angle_between(rot(45.0)) < 1e-5, "slerp half way");
+        let tcb = RotationTrack { keys, interpolation: RotationInterpolation::Tcb };
+        for (i, d) in [0.0f32, 90.0, 180.0, 200.0].iter().enumerate() {
+            assert!(sample_rotation(&tcb, 10.0 * i as f32).unwrap().angle_between(rot(*d)) < 1e-4);
+        }
+        // Rotations about one axis stay about that axis, monotonic in time.
+        let mut last = -1.0;
+        for f in 0..=30 {
+            let q = sample_rotation(&tcb, f as f32).unwrap();
+            let (axis, angle) = q.to_axis_angle();
+            let angle = if axis.z < 0.0 { -angle } else { angle };
+            assert!(angle >= last - 1e-5, "frame {f}: {angle} after {last}");
+            last = angle;
+        }
+        // A child of a rotating parent: the parent's rotation carries the child's offset round.
+        let mut parent = node(Affine3A::IDENTITY);
+        parent.rotation = RotationTrack {
+            keys: vec![
+                RotationKey { frame: 0.0, value: Quat::IDENTITY, tcb: [0.0; 3] },
+                RotationKey { frame: 10.0, value: rot(90.0), tcb: [0.0; 3] },
+            ],
+            interpolation: RotationInterpolation::Linear,
+        };
+        let child = node(Affine3A::from_translation(Vec3::X));
+        let m = Motion { chain: vec![child, parent] };
+        let p = m.transform_at(10.0).transform_point3(Vec3::new(2.0, 0.0, 0.0));
+        assert!((p - Vec3::new(0.0, 2.0, 0.0)).length() < 1e-5, "{p}");
+        assert!((m.transform_at(0.0).transform_point3(Vec3::ONE) - Vec3::ONE).length() < 1e-6);
     }
 
     #[test]

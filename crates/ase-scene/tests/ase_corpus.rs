@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use ase_scene as ase;
 use ase_scene::AseError;
-use ase_scene::Scene;
+use ase_scene::{LightKind, Scene};
 use glam::Vec3;
 
 const CORPUS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/corpus/ase");
@@ -225,7 +225,7 @@ fn q3map2_per_vertex_normals_and_tab_separated_faces_are_read() {
 #[test]
 fn target_camera_looks_along_minus_z_at_its_target() {
     let Some(s) = load("assimp/ASE/TargetCameraAnim.ase") else { return };
-    let c = s.camera.expect("camera");
+    let c = &s.cameras[0];
     let target = Vec3::new(14.4292, 28.2159, 0.0);
     let view = -c.orientation.z_axis;
     assert!(view.dot((target - c.position).normalize()) > 0.9999, "{view}");
@@ -235,16 +235,93 @@ fn target_camera_looks_along_minus_z_at_its_target() {
     assert!(c.motion.is_some(), "position track");
 }
 
+/// The `*CONTROL_POS_SAMPLE` keys of the `*TM_ANIMATION` of `node` in `text`, as (frame, position).
+fn position_samples(text: &str, node: &str) -> Vec<(f32, Vec3)> {
+    let start = text.find(&format!("*TM_ANIMATION {{\n\t\t*NODE_NAME \"{node}\"")).expect("track");
+    let block = &text[start..];
+    let end = block[1..].find("*TM_ANIMATION").map_or(block.len(), |e| e + 1);
+    block[..end]
+        .lines()
+        .filter(|l| l.contains("*CONTROL_POS_SAMPLE"))
+        .map(|l| {
+            let v: Vec<f32> = l.split_whitespace().skip(1).map(|x| x.parse().expect("number")).collect();
+            (v[0] / 160.0, Vec3::new(v[1], v[2], v[3]))
+        })
+        .collect()
+}
+
+/// The camera's rotation track alone (relative keys accumulated with 3ds Max's handedness) keeps
+/// it aimed at its separately animated target: the check that fixes the sign and the order of
+/// the accumulation.
 #[test]
-fn anim2_scale_track_becomes_motion_and_non_omni_lights_are_skipped_with_warnings() {
+fn target_camera_rotation_track_keeps_it_aimed_at_its_animated_target() {
+    let Some(path) = corpus_file("assimp/ASE/TargetCameraAnim.ase") else { return };
+    let text = std::fs::read_to_string(&path).expect("read");
+    let s = ase::load(&path).expect("parses");
+    let c = &s.cameras[0];
+    let m = c.motion.as_ref().expect("animated");
+    let target = position_samples(&text, "Camera01.Target");
+    assert!(target.len() > 20);
+    let at = |f: f32| {
+        let i = target.iter().rposition(|k| k.0 <= f).unwrap_or(0);
+        match target.get(i + 1) {
+            Some(n) => target[i].1.lerp(n.1, (f - target[i].0) / (n.0 - target[i].0)),
+            None => target[i].1,
+        }
+    };
+    for frame in (0..=100).step_by(5) {
+        let f = frame as f32;
+        let xf = m.transform_at(f);
+        let eye = xf.transform_point3(c.position);
+        let view = (xf.matrix3 * -c.orientation.z_axis).normalize();
+        let angle = view.dot((at(f) - eye).normalize()).clamp(-1.0, 1.0).acos().to_degrees();
+        assert!(angle < 0.5, "frame {frame}: the camera misses its target by {angle}°");
+    }
+}
+
+#[test]
+fn rotating_cube_turns_about_x_from_its_export_pose() {
+    let Some(s) = load("assimp/ASE/RotatingCube.ASE") else { return };
+    let m = s.meshes[0].motion.as_ref().expect("rotation track");
+    let at0 = m.transform_at(0.0);
+    assert!(at0.matrix3.abs_diff_eq(glam::Mat3A::IDENTITY, 2e-4), "frame 0 is the export pose: {at0:?}");
+    let later = m.transform_at(60.0);
+    let axis_image = later.matrix3 * glam::Vec3A::X;
+    assert!((axis_image - glam::Vec3A::X).length() < 1e-4, "the rotation axis is x");
+    assert!((later.matrix3 * glam::Vec3A::Y - glam::Vec3A::Y).length() > 0.05, "and it turns");
+}
+
+/// The biped of MotionCaptureROM hangs from 5 helpers through 30 `*NODE_PARENT` links with
+/// parent-relative tracks; composed through the hierarchy every part is at its stored pose at
+/// the export frame (0), and parts joined at frame 0 stay joined at frame 600.
+#[test]
+fn motion_capture_biped_composes_its_hierarchy_to_the_export_pose() {
+    let Some(s) = load("assimp/ASE/MotionCaptureROM.ase") else { return };
+    let animated: Vec<&ase::Mesh> = s.meshes.iter().filter(|m| m.motion.is_some()).collect();
+    assert!(animated.len() >= 20, "{}", animated.len());
+    for m in &animated {
+        let xf = m.motion.as_ref().expect("motion").transform_at(0.0);
+        for p in &m.positions {
+            let q = xf.transform_point3(*p);
+            assert!((q - *p).length() < 0.02 * (1.0 + p.length()), "{}: {p} moves to {q} at frame 0", m.name);
+        }
+    }
+    assert!(!s.warnings.iter().any(|w| w.contains("not in the file")), "{:?}", s.warnings);
+}
+
+#[test]
+fn anim2_lights_are_two_directionals_and_a_skylight_and_box02_has_all_three_tracks() {
     let Some(s) = load("assimp/ASE/anim2.ASE") else { return };
-    assert!(s.lights.is_empty());
-    assert_eq!(s.warnings.iter().filter(|w| w.contains("not supported (only Omni)")).count(), 3);
+    let kinds: Vec<LightKind> = s.lights.iter().map(|l| l.kind).collect();
+    assert_eq!(kinds, [LightKind::FreeDirect, LightKind::FreeDirect, LightKind::Sky]);
+    let d = &s.lights[0];
+    assert!((d.direction - Vec3::new(0.0, 0.8493, -0.5278)).length() < 1e-3, "{}", d.direction);
+    assert_eq!((d.hotspot, d.falloff), (43.0, 45.0));
     let m = s.meshes.iter().find(|m| m.name == "Box02").expect("Box02");
-    let motion = m.motion.as_ref().expect("animated");
-    assert!(!motion.scale_keys.is_empty() && !motion.position_keys.is_empty());
-    assert_eq!(motion.scale_keys[0].frame, 0.0);
-    assert_eq!(motion.scale_keys[1].frame, 10.0, "1600 ticks at 160 ticks per frame");
+    let n = &m.motion.as_ref().expect("animated").chain[0];
+    assert!(!n.scale_keys.is_empty() && !n.position_keys.is_empty() && !n.rotation.keys.is_empty());
+    assert_eq!(n.scale_keys[0].frame, 0.0);
+    assert_eq!(n.scale_keys[1].frame, 10.0, "1600 ticks at 160 ticks per frame");
 }
 
 #[test]

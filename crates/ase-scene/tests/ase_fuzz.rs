@@ -69,7 +69,7 @@ fn check(bytes: &[u8]) {
 fn the_unmutated_fuzz_seed_is_a_valid_scene() {
     let s = ase::parse_str(VALID, Path::new("seed.ase")).expect("seed parses");
     assert_eq!((s.meshes.len(), s.lights.len(), s.materials.len()), (1, 1, 3));
-    assert!(s.camera.is_some() && s.meshes[0].motion.is_some());
+    assert!(s.cameras.len() == 1 && s.meshes[0].motion.is_some());
 }
 
 proptest! {

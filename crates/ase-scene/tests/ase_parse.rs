@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use ase_scene as ase;
-use ase_scene::Scene;
 use ase_scene::{AseError, ErrorKind};
+use ase_scene::{LightKind, Scene};
 use glam::{Vec2, Vec3};
 
 fn parse(text: &str) -> Scene {
@@ -192,7 +192,7 @@ fn camera(rows: &str) -> ase_scene::Camera {
         *NODE_TM {{ *NODE_NAME \"Camera01\" {rows} }}
         *CAMERA_SETTINGS {{ *TIMEVALUE 0 *CAMERA_NEAR 0 *CAMERA_FAR 1000 *CAMERA_FOV 1.0 *CAMERA_TDIST 100 }} }}"
     );
-    parse(&text).camera.expect("camera")
+    parse(&text).cameras.into_iter().next().expect("camera")
 }
 
 #[test]
@@ -225,7 +225,7 @@ fn scaled_skewed_or_singular_camera_tm_is_orthonormalized_without_inversion() {
     let all_zero = parse(
         "*CAMERAOBJECT { *NODE_TM { *TM_ROW0 0 0 0 *TM_ROW1 0 0 0 *TM_ROW2 0 0 0 *TM_ROW3 0 0 0 } *CAMERA_SETTINGS { *CAMERA_FOV 0.7 } }",
     );
-    assert_eq!(all_zero.camera.expect("camera").orientation, glam::Mat3::IDENTITY);
+    assert_eq!(all_zero.cameras[0].orientation, glam::Mat3::IDENTITY);
     assert!(all_zero.warnings.iter().any(|w| w.contains("degenerate")));
 }
 
@@ -238,30 +238,55 @@ fn target_node_tm_and_target_track_do_not_override_the_camera() {
          *CAMERA_SETTINGS { *CAMERA_FOV 0.5 } }
          *CAMERAOBJECT { *NODE_NAME \"second\" *CAMERA_SETTINGS { *CAMERA_FOV 1.5 } }",
     );
-    let c = s.camera.expect("camera");
+    let c = &s.cameras[0];
     assert_eq!((c.name.as_str(), c.position, c.fov_x), ("C", Vec3::ONE, 0.5));
-    assert!(s.warnings.iter().any(|w| w.contains("1 more camera")));
+    assert_eq!(s.cameras.len(), 2, "every camera is kept");
+    assert_eq!((s.cameras[1].name.as_str(), s.cameras[1].fov_x), ("second", 1.5));
 }
 
 #[test]
-fn omni_light_is_read_and_other_light_types_are_skipped_with_warnings() {
+fn every_light_type_is_read_with_its_cone_colour_and_switch() {
     let s = parse(
         "*LIGHTOBJECT { *NODE_NAME \"Omni01\" *LIGHT_TYPE Omni
            *NODE_TM { *NODE_NAME \"Omni01\" *TM_ROW3 1 2 3 }
            *LIGHT_SETTINGS { *TIMEVALUE 0 *LIGHT_COLOR 1 0.5 0.25 *LIGHT_INTENS 2.5 } }
-         *LIGHTOBJECT { *NODE_NAME \"Spot\" *LIGHT_TYPE Target *NODE_TM { *TM_ROW3 0 0 0 } }
+         *LIGHTOBJECT { *NODE_NAME \"Spot\" *LIGHT_TYPE Target
+           *NODE_TM { *NODE_NAME \"Spot\" *TM_ROW0 1 0 0 *TM_ROW1 0 0 1 *TM_ROW2 0 -1 0 *TM_ROW3 0 -5 0 }
+           *NODE_TM { *NODE_NAME \"Spot.Target\" *TM_ROW3 0 0 0 }
+           *LIGHT_SETTINGS { *LIGHT_HOTSPOT 30 *LIGHT_FALLOFF 50 } }
          *LIGHTOBJECT { *NODE_NAME \"Dir\" *LIGHT_TYPE\n*NODE_TM { *TM_ROW3 0 0 0 } }
-         *LIGHTOBJECT { *NODE_NAME \"Off\" *LIGHT_TYPE omni *LIGHT_USELIGHT 0 }",
+         *LIGHTOBJECT { *NODE_NAME \"Free\" *LIGHT_TYPE Free *NODE_TM { *TM_ROW3 0 0 9 } }
+         *LIGHTOBJECT { *NODE_NAME \"Sun\" *LIGHT_TYPE Directional *NODE_TM { *TM_ROW3 0 0 9 }
+           *LIGHT_SETTINGS { *LIGHT_HOTSPOT 43 *LIGHT_FALLOFF 45 } }
+         *LIGHTOBJECT { *NODE_NAME \"Sky01\" *LIGHT_TYPE Free *LIGHT_SETTINGS { *LIGHT_HOTSPOT 0 *LIGHT_FALLOFF 0 } }
+         *LIGHTOBJECT { *NODE_NAME \"Off\" *LIGHT_TYPE omni *LIGHT_USELIGHT 0 }
+         *LIGHTOBJECT { *NODE_NAME \"Area\" *LIGHT_TYPE Photometric }",
     );
-    assert_eq!(s.lights.len(), 1);
-    let l = &s.lights[0];
+    let kinds: Vec<(&str, LightKind)> = s.lights.iter().map(|l| (l.name.as_str(), l.kind)).collect();
     assert_eq!(
-        (l.name.as_str(), l.position, l.color, l.intensity),
-        ("Omni01", Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 0.5, 0.25), 2.5)
+        kinds,
+        [
+            ("Omni01", LightKind::Omni),
+            ("Spot", LightKind::TargetSpot),
+            ("Dir", LightKind::TargetDirect),
+            ("Free", LightKind::FreeSpot),
+            ("Sun", LightKind::FreeDirect),
+            ("Sky01", LightKind::Sky),
+            ("Off", LightKind::Omni),
+        ]
     );
-    assert!(s.warnings.iter().any(|w| w.contains("'Spot' of type Target")));
-    assert!(s.warnings.iter().any(|w| w.contains("'Dir' of type Target Direct")));
-    assert!(s.warnings.iter().any(|w| w.contains("'Off' is switched off")));
+    let l = &s.lights[0];
+    assert_eq!((l.position, l.color, l.intensity, l.enabled), (Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 0.5, 0.25), 2.5, true));
+    let spot = &s.lights[1];
+    assert!((spot.direction - Vec3::Y).length() < 1e-6, "local −Z, towards the target: {}", spot.direction);
+    assert_eq!((spot.hotspot, spot.falloff), (30.0, 50.0));
+    assert_eq!((s.lights[3].hotspot, s.lights[3].falloff), (43.0, 45.0), "3ds Max's defaults");
+    assert_eq!(s.lights[4].direction, -Vec3::Z);
+    assert!(!s.lights[6].enabled, "*LIGHT_USELIGHT 0 is kept, switched off");
+    assert!(s.warnings.iter().any(|w| w.contains("'Area' has the unknown *LIGHT_TYPE 'Photometric'")), "{:?}", s.warnings);
+    let summary = serde_json::to_value(ase::summary(&s)).expect("json");
+    assert_eq!(summary["lights"][1]["type"], "Target Spot");
+    assert_eq!(summary["lights"][6]["enabled"], false);
 }
 
 #[test]
@@ -280,7 +305,7 @@ fn position_and_scale_tracks_of_every_controller_kind_interpolate_linearly_in_fr
         "*CONTROL_POS_BEZIER { *CONTROL_BEZIER_POS_KEY 1000 11 0 0 0 0 0 0 0 0 0 *CONTROL_BEZIER_POS_KEY 0 1 0 0 0 0 0 0 0 0 0 }",
     ] {
         let m = anim(pos);
-        assert_eq!(m.position_keys.iter().map(|k| k.frame).collect::<Vec<_>>(), [0.0, 10.0], "{pos}");
+        assert_eq!(m.chain[0].position_keys.iter().map(|k| k.frame).collect::<Vec<_>>(), [0.0, 10.0], "{pos}");
         let p = m.transform_at(5.0).transform_point3(Vec3::new(1.0, 0.0, 0.0));
         assert!((p - Vec3::new(6.0, 0.0, 0.0)).length() < 1e-5, "{pos}: {p}");
     }
@@ -299,6 +324,90 @@ fn position_and_scale_tracks_of_every_controller_kind_interpolate_linearly_in_fr
     let text =
         format!("*GEOMOBJECT {{ {TRIANGLE_MESH} *TM_ANIMATION {{ *CONTROL_POS_TRACK {{ *CONTROL_POS_SAMPLE 0 1 0 0 }} }} }}");
     assert!(parse(&text).meshes[0].motion.is_none());
+}
+
+/// A mesh node at `tm` with the given `*TM_ANIMATION` body, its motion.
+fn animated(tm: &str, body: &str, extra: &str) -> Scene {
+    parse(&format!(
+        "*SCENE {{ *SCENE_TICKSPERFRAME 100 }}\n*GEOMOBJECT {{ *NODE_NAME \"a\" *NODE_TM {{ *NODE_NAME \"a\" {tm} }} {TRIANGLE_MESH}
+         *TM_ANIMATION {{ *NODE_NAME \"a\" {body} }} {extra} }}"
+    ))
+}
+
+#[test]
+fn rotation_tracks_accumulate_relative_keys_with_max_handedness_and_interpolate_as_quaternions() {
+    // Samples: 30° then a further 60° about Max's −z, i.e. +30° and +90° about +z in the usual
+    // right-handed sense. Max's (axis, angle) turns by −angle about the axis.
+    let s = animated(
+        "*TM_ROW0 1 0 0 *TM_ROW1 0 1 0 *TM_ROW2 0 0 1 *TM_ROW3 0 0 0",
+        "*CONTROL_ROT_TRACK { *CONTROL_ROT_SAMPLE 0 0 0 -1 0.5235988 *CONTROL_ROT_SAMPLE 1000 0 0 -1 1.0471976 }",
+        "",
+    );
+    let m = s.meshes[0].motion.clone().expect("motion");
+    let keys = &m.chain[0].rotation.keys;
+    assert_eq!(keys.iter().map(|k| k.frame).collect::<Vec<_>>(), [0.0, 10.0]);
+    let angle_z = |q: glam::Quat| {
+        let v = q * Vec3::X;
+        v.y.atan2(v.x).to_degrees()
+    };
+    assert!((angle_z(keys[0].value) - 30.0).abs() < 1e-3 && (angle_z(keys[1].value) - 90.0).abs() < 1e-3);
+    // Stored pose = identity NODE_TM, so frame 5 turns the stored mesh by slerp(30°, 90°, ½) = 60°.
+    let p = m.transform_at(5.0).transform_point3(Vec3::X);
+    assert!((p - Vec3::new(60f32.to_radians().cos(), 60f32.to_radians().sin(), 0.0)).length() < 1e-5, "{p}");
+
+    // TCB keys carry tension, continuity, bias (and eases); Bezier keys carry none. Both are
+    // splines through their keys; with three keys about one axis at uneven steps the spline
+    // differs from slerp between keys.
+    for body in [
+        "*CONTROL_ROT_TCB { *CONTROL_TCB_ROT_KEY 0 0 0 1 0 0 0 0 0 0 0\n*CONTROL_TCB_ROT_KEY 1000 0 0 -1 0.2 0.5 0 0 0 0\n*CONTROL_TCB_ROT_KEY 2000 0 0 -1 1.2 0 0 0 0 0 }",
+        "*CONTROL_ROT_BEZIER { *CONTROL_BEZIER_ROT_KEY 0 0 0 1 0 *CONTROL_BEZIER_ROT_KEY 1000 0 0 -1 0.2 *CONTROL_BEZIER_ROT_KEY 2000 0 0 -1 1.2 }",
+    ] {
+        let s = animated("*TM_ROW0 1 0 0 *TM_ROW1 0 1 0 *TM_ROW2 0 0 1 *TM_ROW3 0 0 0", body, "");
+        let m = s.meshes[0].motion.clone().expect("motion");
+        let n = &m.chain[0];
+        assert_eq!(n.rotation.interpolation, ase::RotationInterpolation::Tcb, "{body}");
+        for (f, deg) in [(0.0, 0.0), (10.0, 0.2f32.to_degrees()), (20.0, 1.4f32.to_degrees())] {
+            let v = m.transform_at(f).transform_vector3(Vec3::X);
+            assert!((v.y.atan2(v.x).to_degrees() - deg).abs() < 1e-3, "{body}: frame {f}");
+        }
+        let v = m.transform_at(5.0).transform_vector3(Vec3::X);
+        let mid = v.y.atan2(v.x).to_degrees();
+        assert!((mid - 0.1f32.to_degrees()).abs() > 0.1, "a spline, not slerp: {mid}");
+        assert!(mid > 0.0 && mid < 0.2f32.to_degrees() + 1.0, "{mid}");
+    }
+    let tcb = animated(
+        "",
+        "*CONTROL_ROT_TCB { *CONTROL_TCB_ROT_KEY 0 0 0 1 0 0.5 -0.25 1 0 0 *CONTROL_TCB_ROT_KEY 10 0 0 1 1 0 0 0 0 0 }",
+        "",
+    );
+    assert_eq!(tcb.meshes[0].motion.as_ref().expect("motion").chain[0].rotation.keys[0].tcb, [0.5, -0.25, 1.0]);
+}
+
+#[test]
+fn children_follow_their_animated_parent_through_helpers() {
+    // a (mesh) → d (helper) → r (helper, rotating 90° about +z over 10 frames about the origin).
+    let text = format!(
+        "*SCENE {{ *SCENE_TICKSPERFRAME 100 }}
+         *HELPEROBJECT {{ *NODE_NAME \"r\" *HELPER_CLASS \"Dummy\" *NODE_TM {{ *NODE_NAME \"r\" *TM_ROW3 0 0 0 }}
+            *BOUNDINGBOX_MIN -1 -1 -1 *BOUNDINGBOX_MAX 1 1 1
+            *TM_ANIMATION {{ *NODE_NAME \"r\" *CONTROL_ROT_TRACK {{ *CONTROL_ROT_SAMPLE 0 0 0 1 0 *CONTROL_ROT_SAMPLE 1000 0 0 -1 1.5707963 }} }} }}
+         *GEOMOBJECT {{ *NODE_NAME \"a\" *NODE_PARENT \"d\" *NODE_TM {{ *NODE_NAME \"a\" *TM_ROW3 3 0 0 }} {TRIANGLE_MESH} }}
+         *HELPEROBJECT {{ *NODE_NAME \"d\" *NODE_PARENT \"r\" *NODE_TM {{ *NODE_NAME \"d\" *TM_ROW3 2 0 0 }} }}"
+    );
+    let s = parse(&text);
+    let m = s.meshes[0].motion.clone().expect("inherits its grandparent's motion");
+    assert_eq!(m.chain.iter().map(|n| n.name.as_str()).collect::<Vec<_>>(), ["a", "d", "r"]);
+    assert!((m.transform_at(0.0).transform_point3(Vec3::new(3.0, 1.0, 0.0)) - Vec3::new(3.0, 1.0, 0.0)).length() < 1e-5);
+    let p = m.transform_at(10.0).transform_point3(Vec3::new(3.0, 0.0, 0.0));
+    assert!((p - Vec3::new(0.0, 3.0, 0.0)).length() < 1e-4, "{p}");
+    // A parent that is not in the file: animated as a root, with one warning.
+    let orphan = animated(
+        "*TM_ROW3 0 0 0",
+        "*CONTROL_POS_TRACK { *CONTROL_POS_SAMPLE 0 0 0 0 *CONTROL_POS_SAMPLE 1000 1 0 0 }",
+        "*NODE_PARENT \"nobody\"",
+    );
+    assert!(orphan.meshes[0].motion.is_some());
+    assert_eq!(orphan.warnings.iter().filter(|w| w.contains("'nobody' is not in the file")).count(), 1, "{:?}", orphan.warnings);
 }
 
 #[test]

@@ -227,7 +227,7 @@ impl<'a> Renderer<'a> {
 /// frame, and its edge (radiance `I/(π r²)`, the same for every model) would dominate the RMSE.
 pub fn emitter_mask(scene: &Scene, width: u32, height: u32, light_radius: f32) -> Vec<bool> {
     let mut mask = vec![false; (width * height) as usize];
-    let Some(cam) = &scene.camera else { return mask };
+    let Some(cam) = scene.cameras.first() else { return mask };
     let camera = render::camera::PinholeCamera::from_scene(cam, width, height);
     let pixel_angle = 2.0 * (0.5 * cam.fov_x).tan() / width.max(1) as f32;
     for y in 0..height {

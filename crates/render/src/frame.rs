@@ -58,6 +58,7 @@ impl FrameScene {
         let spheres: Vec<SphereLight> = scene
             .lights
             .iter()
+            .filter(|l| l.enabled && l.kind == crate::scene::LightKind::Omni)
             .map(|l| {
                 let pos = l.motion.as_ref().map_or(l.position, |m| m.transform_at(f).transform_point3(l.position));
                 SphereLight::from_intensity(pos, radius, l.color * l.intensity)
@@ -68,11 +69,13 @@ impl FrameScene {
         if !lights.has_emitters() {
             warnings.push("scene has no lights and a black background: the image will be black".into());
         }
-        let camera = match &scene.camera {
+        let camera = match scene.cameras.first() {
             Some(c) => {
                 let mut c = c.clone();
                 if let Some(m) = &c.motion {
-                    c.position = m.transform_at(f).transform_point3(c.position);
+                    let xf = m.transform_at(f);
+                    c.position = xf.transform_point3(c.position);
+                    c.orientation = glam::Mat3::from(xf.matrix3) * c.orientation;
                 }
                 PinholeCamera::from_scene(&c, settings.width, settings.height)
             }

@@ -5,7 +5,7 @@ use std::f32::consts::PI;
 
 use glam::{Mat3, Vec2, Vec3};
 
-use crate::scene::{Camera, Material, Mesh, OmniLight, Scene, Triangle};
+use crate::scene::{Camera, Light, Material, Mesh, Scene, Triangle};
 
 /// A closed UV sphere of `rings × segments` quads (two triangles each, poles as fans) with
 /// shared vertices, smooth normals and (u, v) = (φ/2π, θ/π) texture coordinates.
@@ -98,14 +98,8 @@ pub fn cornell_like_scene() -> Scene {
             quad(Vec3::new(-3.0, -3.0, 0.0), Vec3::new(6.0, 0.0, 0.0), Vec3::new(0.0, 6.0, 0.0), 0),
             uv_sphere(Vec3::new(0.0, 0.0, 1.0), 1.0, 12, 24, 1),
         ],
-        lights: vec![OmniLight {
-            name: "omni".into(),
-            position: Vec3::new(2.0, -2.0, 4.0),
-            color: Vec3::ONE,
-            intensity: 20.0,
-            motion: None,
-        }],
-        camera: Some(look_at_camera(Vec3::new(0.0, -6.0, 2.5), Vec3::new(0.0, 0.0, 0.8), 0.8)),
+        lights: vec![Light::omni("omni", Vec3::new(2.0, -2.0, 4.0), Vec3::ONE, 20.0)],
+        cameras: vec![look_at_camera(Vec3::new(0.0, -6.0, 2.5), Vec3::new(0.0, 0.0, 0.8), 0.8)],
         ..Scene::default()
     }
 }

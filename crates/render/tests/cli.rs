@@ -73,7 +73,8 @@ fn cli_info_prints_json_with_the_scene_counts() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["triangles"], 2);
-    assert_eq!(v["lights"], 1);
+    assert_eq!(v["lights"].as_array().map(Vec::len), Some(1));
+    assert_eq!(v["lights"][0]["type"], "Omni");
 }
 
 /// `SCENE` with its material turned into a microstructure material of `plate_micro.png`.

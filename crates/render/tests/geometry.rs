@@ -70,7 +70,7 @@ fn dark_centroid(camera: Camera, target: Vec3, size: u32) -> Vec2 {
         background: Vec3::ONE,
         materials: vec![Material { diffuse: Vec3::ZERO, ..Material::default() }],
         meshes: vec![uv_sphere(target, 0.5, 16, 32, 0)],
-        camera: Some(camera),
+        cameras: vec![camera],
         ..Scene::default()
     };
     let s = RenderSettings { width: size, height: size, spp: 4, max_depth: 1, ..Default::default() };
@@ -149,9 +149,9 @@ fn ase_camera_centres_its_axis_and_rolls_as_3ds_max() {
     };
     let centroid = |text: String| {
         let scene = render::ase::parse_str(&text, std::path::Path::new("camera.ase")).expect("test scene parses");
-        let cam = scene.camera.clone().expect("camera");
+        let cam = scene.cameras.first().cloned().expect("camera");
         let s = RenderSettings { width: 33, height: 33, spp: 4, max_depth: 1, ..Default::default() };
-        let (film, _) = render_frame(&Scene { camera: Some(cam), ..scene }, 0, &s);
+        let (film, _) = render_frame(&Scene { cameras: vec![cam], ..scene }, 0, &s);
         let (mut sum, mut n) = (Vec2::ZERO, 0.0);
         for y in 0..33 {
             for x in 0..33 {

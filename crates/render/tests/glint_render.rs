@@ -12,7 +12,7 @@ use render::filter::PixelFilter;
 use render::metrics::{fireflies, luminance};
 use render::microstructure::{CacheOptions, NdfMethod, ShadingNormal};
 use render::pipeline::render_frame;
-use render::scene::{Material, Mesh, OmniLight, Scene, TextureMap, Triangle, UvTransform};
+use render::scene::{Light, Material, Mesh, Scene, TextureMap, Triangle, UvTransform};
 use render::settings::{GlintSettings, RenderSettings};
 use render::testing::{look_at_camera, quad, uv_sphere};
 
@@ -49,8 +49,8 @@ fn plate_scene(map: &Path, tiling: f32, eye: Vec3, target: Vec3, fov: f32, light
             quad(Vec3::new(-2.0, -2.0, 0.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0), 0),
             quad(Vec3::new(-4.0, 3.0, 0.0), Vec3::new(8.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 4.0), 1),
         ],
-        lights: vec![OmniLight { name: "omni".into(), position: light, color: Vec3::ONE, intensity: 20.0, motion: None }],
-        camera: Some(look_at_camera(eye, target, fov)),
+        lights: vec![Light::omni("omni", light, Vec3::ONE, 20.0)],
+        cameras: vec![look_at_camera(eye, target, fov)],
         ..Scene::default()
     }
 }

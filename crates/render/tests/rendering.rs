@@ -7,7 +7,7 @@ use render::film::Film;
 use render::integrator::RenderStats;
 use render::microstructure::CacheOptions;
 use render::pipeline::PreparedScene;
-use render::scene::{Material, OmniLight, Scene};
+use render::scene::{Light, Material, Scene};
 use render::settings::{RenderSettings, Strategy};
 use render::testing::{cornell_like_scene, look_at_camera, quad, uv_sphere};
 
@@ -26,7 +26,7 @@ fn furnace_scene(material: Material) -> Scene {
             uv_sphere(Vec3::new(0.0, 0.0, 1.0), 1.0, 16, 32, 0),
             quad(Vec3::new(-2.0, -2.0, 0.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0), 0),
         ],
-        camera: Some(look_at_camera(Vec3::new(0.0, -5.0, 2.0), Vec3::new(0.0, 0.0, 0.7), 0.9)),
+        cameras: vec![look_at_camera(Vec3::new(0.0, -5.0, 2.0), Vec3::new(0.0, 0.0, 0.7), 0.9)],
         ..Scene::default()
     }
 }
@@ -143,20 +143,14 @@ fn adversarial_scenes_render_only_finite_pixels() {
     scene.meshes.push(degenerate);
     scene.meshes.push(uv_sphere(Vec3::new(1.5, 1.0, 0.5), 0.5, 6, 12, 3));
     scene.meshes.push(uv_sphere(Vec3::new(-1.5, 0.5, 0.5), 0.4, 6, 12, 2));
-    scene.lights.push(OmniLight {
-        name: "inside".into(),
-        position: Vec3::new(0.0, 0.0, 1.0),
-        color: Vec3::ONE,
-        intensity: 5.0,
-        motion: None,
-    });
+    scene.lights.push(Light::omni("inside", Vec3::new(0.0, 0.0, 1.0), Vec3::ONE, 5.0));
     let cameras = [
         look_at_camera(Vec3::new(0.0, -6.0, 0.01), Vec3::new(0.0, 0.0, 0.0), 1.2),
         look_at_camera(Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, 0.0), 1.0),
         look_at_camera(Vec3::new(3.0, -3.0, 3.0), Vec3::new(0.0, 0.0, 0.5), 0.5),
     ];
     for (ci, cam) in cameras.into_iter().enumerate() {
-        scene.camera = Some(cam);
+        scene.cameras = vec![cam];
         for seed in 0..3 {
             let s = RenderSettings { width: 16, height: 12, spp: 4, seed, max_depth: 12, ..Default::default() };
             let (film, stats) = render_frame(&scene, 0, &s);
