@@ -8,7 +8,7 @@ use glam::{Affine3A, Mat3, Quat, Vec3};
 
 use crate::error::{AseError, ErrorKind};
 use crate::normals::{self, NormalSpace};
-use crate::parser::{RawCamera, RawGeom, RawLight, RawMap, RawMaterial, RawNode, RawScene};
+use crate::parser::{NodeTm, RawCamera, RawGeom, RawLight, RawMap, RawMaterial, RawNode, RawScene};
 use crate::paths;
 use crate::scene::{
     Camera, Key, Light, LightKind, Material, Mesh, Motion, NodeMotion, RotationInterpolation, RotationKey, RotationTrack, Scene,
@@ -43,12 +43,21 @@ struct Assembler<'a> {
     ticks_per_frame: f32,
     /// Every named node (meshes, helpers, lights, cameras), first of each name.
     nodes: HashMap<String, HierarchyNode>,
+    /// The file is written with y up (AC3D): positions, normals and transforms are turned to z up.
+    y_up: bool,
+}
+
+/// AC3D's y-up axes to 3ds Max's z-up ones: (x, y, z) → (x, −z, y), a quarter turn about x.
+fn y_up_to_z_up(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, -v.z, v.y)
 }
 
 pub fn assemble(raw: RawScene, file: &Path) -> Result<Scene, AseError> {
     let dir = file.parent().unwrap_or(Path::new(""));
     let ticks_per_frame = raw.frames.ticks_per_frame as f32;
-    let mut a = Assembler { file, dir, warnings: raw.warnings, ticks_per_frame, nodes: HashMap::new() };
+    // AC3D's exporter writes its own y-up coordinates (the Rifle files stand on end otherwise).
+    let y_up = raw.comments.iter().any(|c| c.contains("AC3D"));
+    let mut a = Assembler { file, dir, warnings: raw.warnings, ticks_per_frame, nodes: HashMap::new(), y_up };
     let all_nodes = raw
         .geoms
         .iter()
@@ -165,9 +174,17 @@ impl Assembler<'_> {
 
     fn mesh(&mut self, g: RawGeom, slot: MaterialSlot) -> Result<Option<Mesh>, AseError> {
         let name = g.node.name.clone();
-        let Some(raw) = g.mesh else {
+        let Some(mut raw) = g.mesh else {
             return Ok(None);
         };
+        if self.y_up {
+            for p in &mut raw.positions {
+                *p = y_up_to_z_up(*p);
+            }
+            for n in &mut raw.normals {
+                n.map_vector(y_up_to_z_up);
+            }
+        }
         if raw.faces.is_empty() {
             return Ok(None);
         }
@@ -205,7 +222,7 @@ impl Assembler<'_> {
                 material: if slot.subs == 0 { slot.first } else { slot.first + f.mtlid % slot.subs },
             })
             .collect();
-        let tm = g.node.tm.clone().unwrap_or_default();
+        let tm = self.node_tm(&g.node);
         let rows = [tm.rows[0], tm.rows[1], tm.rows[2]];
         let groups: Vec<u32> = raw.faces.iter().map(|f| f.smoothing).collect();
         let file_normals = normals::file_corner_normals(&raw.normals, &faces, raw.positions.len());
@@ -264,7 +281,7 @@ impl Assembler<'_> {
                 return None;
             }
         };
-        let tm = l.node.tm.clone().unwrap_or_default();
+        let tm = self.node_tm(&l.node);
         let direction = match orthonormal_frame(tm.rows[0], tm.rows[1], tm.rows[2]) {
             Some(m) => -m.z_axis,
             None => {
@@ -297,7 +314,7 @@ impl Assembler<'_> {
     /// back to the remaining axes or to the identity with a warning.
     fn camera(&mut self, c: RawCamera) -> Camera {
         let name = c.node.name.clone();
-        let tm = c.node.tm.clone().unwrap_or_default();
+        let tm = self.node_tm(&c.node);
         let orientation = match orthonormal_frame(tm.rows[0], tm.rows[1], tm.rows[2]) {
             Some(m) => m,
             None => {
@@ -316,7 +333,16 @@ impl Assembler<'_> {
         Camera { name, position: tm.rows[3], orientation, fov_x, motion }
     }
 
-    /// A node's `*NODE_TM` and tracks in frames. A track counts only with more than one key
+    /// A node's `*NODE_TM` in the scene's axes (the identity when it has none).
+    fn node_tm(&self, node: &RawNode) -> NodeTm {
+        let mut tm = node.tm.clone().unwrap_or_default();
+        if self.y_up {
+            tm.rows = tm.rows.map(y_up_to_z_up);
+        }
+        tm
+    }
+
+    /// A node's `*NODE_TM` (in the file's axes) and tracks in frames. A track counts only with more than one key
     /// (3ds Max writes one-key tracks for static nodes). Rotation keys are relative to the
     /// previous key (the first to the identity) and are accumulated into absolute orientations:
     /// q_k = Δq_k · q_(k−1), where 3ds Max's axis-angle (a, θ) is the rotation by −θ about a
@@ -398,7 +424,8 @@ impl Assembler<'_> {
             self.warn(node.line, format_args!("animated node '{}' has a singular *NODE_TM; its animation is ignored", node.name));
             return None;
         }
-        Some(Motion { chain })
+        let file_to_world = self.y_up.then(|| Affine3A::from_mat3(Mat3::from_cols(Vec3::X, Vec3::Z, -Vec3::Y)));
+        Some(Motion { chain, file_to_world })
     }
 }
 

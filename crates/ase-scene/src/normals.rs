@@ -21,6 +21,15 @@ pub enum NormalEntry {
     Vertex { vertex: u32, normal: Vec3 },
 }
 
+impl NormalEntry {
+    /// Applies `f` to the entry's normal.
+    pub fn map_vector(&mut self, f: impl Fn(Vec3) -> Vec3) {
+        match self {
+            NormalEntry::Face { normal, .. } | NormalEntry::Vertex { normal, .. } => *normal = f(*normal),
+        }
+    }
+}
+
 /// Which space the file normals turned out to be in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NormalSpace {

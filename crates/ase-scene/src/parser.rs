@@ -159,6 +159,8 @@ pub struct RawScene {
     pub cameras: Vec<RawCamera>,
     /// `*HELPEROBJECT`s (dummies, bones): only nodes of the hierarchy.
     pub helpers: Vec<RawNode>,
+    /// Top-level `*COMMENT` strings (they name the exporter).
+    pub comments: Vec<String>,
     pub warnings: Vec<String>,
 }
 
@@ -213,6 +215,10 @@ impl<'a> Parser<'a> {
             "CAMERAOBJECT" => {
                 let c = self.cameraobject(t)?;
                 self.raw.cameras.push(c);
+            }
+            "COMMENT" if self.depth == 0 => {
+                let c = self.string("comment")?;
+                self.raw.comments.push(c);
             }
             "HELPEROBJECT" => {
                 let mut node = RawNode { line: t.line, ..RawNode::default() };

@@ -312,6 +312,9 @@ impl NodeMotion {
 pub struct Motion {
     /// The node first, then its parent, up to a root.
     pub chain: Vec<NodeMotion>,
+    /// The file's axes to the scene's: the identity, or for exporters that write y up (AC3D)
+    /// the quarter turn to 3ds Max's z up (`*NODE_TM`s and tracks stay in the file's axes).
+    pub file_to_world: Option<Affine3A>,
 }
 
 impl Motion {
@@ -337,7 +340,10 @@ impl Motion {
             };
             world *= local;
         }
-        let out = invert(node.node_tm).map_or(Affine3A::IDENTITY, |inv| world * inv);
+        let mut out = invert(node.node_tm).map_or(Affine3A::IDENTITY, |inv| world * inv);
+        if let Some(c) = self.file_to_world {
+            out = c * out * c.inverse();
+        }
         if out.is_finite() { out } else { Affine3A::IDENTITY }
     }
 }
@@ -462,7 +468,7 @@ mod tests {
     fn motion_interpolates_position_linearly_and_clamps() {
         let mut n = node(Affine3A::IDENTITY);
         n.position_keys = vec![Key { frame: 0.0, value: Vec3::ZERO }, Key { frame: 10.0, value: Vec3::new(10.0, 0.0, 0.0) }];
-        let m = Motion { chain: vec![n] };
+        let m = Motion { chain: vec![n], file_to_world: None };
         assert!((m.transform_at(5.0).transform_point3(Vec3::ZERO) - Vec3::new(5.0, 0.0, 0.0)).length() < 1e-6);
         assert!((m.transform_at(20.0).transform_point3(Vec3::ZERO) - Vec3::new(10.0, 0.0, 0.0)).length() < 1e-6);
     }
@@ -501,7 +507,7 @@ mod tests {
             interpolation: RotationInterpolation::Linear,
         };
         let child = node(Affine3A::from_translation(Vec3::X));
-        let m = Motion { chain: vec![child, parent] };
+        let m = Motion { chain: vec![child, parent], file_to_world: None };
         let p = m.transform_at(10.0).transform_point3(Vec3::new(2.0, 0.0, 0.0));
         assert!((p - Vec3::new(0.0, 2.0, 0.0)).length() < 1e-5, "{p}");
         assert!((m.transform_at(0.0).transform_point3(Vec3::ONE) - Vec3::ONE).length() < 1e-6);

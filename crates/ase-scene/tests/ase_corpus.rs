@@ -332,3 +332,21 @@ fn relative_windows_texture_path_resolves_in_the_uv_transform_files() {
     assert_eq!((t.uv.tiling.x, t.uv.tiling.y), (2.0, 2.0));
     assert!((t.uv.angle - std::f32::consts::FRAC_PI_4).abs() < 1e-5, "the file writes 0.7854");
 }
+
+/// AC3D's exporter writes its own y-up axes: read as they are, the rifles stand on their butts.
+/// Turned to 3ds Max's z up, their long axis is horizontal and the normals still agree with the
+/// geometry.
+#[test]
+fn ac3d_rifles_written_y_up_are_turned_to_z_up() {
+    for f in ["assimp-nonbsd/Rifle.ase", "assimp-nonbsd/Rifle2.ase"] {
+        let Some(s) = load(f) else { return };
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for p in s.meshes.iter().flat_map(|m| &m.positions) {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let e = hi - lo;
+        assert!(e.z < 0.5 * e.y && e.x < e.z, "{f}: extent {e}");
+        assert!(normal_agreement(&s) > 0.5, "{f}: {}", normal_agreement(&s));
+    }
+}
