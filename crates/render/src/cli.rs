@@ -5,20 +5,27 @@
 //! To add a flag: add a field to [`RenderArgs`] and map it in [`RenderArgs::settings`] (or read
 //! it in [`run_render`]).
 
+use std::collections::HashSet;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use clap::builder::PossibleValue;
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use glam::Vec3;
 use pnd_format::atomic::{TargetError, check_target, same_file};
 
 use crate::film::ImageFile;
 use crate::filter::PixelFilter;
+use crate::light::{EnvMap, EnvMapError, Environment};
 use crate::microstructure::{CacheOptions, MicroError, NdfMethod, ShadingNormal};
 use crate::pipeline::PreparedScene;
 use crate::sampler::PixelPattern;
-use crate::settings::{GlintSettings, RenderSettings, Strategy};
+use crate::scene::Scene;
+use crate::settings::{CameraChoice, GlintSettings, Lighting, RenderSettings, Strategy};
 
 /// `render SCENE.ase -o OUT.png [options]` or `render info SCENE.ase [--json]`.
 #[derive(Parser, Debug)]
@@ -72,6 +79,65 @@ fn positive(text: &str) -> Result<f32, BadValue> {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(BadValue { expected: "a positive number", got: text.to_string() }),
     }
+}
+
+/// A finite number ≥ 0.
+fn non_negative(text: &str) -> Result<f32, BadValue> {
+    match text.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(BadValue { expected: "a number >= 0", got: text.to_string() }),
+    }
+}
+
+/// `R,G,B`: three finite numbers ≥ 0 (linear RGB).
+pub fn parse_rgb(text: &str) -> Result<Vec3, BadValue> {
+    let err = || BadValue { expected: "R,G,B (three numbers >= 0)", got: text.to_string() };
+    let v: Vec<f32> = text.split(',').map(|t| t.trim().parse::<f32>().map_err(|_| err())).collect::<Result<_, _>>()?;
+    match v[..] {
+        [r, g, b] if v.iter().all(|c| c.is_finite() && *c >= 0.0) => Ok(Vec3::new(r, g, b)),
+        _ => Err(err()),
+    }
+}
+
+/// `--env`: a uniform colour or an image file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvArg {
+    Color(Vec3),
+    File(PathBuf),
+}
+
+/// `R,G,B` is a uniform environment; anything else names an equirectangular image (a value
+/// of numbers and commas that is not three numbers ≥ 0 is refused).
+pub fn parse_env(text: &str) -> Result<EnvArg, BadValue> {
+    if text.chars().all(|c| c.is_ascii_digit() || ".,+-eE ".contains(c)) && text.contains(',') {
+        return parse_rgb(text).map(EnvArg::Color);
+    }
+    if text.trim().is_empty() {
+        return Err(BadValue { expected: "R,G,B or an equirectangular image file", got: text.to_string() });
+    }
+    Ok(EnvArg::File(PathBuf::from(text)))
+}
+
+/// `--camera`: a scene camera by index or name, or the automatic view.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CameraArg {
+    Auto,
+    Index(usize),
+    Name(String),
+}
+
+/// `auto`, a number (an index in file order) or a camera name.
+pub fn parse_camera(text: &str) -> Result<CameraArg, BadValue> {
+    if text.is_empty() {
+        return Err(BadValue { expected: "a camera name, an index or auto", got: text.to_string() });
+    }
+    Ok(if text.eq_ignore_ascii_case("auto") {
+        CameraArg::Auto
+    } else if let Ok(i) = text.parse::<usize>() {
+        CameraArg::Index(i)
+    } else {
+        CameraArg::Name(text.to_string())
+    })
 }
 
 /// `A..B` (inclusive, A ≤ B) or `A`.
@@ -130,10 +196,30 @@ pub struct RenderArgs {
     /// Light sampling only (no MIS with BSDF sampling).
     #[arg(long)]
     pub no_mis: bool,
-    /// Radius of the spherical area lights replacing omni lights [default: 1% of the scene's
-    /// bounding-box diagonal].
-    #[arg(long, value_parser = positive)]
+    /// Radius of the spherical area lights replacing omni lights; 0 makes them true point lights
+    /// (found by light sampling only, hard shadows) [default: 1% of the scene's bounding-box
+    /// diagonal].
+    #[arg(long, value_parser = non_negative)]
     pub light_radius: Option<f32>,
+    /// Environment light, replacing the scene's background colour as light from far away:
+    /// `R,G,B` (uniform, linear) or an equirectangular image (EXR as linear radiance; PNG/JPEG
+    /// decoded from sRGB) with +z up, the top row looking up and u = 0 towards +x, importance
+    /// sampled. Given, it also replaces the default light.
+    #[arg(long, value_name = "R,G,B|FILE", value_parser = parse_env)]
+    pub env: Option<EnvArg>,
+    /// What the camera sees where its rays leave the scene (linear `R,G,B`) [default: the
+    /// environment; under the default light, the scene's *SCENE_BACKGROUND_STATIC].
+    #[arg(long, value_name = "R,G,B", value_parser = parse_rgb)]
+    pub background: Option<Vec3>,
+    /// Do not light scenes without lights with the default light (a key light from above and
+    /// behind the camera and a uniform environment of 0.3; docs/rendering.md).
+    #[arg(long)]
+    pub no_default_light: bool,
+    /// The camera: a name or index (0 = the first) among the scene's cameras (`render info`
+    /// lists them), or `auto` for the automatic three-quarter view of the scene's bounds
+    /// [default: the first camera; auto when the scene has none].
+    #[arg(long, value_name = "NAME|INDEX|auto", value_parser = parse_camera)]
+    pub camera: Option<CameraArg>,
     /// Index of refraction of transparent materials (positive).
     #[arg(long, default_value_t = 1.5, value_parser = positive)]
     pub ior: f32,
@@ -207,6 +293,10 @@ pub enum CliError {
     Usage(&'static str),
     #[error(transparent)]
     Micro(#[from] MicroError),
+    #[error(transparent)]
+    EnvMap(#[from] EnvMapError),
+    #[error("--camera {asked}: the scene's cameras are {known}")]
+    NoSuchCamera { asked: String, known: String },
 }
 
 /// `out.png` → `out_0007.png`.
@@ -220,7 +310,36 @@ pub fn numbered(path: &Path, frame: u32) -> PathBuf {
 }
 
 impl RenderArgs {
-    /// The integrator settings these arguments ask for (every value was validated by its parser).
+    /// The settings these arguments ask for `scene`: [`RenderArgs::settings`] with the camera
+    /// name or index looked up among the scene's cameras and an environment map loaded.
+    pub fn resolve(&self, scene: &Scene) -> Result<RenderSettings, CliError> {
+        let mut s = self.settings();
+        let known = || {
+            if scene.cameras.is_empty() {
+                "none (use auto or no --camera)".to_string()
+            } else {
+                scene.cameras.iter().enumerate().map(|(i, c)| format!("{i}: {}", c.name)).collect::<Vec<_>>().join(", ")
+            }
+        };
+        s.camera = match &self.camera {
+            None => CameraChoice::First,
+            Some(CameraArg::Auto) => CameraChoice::Auto,
+            Some(CameraArg::Index(i)) if *i < scene.cameras.len() => CameraChoice::Index(*i),
+            Some(CameraArg::Name(n)) if scene.cameras.iter().any(|c| &c.name == n) => {
+                CameraChoice::Index(scene.cameras.iter().position(|c| &c.name == n).unwrap_or(0))
+            }
+            Some(CameraArg::Index(i)) => return Err(CliError::NoSuchCamera { asked: i.to_string(), known: known() }),
+            Some(CameraArg::Name(n)) => return Err(CliError::NoSuchCamera { asked: format!("'{n}'"), known: known() }),
+        };
+        if let Some(EnvArg::File(path)) = &self.env {
+            s.lighting.environment = Some(Environment::Map(Arc::new(EnvMap::load(path)?)));
+        }
+        Ok(s)
+    }
+
+    /// The integrator settings these arguments ask for (every value was validated by its parser),
+    /// without what needs the scene or a file: the camera is the first, and `--env FILE` is not
+    /// loaded ([`RenderArgs::resolve`] does both).
     pub fn settings(&self) -> RenderSettings {
         RenderSettings {
             width: self.width,
@@ -231,6 +350,18 @@ impl RenderArgs {
             direct_only: self.direct_only,
             strategy: if self.no_mis { Strategy::LightOnly } else { Strategy::Mis },
             light_radius: self.light_radius,
+            lighting: Lighting {
+                environment: match &self.env {
+                    Some(EnvArg::Color(c)) => Some(Environment::Uniform(*c)),
+                    _ => None,
+                },
+                background: self.background,
+                default_light: !self.no_default_light,
+            },
+            camera: match self.camera {
+                Some(CameraArg::Auto) => CameraChoice::Auto,
+                _ => CameraChoice::First,
+            },
             ior: self.ior,
             clamp: self.clamp,
             seed: self.seed,
@@ -250,15 +381,13 @@ impl RenderArgs {
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Some(Command::Info { scene, json }) => {
+            // The summary lists the loader's warnings itself (the JSON in its `warnings` field).
             let s = crate::ase::load(&scene)?;
             let summary = crate::ase::summary(&s);
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!("{summary}");
-            }
-            for w in &s.warnings {
-                eprintln!("warning: {w}");
             }
             Ok(())
         }
@@ -272,9 +401,58 @@ fn outputs(args: &RenderArgs, output: &Path, frame: u32, numbered_out: bool) -> 
     (name(output), args.exr.as_deref().map(name))
 }
 
+/// Messages printed once per run however many frames repeat them.
+#[derive(Default)]
+struct Messages {
+    seen: HashSet<String>,
+}
+
+impl Messages {
+    fn warn(&mut self, w: &str) {
+        if self.seen.insert(format!("w{w}")) {
+            eprintln!("warning: {w}");
+        }
+    }
+
+    fn note(&mut self, n: &str) {
+        if self.seen.insert(format!("n{n}")) {
+            eprintln!("{n}");
+        }
+    }
+}
+
+/// Progress of one frame without a terminal: a line at every 10% of the pixels and at least
+/// every 10 s.
+struct ProgressLines {
+    frame: u32,
+    total: u64,
+    done: AtomicU64,
+    start: Instant,
+    /// The last tenth reported and when a line was last printed.
+    last: Mutex<(u64, Instant)>,
+}
+
+impl ProgressLines {
+    fn new(frame: u32, total: u64) -> Self {
+        let now = Instant::now();
+        ProgressLines { frame, total: total.max(1), done: AtomicU64::new(0), start: now, last: Mutex::new((0, now)) }
+    }
+
+    fn add(&self, pixels: u64) {
+        let done = self.done.fetch_add(pixels, Ordering::Relaxed) + pixels;
+        let tenth = done * 10 / self.total;
+        let Ok(mut last) = self.last.lock() else { return };
+        if done < self.total && (tenth > last.0 || last.1.elapsed().as_secs_f64() >= 10.0) {
+            *last = (tenth.max(last.0), Instant::now());
+            let secs = self.start.elapsed().as_secs_f64();
+            let eta = secs * (self.total - done) as f64 / done.max(1) as f64;
+            eprintln!("frame {}: {}% of the pixels in {secs:.1} s (about {eta:.0} s left)", self.frame, done * 100 / self.total);
+        }
+    }
+}
+
 /// Loads the scene and renders the requested frames.
 pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
-    let settings = args.settings();
     let Some(scene_path) = &args.scene else {
         return Err(CliError::Usage("a scene is required"));
     };
@@ -284,9 +462,11 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         None => return Err(CliError::Usage("-o OUT.png is required")),
     };
     let scene = crate::ase::load(scene_path)?;
+    let mut messages = Messages::default();
     for w in &scene.warnings {
-        eprintln!("warning: {w}");
+        messages.warn(w);
     }
+    let settings = args.resolve(&scene)?;
     let ((first, last), numbered_out) = match args.frames {
         Some(range) => (range, true),
         None => ((scene.frames.first, scene.frames.first), false),
@@ -298,6 +478,9 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         .flat_map(|m| [&m.diffuse_map, &m.specular_map, &m.shine_map, &m.opacity_map, &m.bump_map].into_iter().flatten());
     let mut inputs: Vec<&Path> = vec![scene_path.as_path()];
     inputs.extend(maps.filter_map(|t| t.path.as_deref()));
+    if let Some(EnvArg::File(env)) = &args.env {
+        inputs.push(env.as_path());
+    }
     if !args.bake_only {
         // Refused before any work: an output that is an input, or -o and --exr the same file.
         for frame in first..=last {
@@ -326,7 +509,7 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
     let start = Instant::now();
     let prepared = pool.install(|| PreparedScene::new(&scene, first, &settings, &cache))?;
     for w in &prepared.texture_warnings {
-        eprintln!("warning: {w}");
+        messages.warn(w);
     }
     for n in &prepared.notes {
         eprintln!("{n}");
@@ -337,14 +520,19 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
     if args.bake_only {
         return Ok(());
     }
+    let terminal = std::io::stderr().is_terminal();
     for frame in first..=last {
         let start = Instant::now();
         let fs = prepared.pose(frame, &settings);
-        for w in &fs.warnings {
-            eprintln!("warning: {w}");
+        for n in &fs.notes {
+            messages.note(n);
         }
-        let bar = if std::io::stderr().is_terminal() {
-            let b = indicatif::ProgressBar::new(settings.width as u64 * settings.height as u64);
+        for w in &fs.warnings {
+            messages.warn(w);
+        }
+        let pixels = settings.width as u64 * settings.height as u64;
+        let bar = if terminal {
+            let b = indicatif::ProgressBar::new(pixels);
             if let Ok(style) =
                 indicatif::ProgressStyle::with_template("{msg} [{elapsed_precise}] {wide_bar} {percent}% (ETA {eta})")
             {
@@ -355,11 +543,11 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         } else {
             None
         };
+        let lines = ProgressLines::new(frame, pixels);
         let (film, stats) = pool.install(|| {
-            prepared.render(&fs, &settings, &|n| {
-                if let Some(b) = &bar {
-                    b.inc(n);
-                }
+            prepared.render(&fs, &settings, &|n| match &bar {
+                Some(b) => b.inc(n),
+                None => lines.add(n),
             })
         });
         if let Some(b) = &bar {
@@ -367,16 +555,19 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         }
         let (png, exr) = outputs(args, &output, frame, numbered_out);
         film.write(&png, ImageFile::Png { exposure: args.exposure }, &inputs)?;
+        let mut written = png.display().to_string();
         if let Some(exr) = &exr {
             film.write(exr, ImageFile::Exr, &inputs)?;
+            written = format!("{written} and {}", exr.display());
         }
         let secs = start.elapsed().as_secs_f64();
         if stats.nonfinite_samples > 0 {
             eprintln!("warning: {} samples had non-finite radiance and were dropped", stats.nonfinite_samples);
         }
         eprintln!(
-            "frame {frame}: {} in {secs:.2} s, {} samples, {} rays, {:.2} Mrays/s",
-            png.display(),
+            "frame {frame}: wrote {written} in {secs:.2} s ({}×{} pixels, {} samples, {} rays, {:.2} million rays/s)",
+            settings.width,
+            settings.height,
             stats.samples,
             stats.rays,
             stats.rays as f64 / secs.max(1e-9) / 1e6
@@ -385,7 +576,8 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         let lookups = m.pndf_camera_gathers + m.pndf_camera_reuses;
         if lookups > 0 {
             eprintln!(
-                "frame {frame}: camera-vertex P-NDF candidate lists: {} gathered, {} reused from the pixel's first sample ({:.1}%)",
+                "frame {frame}: glints: camera samples that hit a microstructure material looked up the facets their pixel \
+                 can reflect (the P-NDF candidate list) {} times and reused the pixel's first list {} times ({:.1}%)",
                 m.pndf_camera_gathers,
                 m.pndf_camera_reuses,
                 100.0 * m.pndf_camera_reuses as f64 / lookups as f64

@@ -74,15 +74,10 @@ impl<'a> Integrator<'a> {
 
     /// Whether the segment from `o` along `w` of length `dist` is blocked by geometry or by a
     /// light sphere other than `target`.
-    fn occluded(&self, o: Vec3, w: Vec3, dist: f32, target: Option<usize>, c: &mut Counters) -> bool {
+    fn occluded(&self, o: Vec3, w: Vec3, dist: f32, target: usize, c: &mut Counters) -> bool {
         c.rays += 1;
         let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
-        if let Some((j, _)) = self.scene.lights.intersect(o, w, tmax)
-            && Some(j) != target
-        {
-            return true;
-        }
-        self.scene.accel.occluded(&Ray::new(o, w), tmax)
+        self.scene.lights.blocks(o, w, tmax, Some(target)) || self.scene.accel.occluded(&Ray::new(o, w), tmax)
     }
 
     /// Radiance arriving along the camera ray `ray` (one path sample), whose film position is
@@ -90,41 +85,29 @@ impl<'a> Integrator<'a> {
     fn li(&self, mut ray: Ray, film_offset: Vec2, stream: &mut SampleStream, c: &mut Counters) -> Vec3 {
         let strategy = self.settings.strategy;
         let lights = &self.scene.lights;
-        let env_index = lights.spheres.len();
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
         let mut depth = 0u32;
         let mut prev_pdf = 0.0f32;
-        let mut prev_p = ray.origin;
         loop {
             c.rays += 1;
             let hit = self.scene.accel.intersect(&ray, f32::INFINITY);
             let t_geo = hit.map_or(f32::INFINITY, |h| h.t);
-            // Emission found by the camera ray or a BSDF-sampled ray.
-            let emitted = match lights.intersect(ray.origin, ray.direction, t_geo) {
-                Some((i, _)) => Some((i, lights.spheres[i].radiance)),
-                None if hit.is_none() => Some((env_index, lights.background)),
-                None => None,
-            };
-            if let Some((i, le)) = emitted {
-                if le != Vec3::ZERO {
+            // Emission found by the camera ray or a BSDF-sampled ray. Its light-sampling density
+            // is taken from the ray's own origin (the offset point it was traced from), the point
+            // the emitter was intersected from, so a ray that hits a light never gets density 0.
+            if let Some(e) = lights.emission(ray.origin, ray.direction, t_geo, depth == 0) {
+                if e.radiance != Vec3::ZERO {
                     let weight = if depth == 0 {
                         1.0
                     } else {
                         match strategy {
                             Strategy::BsdfOnly => 1.0,
                             Strategy::LightOnly => 0.0,
-                            Strategy::Mis => {
-                                let pl = if i == env_index {
-                                    1.0 / (4.0 * std::f32::consts::PI)
-                                } else {
-                                    lights.spheres[i].pdf(prev_p, ray.direction)
-                                };
-                                power_heuristic(prev_pdf, lights.selection_pdf(i) * pl)
-                            }
+                            Strategy::Mis => power_heuristic(prev_pdf, e.pdf),
                         }
                     };
-                    l += beta * le * weight;
+                    l += beta * e.radiance * weight;
                 }
                 break;
             }
@@ -144,23 +127,25 @@ impl<'a> Integrator<'a> {
             depth += 1;
             let wo = si.wo;
 
-            // Next-event estimation: one emitter chosen by power, its visible cap sampled.
+            // Next-event estimation: every delta light (point, spot, directional: BSDF sampling
+            // cannot find them, so no MIS), and one other emitter chosen by power, each sampled
+            // as seen from the hit.
             let u_light = stream.next_1d();
             let u_ls = stream.next_2d();
-            if strategy != Strategy::BsdfOnly
-                && let Some(i) = lights.choose(u_light)
-            {
-                let sel = lights.selection_pdf(i);
-                let ls =
-                    if i == env_index { Some(lights.sample_environment(u_ls)) } else { lights.spheres[i].sample(si.p, u_ls) };
-                if let Some(ls) = ls {
+            if strategy != Strategy::BsdfOnly {
+                let chosen = lights.choose(u_light);
+                for &i in lights.delta_lights().iter().chain(chosen.as_ref()) {
+                    let Some(ls) = lights.lights[i].sample(si.p, u_ls) else { continue };
                     let f = bsdf.f(wo, ls.wi) * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
                     if f != Vec3::ZERO && ls.pdf > 0.0 {
                         let o = offset_origin(si.p, si.n_geometric, ls.wi);
-                        let target = (i != env_index).then_some(i);
-                        if !self.occluded(o, ls.wi, ls.dist, target, c) {
-                            let pl = sel * ls.pdf;
-                            let w = if strategy == Strategy::Mis { power_heuristic(pl, bsdf.pdf(wo, ls.wi)) } else { 1.0 };
+                        if !self.occluded(o, ls.wi, ls.dist, i, c) {
+                            let pl = lights.selection_pdf(i) * ls.pdf;
+                            let w = if strategy == Strategy::Mis && !ls.delta {
+                                power_heuristic(pl, bsdf.pdf(wo, ls.wi))
+                            } else {
+                                1.0
+                            };
                             l += beta * f * ls.radiance * (w / pl);
                         }
                     }
@@ -173,7 +158,6 @@ impl<'a> Integrator<'a> {
             let Some(bs) = bsdf.sample_f(wo, uc, u) else { break };
             beta *= bs.f * (cosine_weight(bsdf.frame.n, cos_normal, wo, bs.wi) / bs.pdf);
             prev_pdf = bs.pdf;
-            prev_p = si.p;
             let spread = match bs.lobe {
                 LobeKind::Diffuse => 1.0,
                 LobeKind::Glossy | LobeKind::Transmission => (2.0 * bs.roughness).min(1.0),

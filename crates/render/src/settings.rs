@@ -2,7 +2,10 @@
 //! transport strategy, and the settings of microstructure materials grouped apart
 //! ([`GlintSettings`]). The command line resolves its flags into these.
 
+use glam::Vec3;
+
 use crate::filter::PixelFilter;
+use crate::light::Environment;
 use crate::sampler::PixelPattern;
 
 /// How direct light is estimated.
@@ -31,8 +34,12 @@ pub struct RenderSettings {
     pub direct_only: bool,
     pub strategy: Strategy,
     /// Radius of the spherical lights replacing omni lights; `None` = 1% of the diagonal of the
-    /// scene's bounding box.
+    /// scene's bounding box; `Some(0)` = true point lights (delta lights).
     pub light_radius: Option<f32>,
+    /// Environment, background and default light.
+    pub lighting: Lighting,
+    /// Which camera renders (`--camera`).
+    pub camera: CameraChoice,
     pub ior: f32,
     /// Clamp each sample's radiance to this maximum channel value (biased; off by default).
     pub clamp: Option<f32>,
@@ -44,6 +51,40 @@ pub struct RenderSettings {
     pub filter: PixelFilter,
     /// How microstructure materials are shaded.
     pub glints: GlintSettings,
+}
+
+/// The light a frame gets besides its scene's lights (docs/rendering.md, "Lights").
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lighting {
+    /// The environment (`--env`), replacing the scene's background colour as light from
+    /// infinitely far away; `None` = a uniform environment of `*SCENE_BACKGROUND_STATIC`.
+    pub environment: Option<Environment>,
+    /// What camera rays that escape see (`--background`); `None` = the environment (under the
+    /// default light, the scene's background colour).
+    pub background: Option<Vec3>,
+    /// A scene without lights (none of a known type, switched on or off) gets the default light ([`crate::frame::DEFAULT_KEY`]
+    /// and [`crate::frame::DEFAULT_FILL`]) unless an environment is given
+    /// (`--no-default-light` turns it off).
+    pub default_light: bool,
+}
+
+impl Default for Lighting {
+    fn default() -> Self {
+        Lighting { environment: None, background: None, default_light: true }
+    }
+}
+
+/// Which camera a frame is seen from (`--camera NAME|INDEX|auto`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CameraChoice {
+    /// The scene's first camera, or the automatic framing when it has none.
+    #[default]
+    First,
+    /// The scene camera with this index (in file order).
+    Index(usize),
+    /// The automatic three-quarter framing of the scene's bounds
+    /// ([`crate::camera::PinholeCamera::three_quarter_view`]).
+    Auto,
 }
 
 /// The settings of microstructure materials (glints); other materials ignore them.
@@ -78,6 +119,8 @@ impl Default for RenderSettings {
             direct_only: false,
             strategy: Strategy::Mis,
             light_radius: None,
+            lighting: Lighting::default(),
+            camera: CameraChoice::First,
             ior: 1.5,
             clamp: None,
             seed: 0,

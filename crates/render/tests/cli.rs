@@ -46,7 +46,10 @@ fn cli_renders_numbered_frames_with_exr_and_reports_rays() {
     ]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
-    assert!(stderr.contains("Mrays/s"), "{stderr}");
+    assert!(stderr.contains("million rays/s"), "{stderr}");
+    let o1 = dir.path().join("o_0001.png");
+    let e1 = dir.path().join("o_0001.exr");
+    assert!(stderr.contains(&format!("wrote {} and {}", o1.display(), e1.display())), "the log names both files: {stderr}");
     for f in ["o_0001.png", "o_0002.png", "o_0001.exr", "o_0002.exr"] {
         assert!(dir.path().join(f).exists(), "{f} missing: {stderr}");
     }
@@ -75,6 +78,117 @@ fn cli_info_prints_json_with_the_scene_counts() {
     assert_eq!(v["triangles"], 2);
     assert_eq!(v["lights"].as_array().map(Vec::len), Some(1));
     assert_eq!(v["lights"][0]["type"], "Omni");
+    assert_eq!(v["cameras"][0]["name"], "cam");
+}
+
+/// `SCENE` without its light and camera: what most real exports are.
+fn bare_scene() -> String {
+    let light = SCENE.find("*LIGHTOBJECT").unwrap();
+    SCENE[..light].to_string()
+}
+
+#[test]
+fn every_render_flag_has_help() {
+    let o = run(&["--help"]);
+    let help = String::from_utf8_lossy(&o.stdout);
+    for flag in
+        ["--env", "--background", "--no-default-light", "--camera", "--light-radius", "--exr", "--spp", "--frames", "--exposure"]
+    {
+        let line = help.lines().find(|l| l.trim_start().starts_with(flag) || l.contains(&format!(" {flag}"))).unwrap_or("");
+        assert!(!line.is_empty(), "{flag} missing from --help:\n{help}");
+    }
+    assert!(help.contains("point lights") && help.contains("equirectangular") && help.contains("three-quarter"), "{help}");
+}
+
+#[test]
+fn a_scene_without_lights_or_camera_is_lit_and_framed_by_default_and_says_so_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("bare.ase");
+    std::fs::write(&scene, bare_scene()).unwrap();
+    let out = dir.path().join("o.png");
+    let o = run(&[
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--spp",
+        "2",
+        "--frames",
+        "0..2",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert_eq!(stderr.matches("default light").count(), 1, "announced once for three frames: {stderr}");
+    assert_eq!(stderr.matches("three-quarter view").count(), 1, "{stderr}");
+    let img = image::open(dir.path().join("o_0001.png")).unwrap().to_rgb8();
+    assert!(img.pixels().any(|p| p.0[0] > 40), "the floor is lit");
+    // --no-default-light: the background (0.2) alone.
+    let o = run(&[
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--spp",
+        "2",
+        "--no-default-light",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && !stderr.contains("default light"), "{stderr}");
+}
+
+#[test]
+fn environment_background_and_camera_flags() {
+    let (dir, scene) = scene_dir();
+    let s = scene.to_str().unwrap();
+    let out = dir.path().join("o.png");
+    let o = out.to_str().unwrap();
+    // An equirectangular EXR: uniform 2 over the upper half, 0 below.
+    let exr = dir.path().join("sky.exr");
+    let sky = image::Rgb32FImage::from_fn(8, 4, |_, y| image::Rgb(if y < 2 { [2.0, 2.0, 2.0] } else { [0.0; 3] }));
+    image::DynamicImage::ImageRgb32F(sky).save(&exr).unwrap();
+    for args in [
+        &["--env", "1,1,1", "--background", "0,0,1"][..],
+        &["--env", exr.to_str().unwrap()],
+        &["--camera", "cam"],
+        &["--camera", "0"],
+        &["--camera", "auto"],
+        &["--light-radius", "0"],
+    ] {
+        let r = run(&[&[s, "-o", o][..], &SMALL, args].concat());
+        assert!(r.status.success(), "{args:?}: {}", String::from_utf8_lossy(&r.stderr));
+    }
+    refused(&run(&[&[s, "-o", o][..], &SMALL, &["--camera", "nosuch"]].concat()), "'nosuch'", "0: cam");
+    refused(&run(&[&[s, "-o", o][..], &SMALL, &["--camera", "3"]].concat()), "--camera 3", "0: cam");
+    let missing = dir.path().join("missing.exr");
+    refused(&run(&[&[s, "-o", o][..], &SMALL, &["--env", missing.to_str().unwrap()]].concat()), "missing.exr", "environment map");
+    // The background colour is what escaping camera rays see.
+    let r = run(&[s, "-o", o, "--width", "8", "--height", "8", "--spp", "1", "--background", "0,0,1", "--camera", "auto"]);
+    assert!(r.status.success());
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert_eq!(img.get_pixel(0, 0).0, [0, 0, 255], "corner: the background");
+}
+
+#[test]
+fn without_a_terminal_progress_is_printed_every_tenth_and_warnings_once() {
+    let (dir, scene) = scene_dir();
+    let out = dir.path().join("o.png");
+    let o = run(&[scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--width", "96", "--height", "64", "--spp", "1"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let lines = stderr.lines().filter(|l| l.contains("% of the pixels")).count();
+    assert!((5..=10).contains(&lines), "{lines} progress lines: {stderr}");
+    // render info lists a warning once (in the summary), not also on stderr.
+    let warned = SCENE.replace("*MATERIAL_REF 0", "*MATERIAL_REF 7");
+    std::fs::write(&scene, warned).unwrap();
+    let o = run(&["info", scene.to_str().unwrap()]);
+    let all = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(all.matches("names no material").count(), 1, "{all}");
 }
 
 /// `SCENE` with its material turned into a microstructure material of `plate_micro.png`.
@@ -217,6 +331,12 @@ fn bad_flag_values_exit_with_status_2_before_reading_the_scene() {
         &["--ndf", "glossy"],
         &["--filter", "mitchell"],
         &["--pnd-step", "0.01"],
+        &["--light-radius", "-1"],
+        &["--env", "1,1"],
+        &["--env", "1,-1,1"],
+        &["--background", "red"],
+        &["--background", "1,1,1,1"],
+        &["--camera", ""],
     ] {
         let o = run(&[&["/nonexistent/x.ase", "-o", "/tmp/never.png"][..], bad].concat());
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", String::from_utf8_lossy(&o.stderr));

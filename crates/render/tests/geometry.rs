@@ -172,3 +172,51 @@ fn ase_camera_centres_its_axis_and_rolls_as_3ds_max() {
     let rolled = centroid(scene_text(["0 0 1", "-1 0 0", "0 -1 0"], 2.0));
     assert!(rolled.y > 22.0 && (rolled.x - 16.5).abs() < 0.5, "after the roll the quad is at {rolled}");
 }
+
+/// A scene without a camera (and `--camera auto`) is framed from the three-quarter view, z up:
+/// its bounding box fills the image without leaving it, and a flat model (a quad in each of the
+/// three axis planes, and one tilted to contain the default view direction) covers a good part
+/// of the image, never seen edge-on.
+#[test]
+fn scenes_without_a_camera_are_framed_from_three_quarters_and_flat_models_are_never_edge_on() {
+    use render::settings::CameraChoice;
+    use render::testing::quad;
+    let default_back = PinholeCamera::three_quarter_view(Vec3::ZERO, Vec3::ONE, None, 8, 8).orientation.z_axis;
+    let tilted_e2 = default_back.cross(Vec3::X).normalize();
+    let flats = [
+        ("ground", Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0)),
+        ("front", Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 4.0)),
+        ("side", Vec3::new(0.0, 4.0, 0.0), Vec3::new(0.0, 0.0, 4.0)),
+        ("along the default view", Vec3::new(4.0, 0.0, 0.0), 4.0 * tilted_e2),
+    ];
+    for (name, e1, e2) in flats {
+        let scene = Scene {
+            materials: vec![Material { diffuse: Vec3::ONE, ..Material::default() }],
+            meshes: vec![quad(Vec3::new(10.0, 20.0, 30.0) - 0.5 * (e1 + e2), e1, e2, 0)],
+            ..Scene::default()
+        };
+        for camera in [CameraChoice::First, CameraChoice::Auto] {
+            let s = RenderSettings { width: 40, height: 30, spp: 1, max_depth: 1, camera, ..Default::default() };
+            let fs = render::frame::FrameScene::new(&scene, 0, &s);
+            assert!(fs.notes.iter().any(|n| n.contains("three-quarter view")), "{name}: {:?}", fs.notes);
+            assert!(fs.camera.orientation.y_axis.z > 0.4, "{name}: upright: {}", fs.camera.orientation.y_axis);
+            let (film, _) = render_frame(&scene, 0, &s);
+            let covered = film.pixels.iter().filter(|p| p.x > 0.01).count() as f32 / film.pixels.len() as f32;
+            assert!(covered > 0.2, "{name}: the quad covers only {:.0}% of the image", 100.0 * covered);
+            let border = (0..40).flat_map(|x| [(x, 0), (x, 29)]).chain((0..30).flat_map(|y| [(0, y), (39, y)]));
+            assert!(border.into_iter().all(|(x, y)| film.get(x, y).x == 0.0), "{name}: the quad stays inside the frame");
+        }
+    }
+    // With a scene camera, --camera auto still frames the bounds.
+    let scene = Scene {
+        materials: vec![Material::default()],
+        meshes: vec![quad(Vec3::ZERO, Vec3::X, Vec3::Y, 0)],
+        cameras: vec![max_camera(Mat3::IDENTITY)],
+        ..Scene::default()
+    };
+    let auto = RenderSettings { width: 8, height: 8, camera: CameraChoice::Auto, ..Default::default() };
+    let fs = render::frame::FrameScene::new(&scene, 0, &auto);
+    assert_ne!(fs.camera.position, Vec3::new(1.0, 2.0, 3.0));
+    let fs = render::frame::FrameScene::new(&scene, 0, &RenderSettings { width: 8, height: 8, ..Default::default() });
+    assert_eq!(fs.camera.position, Vec3::new(1.0, 2.0, 3.0), "the first scene camera by default");
+}

@@ -8,7 +8,7 @@ use render::integrator::RenderStats;
 use render::microstructure::CacheOptions;
 use render::pipeline::PreparedScene;
 use render::scene::{Light, Material, Scene};
-use render::settings::{RenderSettings, Strategy};
+use render::settings::{Lighting, RenderSettings, Strategy};
 use render::testing::{cornell_like_scene, look_at_camera, quad, uv_sphere};
 
 /// Renders frame `frame` (these scenes have no microstructure material, so no file is written).
@@ -31,6 +31,11 @@ fn furnace_scene(material: Material) -> Scene {
     }
 }
 
+/// No default light: these scenes are lit by their background (a uniform environment) alone.
+fn environment_only() -> Lighting {
+    Lighting { default_light: false, ..Lighting::default() }
+}
+
 /// A white Lambertian object (sphere resting on a quad, so light interreflects) inside a
 /// uniform white environment has radiance exactly 1 everywhere. The mean over pixels must be 1
 /// within 4 standard errors (pixels are independent estimates) for each strategy.
@@ -38,7 +43,15 @@ fn furnace_scene(material: Material) -> Scene {
 fn white_furnace_returns_one_within_noise() {
     let white = Material { diffuse: Vec3::ONE, ..Material::default() };
     for strategy in [Strategy::Mis, Strategy::LightOnly, Strategy::BsdfOnly] {
-        let settings = RenderSettings { width: 24, height: 18, spp: 8, max_depth: 64, strategy, ..Default::default() };
+        let settings = RenderSettings {
+            width: 24,
+            height: 18,
+            spp: 8,
+            max_depth: 64,
+            strategy,
+            lighting: environment_only(),
+            ..Default::default()
+        };
         let (film, stats) = render_frame(&furnace_scene(white.clone()), 0, &settings);
         assert_eq!(stats.nonfinite_samples, 0);
         let values: Vec<f64> = film.pixels.iter().map(|p| p.x as f64).collect();
@@ -54,7 +67,8 @@ fn white_furnace_with_glass_returns_one_within_noise() {
     // Nearly smooth (α ≈ 0.044): single-scattering microfacet models lose energy to masking at
     // higher roughness (a few percent at α ≈ 0.45), which this test must not mistake for a bug.
     let glass = Material { diffuse: Vec3::ZERO, transparency: 1.0, shine: 1.0, ..Material::default() };
-    let settings = RenderSettings { width: 24, height: 18, spp: 8, max_depth: 128, ..Default::default() };
+    let settings =
+        RenderSettings { width: 24, height: 18, spp: 8, max_depth: 128, lighting: environment_only(), ..Default::default() };
     let mut scene = furnace_scene(glass);
     scene.meshes.truncate(1);
     let (film, _) = render_frame(&scene, 0, &settings);
