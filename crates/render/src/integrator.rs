@@ -17,9 +17,12 @@ use rayon::prelude::*;
 use crate::bsdf::{LobeKind, ShadingContext};
 use crate::film::Film;
 use crate::frame::FrameScene;
-use crate::geometry::{Ray, offset_origin, power_heuristic};
+use crate::geometry::{Ray, SurfaceInteraction, offset_origin, power_heuristic};
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
-use crate::sampler::{SampleStream, pixel_offset};
+use crate::sampler::{SampleStream, pixel_offset, ray_hash_uniform};
+
+/// Most cut-out surfaces a ray passes before it is taken as blocked.
+const MAX_CUTOUT_PASSES: u32 = 64;
 use crate::settings::{RenderSettings, Strategy};
 
 /// Counters of a finished render.
@@ -61,23 +64,71 @@ pub struct Integrator<'a> {
     pub materials: &'a MaterialTable,
     pub settings: &'a RenderSettings,
     ctx: ShadingContext,
+    /// Some material has an opacity map: rays and shadow rays pass its cut-outs.
+    cutouts: bool,
 }
 
 impl<'a> Integrator<'a> {
     pub fn new(scene: &'a FrameScene, materials: &'a MaterialTable, settings: &'a RenderSettings) -> Self {
-        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior } }
+        let cutouts = materials.has_cutouts();
+        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior }, cutouts }
+    }
+
+    /// The first surface along `ray` that is not cut out, its distance from `ray.origin`, and
+    /// the interaction there. A surface of opacity o stops the ray when a uniform hashed from
+    /// the ray (`ray_hash_uniform`) is below o (pbrt-v4's stochastic alpha test), else the ray
+    /// goes on from it unchanged (same direction and differentials).
+    fn closest_hit(&self, ray: &Ray, c: &mut Counters) -> Option<(f32, SurfaceInteraction)> {
+        let accel = &self.scene.accel;
+        let mut r = *ray;
+        let mut travelled = 0.0;
+        for _ in 0..MAX_CUTOUT_PASSES {
+            c.rays += 1;
+            let hit = accel.intersect(&r, f32::INFINITY)?;
+            let si = accel.interaction(&self.scene.meshes, &r, &hit);
+            if !self.cutouts {
+                return Some((hit.t, si));
+            }
+            let opacity = self.materials.get(si.material).opacity(si.uv);
+            if opacity >= 1.0 || ray_hash_uniform(r.origin, r.direction) < opacity {
+                return Some((travelled + hit.t, si));
+            }
+            travelled += (si.p - r.origin).length();
+            r.origin = offset_origin(si.p, si.n_geometric, r.direction);
+        }
+        None
     }
 
     fn max_depth(&self) -> u32 {
         if self.settings.direct_only { 1 } else { self.settings.max_depth }
     }
 
-    /// Whether the segment from `o` along `w` of length `dist` is blocked by geometry or by a
-    /// light sphere other than `target`.
-    fn occluded(&self, o: Vec3, w: Vec3, dist: f32, target: usize, c: &mut Counters) -> bool {
+    /// The fraction of light that passes the segment from `o` along `w` of length `dist`: 0 if
+    /// geometry or a light sphere other than `target` blocks it, else the product of (1 − opacity)
+    /// over the cut-out surfaces it crosses (1 without any).
+    fn visibility(&self, o: Vec3, w: Vec3, dist: f32, target: usize, c: &mut Counters) -> f32 {
         c.rays += 1;
         let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
-        self.scene.lights.blocks(o, w, tmax, Some(target)) || self.scene.accel.occluded(&Ray::new(o, w), tmax)
+        if self.scene.lights.blocks(o, w, tmax, Some(target)) {
+            return 0.0;
+        }
+        let accel = &self.scene.accel;
+        if !self.cutouts {
+            return if accel.occluded(&Ray::new(o, w), tmax) { 0.0 } else { 1.0 };
+        }
+        let (mut r, mut left, mut pass) = (Ray::new(o, w), tmax, 1.0f32);
+        for _ in 0..MAX_CUTOUT_PASSES {
+            let Some(hit) = accel.intersect(&r, left) else { return pass };
+            let si = accel.interaction(&self.scene.meshes, &r, &hit);
+            pass *= 1.0 - self.materials.get(si.material).opacity(si.uv);
+            if pass <= 0.0 {
+                return 0.0;
+            }
+            left -= (si.p - r.origin).length();
+            r.origin = offset_origin(si.p, si.n_geometric, w);
+            c.rays += 1;
+        }
+        0.0
     }
 
     /// Radiance arriving along the camera ray `ray` (one path sample), whose film position is
@@ -90,9 +141,8 @@ impl<'a> Integrator<'a> {
         let mut depth = 0u32;
         let mut prev_pdf = 0.0f32;
         loop {
-            c.rays += 1;
-            let hit = self.scene.accel.intersect(&ray, f32::INFINITY);
-            let t_geo = hit.map_or(f32::INFINITY, |h| h.t);
+            let hit = self.closest_hit(&ray, c);
+            let t_geo = hit.as_ref().map_or(f32::INFINITY, |h| h.0);
             // Emission found by the camera ray or a BSDF-sampled ray. Its light-sampling density
             // is taken from the ray's own origin (the offset point it was traced from), the point
             // the emitter was intersected from, so a ray that hits a light never gets density 0.
@@ -111,8 +161,7 @@ impl<'a> Integrator<'a> {
                 }
                 break;
             }
-            let Some(hit) = hit else { break };
-            let si = self.scene.accel.interaction(&self.scene.meshes, &ray, &hit);
+            let Some((_, si)) = hit else { break };
             if depth == self.max_depth() {
                 break;
             }
@@ -139,14 +188,15 @@ impl<'a> Integrator<'a> {
                     let f = bsdf.f(wo, ls.wi) * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
                     if f != Vec3::ZERO && ls.pdf > 0.0 {
                         let o = offset_origin(si.p, si.n_geometric, ls.wi);
-                        if !self.occluded(o, ls.wi, ls.dist, i, c) {
+                        let vis = self.visibility(o, ls.wi, ls.dist, i, c);
+                        if vis > 0.0 {
                             let pl = lights.selection_pdf(i) * ls.pdf;
                             let w = if strategy == Strategy::Mis && !ls.delta {
                                 power_heuristic(pl, bsdf.pdf(wo, ls.wi))
                             } else {
                                 1.0
                             };
-                            l += beta * f * ls.radiance * (w / pl);
+                            l += beta * f * ls.radiance * (w * vis / pl);
                         }
                     }
                 }

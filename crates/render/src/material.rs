@@ -85,6 +85,20 @@ impl SurfaceMaterial {
     }
 }
 
+impl SurfaceMaterial {
+    /// The Standard material under it (a microstructure material's base).
+    pub fn standard(&self) -> &SceneMaterial {
+        match self {
+            SurfaceMaterial::Standard(m) | SurfaceMaterial::Microstructure { base: m, .. } => m,
+        }
+    }
+
+    /// Cut-out opacity at `uv` ([`SceneMaterial::opacity_at`]).
+    pub fn opacity(&self, uv: Vec2) -> f32 {
+        self.standard().opacity_at(uv)
+    }
+}
+
 /// The scene's materials by index, with a default for triangles whose index is out of range.
 #[derive(Clone, Debug)]
 pub struct MaterialTable {
@@ -124,6 +138,11 @@ impl MaterialTable {
     #[inline]
     pub fn get(&self, index: u32) -> &SurfaceMaterial {
         self.materials.get(index as usize).unwrap_or(&self.default)
+    }
+
+    /// Whether any material has cut-outs (an opacity map).
+    pub fn has_cutouts(&self) -> bool {
+        self.materials.iter().any(|m| m.standard().has_cutout())
     }
 
     /// The microstructure materials, in index order.

@@ -62,6 +62,14 @@ impl SampleStream {
     }
 }
 
+/// A uniform number in [0, 1) hashed from a ray (pbrt-v4's `HashFloat(ray.o, ray.d)` for alpha
+/// tests): deterministic, and drawing no dimension of any sample's stream.
+pub fn ray_hash_uniform(origin: glam::Vec3, direction: glam::Vec3) -> f32 {
+    let b = |v: glam::Vec3| (u64::from(v.x.to_bits()) << 32) | u64::from(v.y.to_bits());
+    let h = hash_key(&[b(origin), u64::from(origin.z.to_bits()), b(direction), u64::from(direction.z.to_bits())]);
+    to_unit((h >> 32) as u32)
+}
+
 /// The sub-pixel offset in [0, 1)² of sample `sample` of `count` at `pixel` (uses its own
 /// hash, independent of the sample's stream).
 pub fn pixel_offset(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u32), sample: u32, count: u32) -> Vec2 {

@@ -35,6 +35,11 @@ impl BoundTexture {
         let c = self.rgb(uv);
         (c.x + c.y + c.z) / 3.0
     }
+
+    /// The map's amount, clamped to [0, 1] (3ds Max blends a map over its base value by it).
+    fn weight(&self) -> f32 {
+        self.amount.clamp(0.0, 1.0)
+    }
 }
 
 /// A material and its loaded maps. Maps whose file is missing are `None` (the loader warned).
@@ -42,28 +47,77 @@ impl BoundTexture {
 pub struct SceneMaterial {
     pub params: Material,
     pub diffuse_map: Option<BoundTexture>,
+    /// `*MAP_SPECULAR`: the specular colour (sRGB).
+    pub specular_map: Option<BoundTexture>,
+    /// `*MAP_SHINE`: the glossiness (mean of RGB, stored values).
+    pub shine_map: Option<BoundTexture>,
+    /// `*MAP_OPACITY`: the cut-out opacity (mean of RGB × alpha, stored values).
+    pub opacity_map: Option<BoundTexture>,
     pub bump_map: Option<BoundTexture>,
 }
 
 impl SceneMaterial {
     pub fn new(params: Material, cache: &TextureCache) -> Self {
-        let diffuse_map = BoundTexture::bind(cache, &params.diffuse_map, TextureEncoding::Srgb);
-        let bump_map = BoundTexture::bind(cache, &params.bump_map, TextureEncoding::Linear);
-        SceneMaterial { params, diffuse_map, bump_map }
+        let bind = |map, encoding| BoundTexture::bind(cache, map, encoding);
+        SceneMaterial {
+            diffuse_map: bind(&params.diffuse_map, TextureEncoding::Srgb),
+            specular_map: bind(&params.specular_map, TextureEncoding::Srgb),
+            shine_map: bind(&params.shine_map, TextureEncoding::Linear),
+            opacity_map: bind(&params.opacity_map, TextureEncoding::Linear),
+            bump_map: bind(&params.bump_map, TextureEncoding::Linear),
+            params,
+        }
     }
 
     /// A material without textures.
     pub fn plain(params: Material) -> Self {
-        SceneMaterial { params, diffuse_map: None, bump_map: None }
+        SceneMaterial { params, diffuse_map: None, specular_map: None, shine_map: None, opacity_map: None, bump_map: None }
     }
 
     /// Diffuse reflectance at `uv`: 3ds Max blends the map over the colour by the map amount,
     /// Rd = lerp(colour, map, amount).
     pub fn diffuse_at(&self, uv: Vec2) -> Vec3 {
         match &self.diffuse_map {
-            Some(t) => self.params.diffuse.lerp(t.rgb(uv), t.amount.clamp(0.0, 1.0)),
+            Some(t) => self.params.diffuse.lerp(t.rgb(uv), t.weight()),
             None => self.params.diffuse,
         }
+    }
+
+    /// Specular colour at `uv`: lerp(colour, specular map, amount).
+    pub fn specular_at(&self, uv: Vec2) -> Vec3 {
+        match &self.specular_map {
+            Some(t) => self.params.specular.lerp(t.rgb(uv), t.weight()),
+            None => self.params.specular,
+        }
+    }
+
+    /// Glossiness (`*MATERIAL_SHINE`) at `uv`: lerp(shine, mean of the shine map's RGB, amount);
+    /// the BSDF maps it to roughness by [`crate::bsdf::shine_to_alpha`].
+    pub fn shine_at(&self, uv: Vec2) -> f32 {
+        match &self.shine_map {
+            Some(t) => {
+                let v = t.height(uv);
+                self.params.shine + (v - self.params.shine) * t.weight()
+            }
+            None => self.params.shine,
+        }
+    }
+
+    /// Whether the material has cut-outs (an opacity map): rays pass its transparent parts.
+    pub fn has_cutout(&self) -> bool {
+        self.opacity_map.is_some()
+    }
+
+    /// Cut-out opacity at `uv`, in [0, 1]: with an opacity map, lerp(1 − transparency, mean of
+    /// the map's RGB × its alpha, amount) (3ds Max's opacity map: white opaque, black clear);
+    /// 1 without one (`*MATERIAL_TRANSPARENCY` is then the rough dielectric of the BSDF).
+    pub fn opacity_at(&self, uv: Vec2) -> f32 {
+        let Some(t) = &self.opacity_map else { return 1.0 };
+        let c = t.texture.sample(t.uv.apply(uv));
+        let map = (c.x + c.y + c.z) / 3.0 * c.w;
+        let base = 1.0 - self.params.transparency;
+        let o = base + (map - base) * t.weight();
+        if o.is_finite() { o.clamp(0.0, 1.0) } else { 1.0 }
     }
 
     /// The BSDF of this material at `si` ([`Bsdf::from_parameters`]): the diffuse map sets Rd
@@ -74,14 +128,21 @@ impl SceneMaterial {
         Bsdf::from_parameters(&self.params_at(si.uv), frame, ctx)
     }
 
-    /// The material's parameters at `uv`: its own, with the diffuse colour from the diffuse map
-    /// when it has one.
+    /// The material's parameters at `uv`: its own, with the diffuse colour, specular colour and
+    /// glossiness from their maps when it has them. With an opacity map the transparency is
+    /// the cut-out's ([`SceneMaterial::opacity_at`]) and the BSDF gets none.
     pub fn params_at(&self, uv: Vec2) -> std::borrow::Cow<'_, Material> {
-        if self.diffuse_map.is_some() {
-            std::borrow::Cow::Owned(Material { diffuse: self.diffuse_at(uv), ..self.params.clone() })
-        } else {
-            std::borrow::Cow::Borrowed(&self.params)
+        let maps = self.diffuse_map.is_some() || self.specular_map.is_some() || self.shine_map.is_some();
+        if !maps && self.opacity_map.is_none() {
+            return std::borrow::Cow::Borrowed(&self.params);
         }
+        std::borrow::Cow::Owned(Material {
+            diffuse: self.diffuse_at(uv),
+            specular: self.specular_at(uv),
+            shine: self.shine_at(uv),
+            transparency: if self.opacity_map.is_some() { 0.0 } else { self.params.transparency },
+            ..self.params.clone()
+        })
     }
 
     /// The shading frame at `si`, with the bump map applied in tangent space: the height map h
@@ -119,9 +180,8 @@ mod tests {
         let texels = (0..4).map(|i| Vec4::new(0.25 * i as f32, 0.25 * i as f32, 0.25 * i as f32, 1.0)).collect();
         let tex = Arc::new(Texture::from_texels(4, 1, texels, TextureEncoding::Linear));
         let m = SceneMaterial {
-            params: Material::default(),
-            diffuse_map: None,
             bump_map: Some(BoundTexture { texture: tex, amount: 1.0, uv: UvTransform::default() }),
+            ..SceneMaterial::plain(Material::default())
         };
         let si = SurfaceInteraction::on_plane(Vec2::new(0.5, 0.5), Vec3::X, Vec3::Y);
         let f = m.shading_frame(&si);

@@ -220,3 +220,36 @@ fn scenes_without_a_camera_are_framed_from_three_quarters_and_flat_models_are_ne
     let fs = render::frame::FrameScene::new(&scene, 0, &RenderSettings { width: 8, height: 8, ..Default::default() });
     assert_eq!(fs.camera.position, Vec3::new(1.0, 2.0, 3.0), "the first scene camera by default");
 }
+
+/// Rotation tracks pose meshes and cameras: a mesh and a camera turning 90° about +z over ten
+/// frames (3ds Max writes −90° about its axis: Max's handedness).
+#[test]
+fn rotation_tracks_pose_meshes_and_cameras_at_each_frame() {
+    // The first sample is the node's orientation (relative to the identity), the second turns it
+    // by a further 90° about world +z.
+    let track =
+        "*TM_ANIMATION { *CONTROL_ROT_TRACK { *CONTROL_ROT_SAMPLE 0 0 0 1 0 *CONTROL_ROT_SAMPLE 1600 0 0 1 -1.5707963 } }";
+    let camera_track = "*TM_ANIMATION { *CONTROL_ROT_TRACK { *CONTROL_ROT_SAMPLE 0 -1 0 0 1.5707963 *CONTROL_ROT_SAMPLE 1600 0 0 1 -1.5707963 } }";
+    let text = format!(
+        "*SCENE {{ *SCENE_FIRSTFRAME 0 *SCENE_LASTFRAME 10 *SCENE_TICKSPERFRAME 160 }}
+         *GEOMOBJECT {{ *NODE_NAME \"N\" *NODE_TM {{ *NODE_NAME \"N\" *TM_ROW3 0 0 0 }}
+           *MESH {{ *MESH_NUMVERTEX 3 *MESH_NUMFACES 1
+             *MESH_VERTEX_LIST {{ *MESH_VERTEX 0 1 0 0 *MESH_VERTEX 1 2 0 0 *MESH_VERTEX 2 1 1 0 }}
+             *MESH_FACE_LIST {{ *MESH_FACE 0: A: 0 B: 1 C: 2 }} }} {track} }}
+         *CAMERAOBJECT {{ *NODE_NAME \"C\" *NODE_TM {{ *NODE_NAME \"C\" *TM_ROW0 1 0 0 *TM_ROW1 0 0 1 *TM_ROW2 0 -1 0 *TM_ROW3 0 0 0 }}
+           *CAMERA_SETTINGS {{ *CAMERA_FOV 0.8 }} {camera_track} }}"
+    );
+    let scene = render::ase::parse_str(&text, std::path::Path::new("rot.ase")).expect("parses");
+    let s = RenderSettings { width: 8, height: 8, ..Default::default() };
+    let f0 = render::frame::FrameScene::new(&scene, 0, &s);
+    let f10 = render::frame::FrameScene::new(&scene, 10, &s);
+    assert!((f0.meshes[0].positions[0] - Vec3::X).length() < 1e-5);
+    assert!((f10.meshes[0].positions[0] - Vec3::Y).length() < 1e-5, "{}", f10.meshes[0].positions[0]);
+    let f5 = render::frame::FrameScene::new(&scene, 5, &s);
+    let half = std::f32::consts::FRAC_1_SQRT_2;
+    assert!((f5.meshes[0].positions[0] - Vec3::new(half, half, 0.0)).length() < 1e-5, "slerp half way");
+    // The camera looked along +y (3ds Max's Front view); turned 90° about +z it looks along −x.
+    assert!((-f0.camera.orientation.z_axis - Vec3::Y).length() < 1e-5);
+    assert!((-f10.camera.orientation.z_axis + Vec3::X).length() < 1e-5, "{}", f10.camera.orientation.z_axis);
+    assert!((f10.camera.orientation.y_axis - Vec3::Z).length() < 1e-5, "still upright");
+}
