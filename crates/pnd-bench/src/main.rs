@@ -17,8 +17,9 @@ struct Cli {
     /// The tiny inputs of the CI test (seconds).
     #[arg(long, global = true, conflicts_with = "quick")]
     tiny: bool,
-    /// Output directory for CSV and SVG files.
-    #[arg(long, global = true, default_value = "docs/results")]
+    /// Output directory for CSV and SVG files (and machine.txt, appended to). The committed
+    /// figures of docs/results.md are in docs/results/: pass `--out docs/results` to replace them.
+    #[arg(long, global = true, default_value = "out/bench")]
     out: PathBuf,
     /// Override the map side of the query and stability groups.
     #[arg(long, global = true)]
@@ -169,5 +170,6 @@ fn run(cli: &Cli) -> Result<(), BenchError> {
     let io = |source| BenchError::Io { path: path.clone(), source };
     let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(io)?;
     std::io::Write::write_all(&mut f, format!("{machine}\n").as_bytes()).map_err(io)?;
+    eprintln!("appended this run's machine record to {}", path.display());
     Ok(())
 }

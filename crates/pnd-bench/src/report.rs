@@ -413,11 +413,16 @@ fn image_tables(t: &mut String, res: &ImageResults) {
 pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut dyn FnMut(&str)) -> Result<String, BenchError> {
     std::fs::create_dir_all(out).map_err(crate::error::io(out))?;
     let mut t = String::new();
+    let wrote = |log: &mut dyn FnMut(&str), names: &[&str]| {
+        let files: Vec<String> = names.iter().map(|n| out.join(n).display().to_string()).collect();
+        log(&format!("wrote {}", files.join(", ")));
+    };
     match group {
         Group::Queries => {
             let rows = queries::run(cfg, log)?;
             write_csv(&out.join("queries.csv"), &rows)?;
             query_charts(out, &rows, cfg.map_size)?;
+            wrote(log, &["queries.csv", "queries_error_vs_time.svg", "queries_elements.svg"]);
             let _ = writeln!(
                 t,
                 "{:<10} {:>7} {:<24} {:>6} {:>12} {:>12} {:>9}",
@@ -435,6 +440,7 @@ pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut d
             let rows = bakebench::run(exe, &cfg.bake_sizes, cfg.seed, log)?;
             write_csv(&out.join("bake.csv"), &rows)?;
             bake_chart(out, &rows)?;
+            wrote(log, &["bake.csv", "bake.svg"]);
             let _ = writeln!(t, "{:>6} {:<40} {:>9} {:>10} {:>10}", "size", "variant", "seconds", "peak MiB", "file MiB");
             for r in &rows {
                 let _ =
@@ -447,12 +453,14 @@ pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut d
             write_csv(&out.join("images_summary.csv"), &res.summaries)?;
             write_csv(&out.join("images_stability.csv"), &res.stability)?;
             image_charts(out, &res)?;
+            wrote(log, &["images.csv", "images_summary.csv", "images_stability.csv", "images.svg", "images_stability.svg"]);
             image_tables(&mut t, &res);
         }
         Group::Stability => {
             let rows = stability::run(cfg, log)?;
             write_csv(&out.join("stability.csv"), &rows)?;
             stability_chart(out, &rows)?;
+            wrote(log, &["stability.csv", "stability.svg"]);
             let _ = writeln!(
                 t,
                 "{:<10} {:<9} {:>6} {:<20} {:>9} {:>12} {:>9}",

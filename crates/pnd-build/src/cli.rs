@@ -10,7 +10,7 @@ use pnd_bake::generate::{Kind, generate, to_rgb16};
 use pnd_bake::{BakeError, BakeParams, LevelSelection, bake_file};
 use pnd_format::{GreenAxis, Mixture, WrapMode, WriteOptions};
 
-use crate::progress::Bars;
+use crate::progress::{Bars, Mode};
 use crate::{inspect, query};
 
 /// Bake normal maps into multi-resolution position-normal mixtures (.pnd), generate test maps,
@@ -207,7 +207,12 @@ impl BakeArgs {
 
 fn run_bake(a: &BakeArgs) -> Result<(), CliError> {
     let write = WriteOptions { zstd_level: a.compress.then_some(a.zstd_level) };
-    let bars = Bars::new(!a.quiet && std::io::stderr().is_terminal());
+    let mode = match (a.quiet, std::io::stderr().is_terminal()) {
+        (true, _) => Mode::Off,
+        (false, true) => Mode::Bars,
+        (false, false) => Mode::Lines,
+    };
+    let bars = Bars::new(mode);
     let summary = bake_file(&a.input, &a.output, &a.params(), &write, &bars).map_err(|e| match e {
         // A parameter the command line let through but the map does not allow: name the map.
         BakeError::Param { name, reason } => BakeError::ParamFor { path: a.input.clone(), name, reason },

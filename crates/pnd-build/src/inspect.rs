@@ -139,5 +139,6 @@ pub fn dump_level(m: &Mixture, k: u32, out: &Path) -> Result<(), CliError> {
         img.put_pixel(col, row, image::Rgb([c(e.s[0]), c(e.s[1]), c(nz)]));
     }
     pnd_bake::png::write_png(out, &[m.path()], &img)?;
+    println!("Wrote {} (level {k}, {cols}x{rows} pixels, one per grid cell).", out.display());
     Ok(())
 }

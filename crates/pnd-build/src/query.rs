@@ -168,6 +168,12 @@ pub fn run_ndf(args: &NdfArgs) -> Result<(), CliError> {
         }
     }
     write_exr(&args.output, &[&args.file], n, &data)?;
+    println!(
+        "Wrote {} ({n}x{n} single-channel EXR of the P-NDF D_P over s in [-{r}, {r}]^2 at level {}).",
+        args.output.display(),
+        q.level(),
+        r = args.range
+    );
     if args.stats {
         let px = (n * n) as f64;
         println!(

@@ -343,3 +343,19 @@ fn d7_outputs_get_the_mode_of_a_plain_create_and_replaced_files_keep_theirs() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(mode(&pnd), 0o644);
 }
+
+/// Without a terminal (here: a pipe) a bake prints a line as each stage ends (and, in long
+/// stages, at every tenth and every 10 s) and names the file it wrote; `--quiet` prints nothing.
+#[test]
+fn bake_without_a_terminal_prints_progress_lines_and_names_its_output() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let (map, out) = (d.path().join("m.png"), d.path().join("m.pnd"));
+    let o = ok(&["gen", "bumps", "-o", s(&map), "--size", "64"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("Wrote {}", map.display())));
+    let o = ok(&["bake", s(&map), "-o", s(&out)]);
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains(&format!("into {}", out.display())), "{stdout}");
+    assert!(stderr.contains("level-0 elements: done (") && stderr.contains("BVH level 0: done ("), "{stderr}");
+    let o = ok(&["bake", s(&map), "-o", s(&out), "--quiet"]);
+    assert!(o.stdout.is_empty() && o.stderr.is_empty());
+}

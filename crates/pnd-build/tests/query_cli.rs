@@ -35,6 +35,8 @@ fn ndf_image_peaks_at_the_map_normal_with_s_y_up_and_integrates_to_one() {
     let out = dir.path().join("d.exr");
     let o = ndf(&tilted_pnd(dir.path()), &out, "auto");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains(&format!("Wrote {}", out.display())), "ndf names the file it wrote: {said}");
     let img = exr::prelude::read_first_flat_layer_from_file(&out).expect("read exr");
     assert_eq!((img.layer_data.size.0, img.layer_data.size.1), (100, 100));
     let data = match &img.layer_data.channel_data.list[0].sample_data {

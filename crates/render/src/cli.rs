@@ -515,6 +515,11 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
         eprintln!("{n}");
     }
     if prepared.has_microstructure() {
+        eprintln!(
+            "(levels: the resolutions of the normal map's mixture in the file, 0 = full; primary footprints σ: the spread \
+             of one pixel on the normal map, in texels, as the camera sees it; α: the roughness of the map's normals as a \
+             whole)"
+        );
         eprintln!("microstructure ready in {:.2} s", start.elapsed().as_secs_f64());
     }
     if args.bake_only {
