@@ -62,8 +62,8 @@ pub struct Lighting {
     /// What camera rays that escape see (`--background`); `None` = the environment (under the
     /// default light, the scene's background colour).
     pub background: Option<Vec3>,
-    /// A scene without lights (none of a known type, switched on or off) gets the default light ([`crate::frame::DEFAULT_KEY`]
-    /// and [`crate::frame::DEFAULT_FILL`]) unless an environment is given
+    /// A scene without lights (none of a known type, switched on or off) gets the default light
+    /// (`frame::DEFAULT_KEY` and `frame::DEFAULT_FILL`) unless an environment is given
     /// (`--no-default-light` turns it off).
     pub default_light: bool,
 }
