@@ -21,7 +21,10 @@ use crate::film::Film;
 use crate::frame::FrameScene;
 use crate::geometry::{Ray, SurfaceInteraction, offset_origin, power_heuristic};
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
-use crate::sampler::{SampleStream, pixel_offset};
+use crate::sampler::{SampleStream, pixel_offset, ray_hash_uniform};
+
+/// Most cut-out surfaces a ray passes before it is taken as blocked.
+const MAX_CUTOUT_PASSES: u32 = 64;
 use crate::settings::{RenderSettings, Strategy};
 use crate::sum::RgbSum;
 use crate::tiles::SampleRange;
@@ -68,28 +71,71 @@ pub struct Integrator<'a> {
     pub materials: &'a MaterialTable,
     pub settings: &'a RenderSettings,
     ctx: ShadingContext,
+    /// Some material has an opacity map: rays and shadow rays pass its cut-outs.
+    cutouts: bool,
 }
 
 impl<'a> Integrator<'a> {
     pub fn new(scene: &'a FrameScene, materials: &'a MaterialTable, settings: &'a RenderSettings) -> Self {
-        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior } }
+        let cutouts = materials.has_cutouts();
+        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior }, cutouts }
+    }
+
+    /// The first surface along `ray` that is not cut out, its distance from `ray.origin`, and
+    /// the interaction there. A surface of opacity o stops the ray when a uniform hashed from
+    /// the ray (`ray_hash_uniform`) is below o (pbrt-v4's stochastic alpha test), else the ray
+    /// goes on from it unchanged (same direction and differentials).
+    fn closest_hit(&self, ray: &Ray, c: &mut Counters) -> Option<(f32, SurfaceInteraction)> {
+        let accel = &self.scene.accel;
+        let mut r = *ray;
+        let mut travelled = 0.0;
+        for _ in 0..MAX_CUTOUT_PASSES {
+            c.rays += 1;
+            let hit = accel.intersect(&r, f32::INFINITY)?;
+            let si = accel.interaction(&self.scene.meshes, &r, &hit);
+            if !self.cutouts {
+                return Some((hit.t, si));
+            }
+            let opacity = self.materials.get(si.material).opacity(si.uv);
+            if opacity >= 1.0 || ray_hash_uniform(r.origin, r.direction) < opacity {
+                return Some((travelled + hit.t, si));
+            }
+            travelled += (si.p - r.origin).length();
+            r.origin = offset_origin(si.p, si.n_geometric, r.direction);
+        }
+        None
     }
 
     fn max_depth(&self) -> u32 {
         if self.settings.direct_only { 1 } else { self.settings.max_depth }
     }
 
-    /// Whether the segment from `o` along `w` of length `dist` is blocked by geometry or by a
-    /// light sphere other than `target`.
-    fn occluded(&self, o: Vec3, w: Vec3, dist: f32, target: Option<usize>, c: &mut Counters) -> bool {
+    /// The fraction of light that passes the segment from `o` along `w` of length `dist`: 0 if
+    /// geometry or a light sphere other than `target` blocks it, else the product of (1 − opacity)
+    /// over the cut-out surfaces it crosses (1 without any).
+    fn visibility(&self, o: Vec3, w: Vec3, dist: f32, target: usize, c: &mut Counters) -> f32 {
         c.rays += 1;
         let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
-        if let Some((j, _)) = self.scene.lights.intersect(o, w, tmax)
-            && Some(j) != target
-        {
-            return true;
+        if self.scene.lights.blocks(o, w, tmax, Some(target)) {
+            return 0.0;
         }
-        self.scene.accel.occluded(&Ray::new(o, w), tmax)
+        let accel = &self.scene.accel;
+        if !self.cutouts {
+            return if accel.occluded(&Ray::new(o, w), tmax) { 0.0 } else { 1.0 };
+        }
+        let (mut r, mut left, mut pass) = (Ray::new(o, w), tmax, 1.0f32);
+        for _ in 0..MAX_CUTOUT_PASSES {
+            let Some(hit) = accel.intersect(&r, left) else { return pass };
+            let si = accel.interaction(&self.scene.meshes, &r, &hit);
+            pass *= 1.0 - self.materials.get(si.material).opacity(si.uv);
+            if pass <= 0.0 {
+                return 0.0;
+            }
+            left -= (si.p - r.origin).length();
+            r.origin = offset_origin(si.p, si.n_geometric, w);
+            c.rays += 1;
+        }
+        0.0
     }
 
     /// Radiance arriving along the camera ray `ray` (one path sample), whose film position is
@@ -107,46 +153,32 @@ impl<'a> Integrator<'a> {
     ) -> Vec3 {
         let strategy = self.settings.strategy;
         let lights = &self.scene.lights;
-        let env_index = lights.spheres.len();
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
         let mut depth = 0u32;
         let mut prev_pdf = 0.0f32;
-        let mut prev_p = ray.origin;
         loop {
-            c.rays += 1;
-            let hit = self.scene.accel.intersect(&ray, f32::INFINITY);
-            let t_geo = hit.map_or(f32::INFINITY, |h| h.t);
-            // Emission found by the camera ray or a BSDF-sampled ray.
-            let emitted = match lights.intersect(ray.origin, ray.direction, t_geo) {
-                Some((i, _)) => Some((i, lights.spheres[i].radiance)),
-                None if hit.is_none() => Some((env_index, lights.background)),
-                None => None,
-            };
-            if let Some((i, le)) = emitted {
-                if le != Vec3::ZERO {
+            let hit = self.closest_hit(&ray, c);
+            let t_geo = hit.as_ref().map_or(f32::INFINITY, |h| h.0);
+            // Emission found by the camera ray or a BSDF-sampled ray. Its light-sampling density
+            // is taken from the ray's own origin (the offset point it was traced from), the point
+            // the emitter was intersected from, so a ray that hits a light never gets density 0.
+            if let Some(e) = lights.emission(ray.origin, ray.direction, t_geo, depth == 0) {
+                if e.radiance != Vec3::ZERO {
                     let weight = if depth == 0 {
                         1.0
                     } else {
                         match strategy {
                             Strategy::BsdfOnly => 1.0,
                             Strategy::LightOnly => 0.0,
-                            Strategy::Mis => {
-                                let pl = if i == env_index {
-                                    1.0 / (4.0 * std::f32::consts::PI)
-                                } else {
-                                    lights.spheres[i].pdf(prev_p, ray.direction)
-                                };
-                                power_heuristic(prev_pdf, lights.selection_pdf(i) * pl)
-                            }
+                            Strategy::Mis => power_heuristic(prev_pdf, e.pdf),
                         }
                     };
-                    l += beta * le * weight;
+                    l += beta * e.radiance * weight;
                 }
                 break;
             }
-            let Some(hit) = hit else { break };
-            let mut si = self.scene.accel.interaction(&self.scene.meshes, &ray, &hit);
+            let Some((_, mut si)) = hit else { break };
             if depth == self.max_depth() {
                 break;
             }
@@ -158,14 +190,11 @@ impl<'a> Integrator<'a> {
             // and BSDF samples differ between the pixel's camera samples.
             let mut film = (depth == 0).then_some(film_offset);
             if depth == 0 && material.integrates_pixel_footprint(self.settings) {
-                let centre = c.centre.get_or_insert_with(|| {
+                if c.centre.is_none() {
                     let rc = self.scene.camera.generate_ray(Vec2::new(pixel.0 as f32 + 0.5, pixel.1 as f32 + 0.5));
-                    self.scene
-                        .accel
-                        .intersect(&rc, f32::INFINITY)
-                        .map(|h| (self.scene.accel.interaction(&self.scene.meshes, &rc, &h), rc))
-                });
-                if let Some((sc, rc)) = centre
+                    c.centre = Some(self.closest_hit(&rc, c).map(|(_, sc)| (sc, rc)));
+                }
+                if let Some(Some((sc, rc))) = &c.centre
                     && sc.mesh == si.mesh
                     && sc.material == si.material
                 {
@@ -184,18 +213,18 @@ impl<'a> Integrator<'a> {
             depth += 1;
             let wo = si.wo;
 
-            // Next-event estimation: one emitter chosen by power, its visible cap sampled.
+            // Next-event estimation: every delta light (point, spot, directional: BSDF sampling
+            // cannot find them, so no MIS), and one other emitter chosen by power, each sampled
+            // as seen from the hit.
             let u_light = stream.next_1d();
             let u_ls = stream.next_2d();
-            if strategy != Strategy::BsdfOnly
-                && let Some(i) = lights.choose(u_light)
-            {
-                let sel = lights.selection_pdf(i);
-                let ls =
-                    if i == env_index { Some(lights.sample_environment(u_ls)) } else { lights.spheres[i].sample(si.p, u_ls) };
-                if let Some(ls) = ls {
-                    // Light from a point of a sphere: a footprint P-NDF follows the half vector
-                    // over its footprint towards that point (docs/glints.md).
+            if strategy != Strategy::BsdfOnly {
+                let chosen = lights.choose(u_light);
+                for &i in lights.delta_lights().iter().chain(chosen.as_ref()) {
+                    let Some(ls) = lights.lights[i].sample(si.p, u_ls) else { continue };
+                    // Light from a point (of a sphere, a point or spot light): a footprint P-NDF
+                    // follows the half vector over its footprint towards that point
+                    // (docs/glints.md).
                     let f = if ls.dist.is_finite() {
                         bsdf.f_from_point(wo, ls.wi, si.p + ls.wi * ls.dist)
                     } else {
@@ -204,11 +233,15 @@ impl<'a> Integrator<'a> {
                     let f = f * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
                     if f != Vec3::ZERO && ls.pdf > 0.0 {
                         let o = offset_origin(si.p, si.n_geometric, ls.wi);
-                        let target = (i != env_index).then_some(i);
-                        if !self.occluded(o, ls.wi, ls.dist, target, c) {
-                            let pl = sel * ls.pdf;
-                            let w = if strategy == Strategy::Mis { power_heuristic(pl, bsdf.pdf(wo, ls.wi)) } else { 1.0 };
-                            l += beta * f * ls.radiance * (w / pl);
+                        let vis = self.visibility(o, ls.wi, ls.dist, i, c);
+                        if vis > 0.0 {
+                            let pl = lights.selection_pdf(i) * ls.pdf;
+                            let w = if strategy == Strategy::Mis && !ls.delta {
+                                power_heuristic(pl, bsdf.pdf(wo, ls.wi))
+                            } else {
+                                1.0
+                            };
+                            l += beta * f * ls.radiance * (w * vis / pl);
                         }
                     }
                 }
@@ -220,7 +253,6 @@ impl<'a> Integrator<'a> {
             let Some(bs) = bsdf.sample_f(wo, uc, u) else { break };
             beta *= bs.f * (cosine_weight(bsdf.frame.n, cos_normal, wo, bs.wi) / bs.pdf);
             prev_pdf = bs.pdf;
-            prev_p = si.p;
             let spread = match bs.lobe {
                 LobeKind::Diffuse => 1.0,
                 LobeKind::Glossy | LobeKind::Transmission => (2.0 * bs.roughness).min(1.0),

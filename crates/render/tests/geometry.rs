@@ -70,7 +70,7 @@ fn dark_centroid(camera: Camera, target: Vec3, size: u32) -> Vec2 {
         background: Vec3::ONE,
         materials: vec![Material { diffuse: Vec3::ZERO, ..Material::default() }],
         meshes: vec![uv_sphere(target, 0.5, 16, 32, 0)],
-        camera: Some(camera),
+        cameras: vec![camera],
         ..Scene::default()
     };
     let s = RenderSettings { width: size, height: size, spp: 4, max_depth: 1, ..Default::default() };
@@ -149,9 +149,9 @@ fn ase_camera_centres_its_axis_and_rolls_as_3ds_max() {
     };
     let centroid = |text: String| {
         let scene = render::ase::parse_str(&text, std::path::Path::new("camera.ase")).expect("test scene parses");
-        let cam = scene.camera.clone().expect("camera");
+        let cam = scene.cameras.first().cloned().expect("camera");
         let s = RenderSettings { width: 33, height: 33, spp: 4, max_depth: 1, ..Default::default() };
-        let (film, _) = render_frame(&Scene { camera: Some(cam), ..scene }, 0, &s);
+        let (film, _) = render_frame(&Scene { cameras: vec![cam], ..scene }, 0, &s);
         let (mut sum, mut n) = (Vec2::ZERO, 0.0);
         for y in 0..33 {
             for x in 0..33 {
@@ -171,4 +171,85 @@ fn ase_camera_centres_its_axis_and_rolls_as_3ds_max() {
     // Rolled +90° about the view axis: new x = old y, new y = −old x.
     let rolled = centroid(scene_text(["0 0 1", "-1 0 0", "0 -1 0"], 2.0));
     assert!(rolled.y > 22.0 && (rolled.x - 16.5).abs() < 0.5, "after the roll the quad is at {rolled}");
+}
+
+/// A scene without a camera (and `--camera auto`) is framed from the three-quarter view, z up:
+/// its bounding box fills the image without leaving it, and a flat model (a quad in each of the
+/// three axis planes, and one tilted to contain the default view direction) covers a good part
+/// of the image, never seen edge-on.
+#[test]
+fn scenes_without_a_camera_are_framed_from_three_quarters_and_flat_models_are_never_edge_on() {
+    use render::settings::CameraChoice;
+    use render::testing::quad;
+    let default_back = PinholeCamera::three_quarter_view(Vec3::ZERO, Vec3::ONE, None, 8, 8).orientation.z_axis;
+    let tilted_e2 = default_back.cross(Vec3::X).normalize();
+    let flats = [
+        ("ground", Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0)),
+        ("front", Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 4.0)),
+        ("side", Vec3::new(0.0, 4.0, 0.0), Vec3::new(0.0, 0.0, 4.0)),
+        ("along the default view", Vec3::new(4.0, 0.0, 0.0), 4.0 * tilted_e2),
+    ];
+    for (name, e1, e2) in flats {
+        let scene = Scene {
+            materials: vec![Material { diffuse: Vec3::ONE, ..Material::default() }],
+            meshes: vec![quad(Vec3::new(10.0, 20.0, 30.0) - 0.5 * (e1 + e2), e1, e2, 0)],
+            ..Scene::default()
+        };
+        for camera in [CameraChoice::First, CameraChoice::Auto] {
+            let s = RenderSettings { width: 40, height: 30, spp: 1, max_depth: 1, camera, ..Default::default() };
+            let fs = render::frame::FrameScene::new(&scene, 0, &s);
+            assert!(fs.notes.iter().any(|n| n.contains("three-quarter view")), "{name}: {:?}", fs.notes);
+            assert!(fs.camera.orientation.y_axis.z > 0.4, "{name}: upright: {}", fs.camera.orientation.y_axis);
+            let (film, _) = render_frame(&scene, 0, &s);
+            let covered = film.pixels.iter().filter(|p| p.x > 0.01).count() as f32 / film.pixels.len() as f32;
+            assert!(covered > 0.2, "{name}: the quad covers only {:.0}% of the image", 100.0 * covered);
+            let border = (0..40).flat_map(|x| [(x, 0), (x, 29)]).chain((0..30).flat_map(|y| [(0, y), (39, y)]));
+            assert!(border.into_iter().all(|(x, y)| film.get(x, y).x == 0.0), "{name}: the quad stays inside the frame");
+        }
+    }
+    // With a scene camera, --camera auto still frames the bounds.
+    let scene = Scene {
+        materials: vec![Material::default()],
+        meshes: vec![quad(Vec3::ZERO, Vec3::X, Vec3::Y, 0)],
+        cameras: vec![max_camera(Mat3::IDENTITY)],
+        ..Scene::default()
+    };
+    let auto = RenderSettings { width: 8, height: 8, camera: CameraChoice::Auto, ..Default::default() };
+    let fs = render::frame::FrameScene::new(&scene, 0, &auto);
+    assert_ne!(fs.camera.position, Vec3::new(1.0, 2.0, 3.0));
+    let fs = render::frame::FrameScene::new(&scene, 0, &RenderSettings { width: 8, height: 8, ..Default::default() });
+    assert_eq!(fs.camera.position, Vec3::new(1.0, 2.0, 3.0), "the first scene camera by default");
+}
+
+/// Rotation tracks pose meshes and cameras: a mesh and a camera turning 90° about +z over ten
+/// frames (3ds Max writes −90° about its axis: Max's handedness).
+#[test]
+fn rotation_tracks_pose_meshes_and_cameras_at_each_frame() {
+    // The first sample is the node's orientation (relative to the identity), the second turns it
+    // by a further 90° about world +z.
+    let track =
+        "*TM_ANIMATION { *CONTROL_ROT_TRACK { *CONTROL_ROT_SAMPLE 0 0 0 1 0 *CONTROL_ROT_SAMPLE 1600 0 0 1 -1.5707963 } }";
+    let camera_track = "*TM_ANIMATION { *CONTROL_ROT_TRACK { *CONTROL_ROT_SAMPLE 0 -1 0 0 1.5707963 *CONTROL_ROT_SAMPLE 1600 0 0 1 -1.5707963 } }";
+    let text = format!(
+        "*SCENE {{ *SCENE_FIRSTFRAME 0 *SCENE_LASTFRAME 10 *SCENE_TICKSPERFRAME 160 }}
+         *GEOMOBJECT {{ *NODE_NAME \"N\" *NODE_TM {{ *NODE_NAME \"N\" *TM_ROW3 0 0 0 }}
+           *MESH {{ *MESH_NUMVERTEX 3 *MESH_NUMFACES 1
+             *MESH_VERTEX_LIST {{ *MESH_VERTEX 0 1 0 0 *MESH_VERTEX 1 2 0 0 *MESH_VERTEX 2 1 1 0 }}
+             *MESH_FACE_LIST {{ *MESH_FACE 0: A: 0 B: 1 C: 2 }} }} {track} }}
+         *CAMERAOBJECT {{ *NODE_NAME \"C\" *NODE_TM {{ *NODE_NAME \"C\" *TM_ROW0 1 0 0 *TM_ROW1 0 0 1 *TM_ROW2 0 -1 0 *TM_ROW3 0 0 0 }}
+           *CAMERA_SETTINGS {{ *CAMERA_FOV 0.8 }} {camera_track} }}"
+    );
+    let scene = render::ase::parse_str(&text, std::path::Path::new("rot.ase")).expect("parses");
+    let s = RenderSettings { width: 8, height: 8, ..Default::default() };
+    let f0 = render::frame::FrameScene::new(&scene, 0, &s);
+    let f10 = render::frame::FrameScene::new(&scene, 10, &s);
+    assert!((f0.meshes[0].positions[0] - Vec3::X).length() < 1e-5);
+    assert!((f10.meshes[0].positions[0] - Vec3::Y).length() < 1e-5, "{}", f10.meshes[0].positions[0]);
+    let f5 = render::frame::FrameScene::new(&scene, 5, &s);
+    let half = std::f32::consts::FRAC_1_SQRT_2;
+    assert!((f5.meshes[0].positions[0] - Vec3::new(half, half, 0.0)).length() < 1e-5, "slerp half way");
+    // The camera looked along +y (3ds Max's Front view); turned 90° about +z it looks along −x.
+    assert!((-f0.camera.orientation.z_axis - Vec3::Y).length() < 1e-5);
+    assert!((-f10.camera.orientation.z_axis + Vec3::X).length() < 1e-5, "{}", f10.camera.orientation.z_axis);
+    assert!((f10.camera.orientation.y_axis - Vec3::Z).length() < 1e-5, "still upright");
 }

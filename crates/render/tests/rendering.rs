@@ -7,8 +7,8 @@ use render::film::Film;
 use render::integrator::RenderStats;
 use render::microstructure::CacheOptions;
 use render::pipeline::PreparedScene;
-use render::scene::{Material, OmniLight, Scene};
-use render::settings::{RenderSettings, Strategy};
+use render::scene::{Light, Material, Scene};
+use render::settings::{Lighting, RenderSettings, Strategy};
 use render::testing::{cornell_like_scene, look_at_camera, quad, uv_sphere};
 
 /// Renders frame `frame` (these scenes have no microstructure material, so no file is written).
@@ -26,9 +26,14 @@ fn furnace_scene(material: Material) -> Scene {
             uv_sphere(Vec3::new(0.0, 0.0, 1.0), 1.0, 16, 32, 0),
             quad(Vec3::new(-2.0, -2.0, 0.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0), 0),
         ],
-        camera: Some(look_at_camera(Vec3::new(0.0, -5.0, 2.0), Vec3::new(0.0, 0.0, 0.7), 0.9)),
+        cameras: vec![look_at_camera(Vec3::new(0.0, -5.0, 2.0), Vec3::new(0.0, 0.0, 0.7), 0.9)],
         ..Scene::default()
     }
+}
+
+/// No default light: these scenes are lit by their background (a uniform environment) alone.
+fn environment_only() -> Lighting {
+    Lighting { default_light: false, ..Lighting::default() }
 }
 
 /// A white Lambertian object (sphere resting on a quad, so light interreflects) inside a
@@ -38,7 +43,15 @@ fn furnace_scene(material: Material) -> Scene {
 fn white_furnace_returns_one_within_noise() {
     let white = Material { diffuse: Vec3::ONE, ..Material::default() };
     for strategy in [Strategy::Mis, Strategy::LightOnly, Strategy::BsdfOnly] {
-        let settings = RenderSettings { width: 24, height: 18, spp: 8, max_depth: 64, strategy, ..Default::default() };
+        let settings = RenderSettings {
+            width: 24,
+            height: 18,
+            spp: 8,
+            max_depth: 64,
+            strategy,
+            lighting: environment_only(),
+            ..Default::default()
+        };
         let (film, stats) = render_frame(&furnace_scene(white.clone()), 0, &settings);
         assert_eq!(stats.nonfinite_samples, 0);
         let values: Vec<f64> = film.pixels.iter().map(|p| p.x as f64).collect();
@@ -54,7 +67,8 @@ fn white_furnace_with_glass_returns_one_within_noise() {
     // Nearly smooth (α ≈ 0.044): single-scattering microfacet models lose energy to masking at
     // higher roughness (a few percent at α ≈ 0.45), which this test must not mistake for a bug.
     let glass = Material { diffuse: Vec3::ZERO, transparency: 1.0, shine: 1.0, ..Material::default() };
-    let settings = RenderSettings { width: 24, height: 18, spp: 8, max_depth: 128, ..Default::default() };
+    let settings =
+        RenderSettings { width: 24, height: 18, spp: 8, max_depth: 128, lighting: environment_only(), ..Default::default() };
     let mut scene = furnace_scene(glass);
     scene.meshes.truncate(1);
     let (film, _) = render_frame(&scene, 0, &settings);
@@ -143,20 +157,14 @@ fn adversarial_scenes_render_only_finite_pixels() {
     scene.meshes.push(degenerate);
     scene.meshes.push(uv_sphere(Vec3::new(1.5, 1.0, 0.5), 0.5, 6, 12, 3));
     scene.meshes.push(uv_sphere(Vec3::new(-1.5, 0.5, 0.5), 0.4, 6, 12, 2));
-    scene.lights.push(OmniLight {
-        name: "inside".into(),
-        position: Vec3::new(0.0, 0.0, 1.0),
-        color: Vec3::ONE,
-        intensity: 5.0,
-        motion: None,
-    });
+    scene.lights.push(Light::omni("inside", Vec3::new(0.0, 0.0, 1.0), Vec3::ONE, 5.0));
     let cameras = [
         look_at_camera(Vec3::new(0.0, -6.0, 0.01), Vec3::new(0.0, 0.0, 0.0), 1.2),
         look_at_camera(Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, 0.0), 1.0),
         look_at_camera(Vec3::new(3.0, -3.0, 3.0), Vec3::new(0.0, 0.0, 0.5), 0.5),
     ];
     for (ci, cam) in cameras.into_iter().enumerate() {
-        scene.camera = Some(cam);
+        scene.cameras = vec![cam];
         for seed in 0..3 {
             let s = RenderSettings { width: 16, height: 12, spp: 4, seed, max_depth: 12, ..Default::default() };
             let (film, stats) = render_frame(&scene, 0, &s);
