@@ -34,10 +34,10 @@
 //! thread spent on a CPU ([`thread_cpu_ns`]): on a shared machine `cpu_mrays_s` is the steadier
 //! figure.
 
+use crate::error::BenchError;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use crate::error::BenchError;
 
 use glam::{Vec2, Vec3};
 use rand_core::{RngCore, SeedableRng};

@@ -322,10 +322,11 @@ pub fn write_atomic<T, E: std::error::Error + 'static>(
     file.sync_all().map_err(io_err("fsync"))?;
     // Forgotten once renamed (the registration drops with the returned pair), or removed by
     // tempfile when the rename fails.
-    let _renamed = temporary
-        .file
-        .persist(path)
-        .map_err(|e| AtomicError::Io { path: path.to_path_buf(), op: "rename temporary file", source: e.error })?;
+    let _renamed = temporary.file.persist(path).map_err(|e| AtomicError::Io {
+        path: path.to_path_buf(),
+        op: "rename temporary file",
+        source: e.error,
+    })?;
     // Persist the rename itself.
     if let Ok(d) = File::open(&dir) {
         let _ = d.sync_all();
