@@ -421,7 +421,7 @@ fn h5_a_10_gb_sparse_file_is_refused_by_its_header_not_mapped_whole() {
 
 #[test]
 fn bake_memory_step_0_01_on_a_64_map_is_refused_up_front_with_its_estimate() {
-    // 54.6 M elements: 4.3 GB of bake memory and a 3.7 GB file. Under a 1.5 GB address-space
+    // 80.2 M elements (multi-lobe coarse levels): 7.1 GB of bake memory. Under a 1.5 GB address-space
     // limit the bake is refused before it allocates, saying what it needs and what there is.
     let d = tempfile::tempdir().expect("tempdir");
     let map = d.path().join("m.png");
@@ -430,7 +430,7 @@ fn bake_memory_step_0_01_on_a_64_map_is_refused_up_front_with_its_estimate() {
     let o = run_limited(1536 * 1024, &["bake", s(&map), "-o", s(&out), "--step", "0.01"]);
     refused(&o, "m.png", "invalid step");
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("54613269 elements") && err.contains("5.6 GB of memory") && err.contains("is available"), "{err}");
+    assert!(err.contains("80212304 elements") && err.contains("7.1 GB of memory") && err.contains("is available"), "{err}");
     assert!(!out.exists());
 }
 

@@ -97,7 +97,7 @@ impl PartInfo {
             tile,
             rows: [rows.start, rows.end],
             samples,
-            stratified: settings.pattern == PixelPattern::Jitter,
+            stratified: matches!(settings.pattern, PixelPattern::Jitter | PixelPattern::Stratified),
             mixtures,
         }
     }
