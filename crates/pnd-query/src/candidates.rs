@@ -20,6 +20,8 @@
 //! `acc > u·Z` rule of `Query::sample`) and draws from its conditional with [`Posterior::sample`],
 //! so its density is exactly `eval / Z` over the same list.
 
+use std::cell::{Cell, OnceCell};
+
 use glam::{Vec2, Vec3};
 use pnd_format::Sym2;
 
@@ -49,16 +51,216 @@ struct Pick {
     cov: [f32; 3],
 }
 
+/// The s-index of a candidate list: a grid over the bounding rectangle of the terms' s-boxes (the
+/// box around each term's truncation ellipse `q ≤ S_TEST`, half-widths `√(S_TEST Σ_xx)` and
+/// `√(S_TEST Σ_yy)`), cells about as wide as the median box, each listing (in list order) the
+/// terms whose box meets it. Terms whose box covers more than [`MAX_TERM_CELLS`] cells are kept
+/// apart (`wide`) and read by every evaluation; lists shorter than [`MIN_INDEXED_TERMS`], and
+/// lists whose terms overlap so much that an evaluation would read more than
+/// [`MAX_READ_FRACTION`] of them anyway, are not indexed. An evaluation at `s` reads one cell: the terms
+/// that can be non-zero there, not the whole list.
+#[derive(Clone, Default, PartialEq)]
+struct SIndex {
+    lo: Vec2,
+    hi: Vec2,
+    /// Cells per unit of s.
+    inv_cell: Vec2,
+    nx: u32,
+    ny: u32,
+    /// `items[start[c]..start[c + 1]]` are the terms of cell `c = cy · nx + cx`.
+    start: Vec<u32>,
+    items: Vec<u32>,
+    wide: Vec<u32>,
+    /// Each term's box (x0, y0, x1, y1).
+    boxes: Vec<[f32; 4]>,
+    /// The largest `|shift|` component over the terms (for [`FootprintNdf::eval_with_gradient`]).
+    max_shift: f32,
+    /// Whether the grid exists: lists shorter than [`MIN_INDEXED_TERMS`] are scanned whole.
+    built: bool,
+}
+
+/// Lists shorter than this are not indexed: scanning them costs less than building a grid.
+const MIN_INDEXED_TERMS: usize = 256;
+
+/// Evaluations of a list before its s-index is built: building it costs about as much as a
+/// dozen scans of the list (measured on the glint demo, where lists are evaluated about ten
+/// times each and indexing them made the render 20% slower).
+const LAZY_INDEX_EVALS: u32 = 16;
+
+/// Points at which [`SIndex::build`] probes how much of a list an evaluation would read.
+const PROBES: usize = 4;
+
+/// The index is built only when an evaluation would read at most this fraction of the list.
+const MAX_READ_FRACTION: f32 = 0.25;
+
+/// Most cells a term's box may cover in the grid; wider terms are read by every evaluation.
+const MAX_TERM_CELLS: u32 = 16;
+
+/// Most cells along an axis of an [`SIndex`].
+const MAX_INDEX_CELLS: u32 = 64;
+
+impl SIndex {
+    /// The index of `terms` (with their `picks`' covariances).
+    fn of(terms: &[Term], picks: &[Pick]) -> SIndex {
+        let mut ix = SIndex::default();
+        ix.build(terms, picks);
+        ix
+    }
+
+    /// The cell of `p`, clamped to the grid.
+    fn cell(&self, p: Vec2) -> (u32, u32) {
+        let f = (p - self.lo) * self.inv_cell;
+        let cx = (f.x.max(0.0) as u32).min(self.nx - 1);
+        let cy = (f.y.max(0.0) as u32).min(self.ny - 1);
+        (cx, cy)
+    }
+
+    /// Rebuilds the index of `terms` (with their `picks`' covariances), reusing the buffers.
+    fn build(&mut self, terms: &[Term], picks: &[Pick]) {
+        self.items.clear();
+        self.wide.clear();
+        self.boxes.clear();
+        self.start.clear();
+        self.nx = 0;
+        self.ny = 0;
+        self.max_shift = 0.0;
+        self.built = false;
+        if terms.len() < MIN_INDEXED_TERMS {
+            return;
+        }
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        let (mut wx, mut wy) = (Vec::with_capacity(terms.len()), Vec::with_capacity(terms.len()));
+        for (t, p) in terms.iter().zip(picks) {
+            self.max_shift = self.max_shift.max(t.shift[0].abs()).max(t.shift[1].abs());
+            // A little wider than the ellipse, so rounding never leaves out a term the full sum
+            // would read as inside.
+            let half = Vec2::new((S_TEST * p.cov[0]).max(0.0).sqrt(), (S_TEST * p.cov[2]).max(0.0).sqrt()) * 1.001 + 1e-7;
+            let m = Vec2::new(t.mean[0], t.mean[1]);
+            let b = if t.norm > 0.0 && half.is_finite() && m.is_finite() {
+                lo = lo.min(m - half);
+                hi = hi.max(m + half);
+                wx.push(2.0 * half.x);
+                wy.push(2.0 * half.y);
+                [m.x - half.x, m.y - half.y, m.x + half.x, m.y + half.y]
+            } else {
+                // Reads zero everywhere: in no cell.
+                [f32::NAN; 4]
+            };
+            self.boxes.push(b);
+        }
+        if !self.max_shift.is_finite() {
+            self.max_shift = f32::INFINITY;
+        }
+        if wx.is_empty() {
+            return;
+        }
+        // The median box: a few wide terms do not coarsen the grid for the many small ones.
+        let median = |v: &mut Vec<f32>| {
+            let k = v.len() / 2;
+            *v.select_nth_unstable_by(k, f32::total_cmp).1
+        };
+        let typical = Vec2::new(median(&mut wx), median(&mut wy));
+        let extent = (hi - lo).max(Vec2::splat(1e-12));
+        let cells = |e: f32, w: f32| ((e / w.max(1e-12)).floor() as u32).clamp(1, MAX_INDEX_CELLS);
+        let (nx, ny) = (cells(extent.x, typical.x), cells(extent.y, typical.y));
+        // Evaluations happen where the list's density is (its samples, lights in its lobes): the
+        // terms a cell lists there are about those whose boxes contain the points drawn from
+        // it. Probed at the means of [`PROBES`] terms spread over the list: where a large part
+        // of the list overlaps them anyway (as on brushed or scratched maps), scanning it whole
+        // is cheaper than building the grid.
+        let mut hits = 0usize;
+        let stride = (terms.len() / PROBES).max(1);
+        for t in terms.iter().step_by(stride).take(PROBES) {
+            let (x, y) = (t.mean[0], t.mean[1]);
+            hits += self.boxes.iter().filter(|b| b[0] <= x && x <= b[2] && b[1] <= y && y <= b[3]).count();
+        }
+        let read = hits as f32 / (PROBES.min(terms.len()) * terms.len()) as f32;
+        if read > MAX_READ_FRACTION {
+            return;
+        }
+        *self = SIndex {
+            lo,
+            hi,
+            inv_cell: Vec2::new(nx as f32, ny as f32) / extent,
+            nx,
+            ny,
+            start: std::mem::take(&mut self.start),
+            items: std::mem::take(&mut self.items),
+            wide: std::mem::take(&mut self.wide),
+            boxes: std::mem::take(&mut self.boxes),
+            max_shift: self.max_shift,
+            built: true,
+        };
+        self.start.resize((nx * ny + 1) as usize, 0);
+        let range = |ix: &SIndex, b: &[f32; 4]| {
+            let (x0, y0) = ix.cell(Vec2::new(b[0], b[1]));
+            let (x1, y1) = ix.cell(Vec2::new(b[2], b[3]));
+            (x0, y0, x1, y1)
+        };
+        // Counts, then offsets, then the lists (in term order within each cell).
+        for (i, b) in self.boxes.iter().enumerate() {
+            if b[0].is_nan() {
+                continue;
+            }
+            let (x0, y0, x1, y1) = range(self, b);
+            if (x1 - x0 + 1) * (y1 - y0 + 1) > MAX_TERM_CELLS {
+                self.wide.push(i as u32);
+                continue;
+            }
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    self.start[(cy * nx + cx) as usize + 1] += 1;
+                }
+            }
+        }
+        for c in 1..self.start.len() {
+            self.start[c] += self.start[c - 1];
+        }
+        let total = self.start[(nx * ny) as usize] as usize;
+        self.items.resize(total, 0);
+        let mut fill: Vec<u32> = self.start[..(nx * ny) as usize].to_vec();
+        let mut w = 0usize;
+        for (i, b) in self.boxes.iter().enumerate() {
+            if b[0].is_nan() {
+                continue;
+            }
+            if self.wide.get(w) == Some(&(i as u32)) {
+                w += 1;
+                continue;
+            }
+            let (x0, y0, x1, y1) = range(self, b);
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    let c = (cy * nx + cx) as usize;
+                    self.items[fill[c] as usize] = i as u32;
+                    fill[c] += 1;
+                }
+            }
+        }
+    }
+}
+
 /// A footprint's P-NDF as the list of its candidate elements (see the module docs): the matched
 /// [`eval`](FootprintNdf::eval), [`pdf`](FootprintNdf::pdf) and [`sample`](FootprintNdf::sample)
 /// of [`Query`] without a traversal per call. Build it with [`Query::footprint_ndf`], or refill
 /// one with [`Query::footprint_ndf_into`] to reuse its buffers; no allocation per eval or sample.
-#[derive(Clone, Default, PartialEq)]
+#[derive(Clone, Default)]
 pub struct FootprintNdf {
     terms: Vec<Term>,
     picks: Vec<Pick>,
     z: f32,
     mean_normal: Vec2,
+    /// Evaluations so far; the s-index is built at the [`LAZY_INDEX_EVALS`]-th.
+    evals: Cell<u32>,
+    index: OnceCell<SIndex>,
+}
+
+/// Two lists are equal when they hold the same terms (whether an index was built is not part of
+/// the distribution).
+impl PartialEq for FootprintNdf {
+    fn eq(&self, other: &Self) -> bool {
+        self.terms == other.terms && self.picks == other.picks && self.z == other.z && self.mean_normal == other.mean_normal
+    }
 }
 
 impl core::fmt::Debug for FootprintNdf {
@@ -76,7 +278,14 @@ impl FootprintNdf {
     /// An empty set (`Z = 0`, every eval 0, no sample), to be filled by
     /// [`Query::footprint_ndf_into`].
     pub fn new() -> Self {
-        FootprintNdf { terms: Vec::new(), picks: Vec::new(), z: 0.0, mean_normal: Vec2::ZERO }
+        FootprintNdf {
+            terms: Vec::new(),
+            picks: Vec::new(),
+            z: 0.0,
+            mean_normal: Vec2::ZERO,
+            evals: Cell::new(0),
+            index: OnceCell::new(),
+        }
     }
 
     /// Number of candidate elements (with positive weight).
@@ -100,40 +309,24 @@ impl FootprintNdf {
         Vec3::new(s.x, s.y, (1.0 - s.length_squared()).max(0.0).sqrt())
     }
 
-    /// `D_P(s)`, equal to [`Query::eval`] up to rounding.
+    /// `D_P(s)`, equal to [`Query::eval`] up to rounding: the terms of the s-index's cell at `s`
+    /// (and the wide ones), in list order.
     pub fn eval(&self, s: Vec2) -> f32 {
-        if !s.is_finite() {
-            return 0.0;
-        }
-        let mut sum = 0.0f32;
-        for t in &self.terms {
-            let dx = s.x - t.mean[0];
-            let dy = s.y - t.mean[1];
-            let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
-            if q <= S_TEST {
-                sum += t.norm * (-0.5 * q).exp();
-            }
-        }
-        sum
+        self.sum_at(s, [0.0; 4], &mut |_| {})
     }
 
-    /// [`FootprintNdf::eval`] counting the terms read (every term of the list) and those inside
-    /// their truncation radius at `s` (the ones that contribute) in `stats`.
+    /// [`FootprintNdf::eval`] counting the terms read (those the s-index lists at `s`) and those
+    /// inside their truncation radius at `s` (the ones that contribute) in `stats`.
     pub fn eval_with_stats(&self, s: Vec2, stats: &mut QueryStats) -> f32 {
-        stats.elements_evaluated += self.terms.len() as u64;
-        let mut sum = 0.0f32;
-        if s.is_finite() {
-            for t in &self.terms {
-                let dx = s.x - t.mean[0];
-                let dy = s.y - t.mean[1];
-                let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
-                if q <= S_TEST {
-                    sum += t.norm * (-0.5 * q).exp();
-                    stats.elements_contributing += 1;
-                }
-            }
-        }
-        sum
+        let mut contributing = 0u64;
+        let mut read = 0u64;
+        let v = self.sum_at(s, [0.0; 4], &mut |inside| {
+            read += 1;
+            contributing += inside as u64;
+        });
+        stats.elements_evaluated += read;
+        stats.elements_contributing += contributing;
+        v
     }
 
     /// `D_P` for a half vector that varies over the footprint, `s(u) = s + H (u − u_p)` with `H`
@@ -143,15 +336,88 @@ impl FootprintNdf {
     /// smaller than σr wherever `|H| σh ≪ σr`, i.e. for elements much smaller than the
     /// footprint). With `H = 0` this is [`FootprintNdf::eval`].
     pub fn eval_with_gradient(&self, s: Vec2, h: [f32; 4]) -> f32 {
-        if !s.is_finite() {
+        self.sum_at(s, h, &mut |_| {})
+    }
+
+    /// `Σ_i c_i exp(−½ q_i) [q_i ≤ S_TEST]` at `s` with the means moved by `H · shift_i`, over
+    /// the terms the s-index can place within reach of `s`; `seen(inside)` is told of every term
+    /// read. A term's mean moves by at most `r = (|H₀₀|+|H₀₁|, |H₁₀|+|H₁₁|) · max|shift|`, so
+    /// the terms whose boxes meet the rectangle `s ± r` are all that can be non-zero; a term
+    /// listed in several of the rectangle's cells is read in one of them only (the cell of the
+    /// lower corner of its box's intersection with the rectangle).
+    fn sum_at(&self, s: Vec2, h: [f32; 4], seen: &mut dyn FnMut(bool)) -> f32 {
+        if !s.is_finite() || self.terms.is_empty() {
             return 0.0;
         }
+        // A list evaluated a few times is scanned; one that keeps being evaluated (a pixel's
+        // list at many samples per pixel) gets its index.
+        let n = self.evals.get();
+        self.evals.set(n.saturating_add(1));
+        if n < LAZY_INDEX_EVALS {
+            return self.sum_all(s, h, seen);
+        }
+        let ix = self.index.get_or_init(|| SIndex::of(&self.terms, &self.picks));
+        let ms = ix.max_shift;
+        let r = Vec2::new((h[0].abs() + h[1].abs()) * ms, (h[2].abs() + h[3].abs()) * ms);
+        let moved = h != [0.0; 4];
+        let term = |t: &Term, seen: &mut dyn FnMut(bool)| -> f32 {
+            let (mx, my) = if moved {
+                (t.mean[0] + h[0] * t.shift[0] + h[1] * t.shift[1], t.mean[1] + h[2] * t.shift[0] + h[3] * t.shift[1])
+            } else {
+                (t.mean[0], t.mean[1])
+            };
+            let dx = s.x - mx;
+            let dy = s.y - my;
+            let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
+            let inside = q <= S_TEST && t.norm > 0.0;
+            seen(inside);
+            if inside { t.norm * (-0.5 * q).exp() } else { 0.0 }
+        };
+        if !r.is_finite() || !ix.built {
+            return self.sum_all(s, h, seen);
+        }
+        let mut sum = 0.0f32;
+        for &i in &ix.wide {
+            sum += term(&self.terms[i as usize], seen);
+        }
+        let (lo, hi) = (s - r, s + r);
+        if ix.nx == 0 || hi.x < ix.lo.x || hi.y < ix.lo.y || lo.x > ix.hi.x || lo.y > ix.hi.y {
+            return sum;
+        }
+        let (cx0, cy0) = ix.cell(lo);
+        let (cx1, cy1) = ix.cell(hi);
+        if cx0 == cx1 && cy0 == cy1 {
+            let c = (cy0 * ix.nx + cx0) as usize;
+            for &i in &ix.items[ix.start[c] as usize..ix.start[c + 1] as usize] {
+                sum += term(&self.terms[i as usize], seen);
+            }
+            return sum;
+        }
+        for cy in cy0..=cy1 {
+            for cx in cx0..=cx1 {
+                let c = (cy * ix.nx + cx) as usize;
+                for &i in &ix.items[ix.start[c] as usize..ix.start[c + 1] as usize] {
+                    let b = &ix.boxes[i as usize];
+                    let corner = Vec2::new(b[0].max(lo.x), b[1].max(lo.y));
+                    if ix.cell(corner) == (cx, cy) {
+                        sum += term(&self.terms[i as usize], seen);
+                    }
+                }
+            }
+        }
+        sum
+    }
+
+    /// Every term, in list order (when the reach of `s` is not finite).
+    fn sum_all(&self, s: Vec2, h: [f32; 4], seen: &mut dyn FnMut(bool)) -> f32 {
         let mut sum = 0.0f32;
         for t in &self.terms {
             let dx = s.x - (t.mean[0] + h[0] * t.shift[0] + h[1] * t.shift[1]);
             let dy = s.y - (t.mean[1] + h[2] * t.shift[0] + h[3] * t.shift[1]);
             let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
-            if q <= S_TEST {
+            let inside = q <= S_TEST && t.norm > 0.0;
+            seen(inside);
+            if inside {
                 sum += t.norm * (-0.5 * q).exp();
             }
         }
@@ -210,6 +476,8 @@ impl<'v, 'a> Query<'v, 'a> {
             out.terms.push(Term { mean: post.mean, shift: post.shift, inv, norm });
             out.picks.push(Pick { prefix: z, cov: post.cov });
         });
+        out.evals.set(0);
+        out.index = OnceCell::new();
         out.z = z;
         out.mean_normal = if z > 0.0 {
             let s = Vec2::new(m[0] / z, m[1] / z);
@@ -217,5 +485,90 @@ impl<'v, 'a> Query<'v, 'a> {
         } else {
             Vec2::ZERO
         };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic stream of uniforms in [0, 1) (SplitMix64).
+    fn uniforms(seed: u64) -> impl FnMut() -> f32 {
+        let mut x = seed;
+        move || {
+            x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = x;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    /// A list of `n` terms: small lobes spread over s, some wide ones, some not positive
+    /// definite, with shifts, and its index.
+    fn list(n: usize, seed: u64) -> FootprintNdf {
+        let mut u = uniforms(seed);
+        let mut out = FootprintNdf::new();
+        let mut z = 0.0;
+        for i in 0..n {
+            let sd = if i % 50 == 7 { 0.3 } else { 0.004 + 0.008 * u() };
+            let (a, b, rho) = (sd * (0.5 + u()), sd * (0.5 + u()), 1.8 * u() - 0.9);
+            let cov = if i % 97 == 3 { [1e-4, 2e-4, 1e-4] } else { [a * a, rho * a * b, b * b] };
+            let c = Sym2::from_array(cov);
+            let det = c.det();
+            let w = 0.1 + u();
+            let (inv, norm) =
+                if det > 0.0 { (c.inverse().to_array(), w / (TWO_PI * KAPPA * det.sqrt())) } else { ([0.0; 3], 0.0) };
+            let mean = [0.8 * u() - 0.4, 0.5 * u() - 0.25];
+            let shift = [0.2 * u() - 0.1, 0.2 * u() - 0.1];
+            z += w;
+            out.terms.push(Term { mean, shift, inv, norm });
+            out.picks.push(Pick { prefix: z, cov });
+        }
+        out.z = z;
+        out.evals.set(0);
+        out.index = OnceCell::new();
+        out
+    }
+
+    #[test]
+    fn the_s_index_sums_exactly_the_terms_the_full_scan_finds_inside_with_and_without_a_gradient() {
+        for (n, seed) in [(1usize, 1u64), (7, 2), (300, 3), (3000, 4)] {
+            let l = list(n, seed);
+            let mut u = uniforms(seed + 100);
+            let mut nonzero = 0;
+            for k in 0..2000 {
+                let s = Vec2::new(1.2 * u() - 0.6, 0.8 * u() - 0.4);
+                let h = match k % 3 {
+                    0 => [0.0; 4],
+                    1 => [0.05 * u() - 0.025, 0.05 * u() - 0.025, 0.05 * u() - 0.025, 0.05 * u() - 0.025],
+                    _ => [2.0 * u() - 1.0, 2.0 * u() - 1.0, 2.0 * u() - 1.0, 2.0 * u() - 1.0],
+                };
+                let (mut inside_all, mut inside_indexed) = (0u32, 0u32);
+                let all = l.sum_all(s, h, &mut |i| inside_all += i as u32);
+                let indexed = l.sum_at(s, h, &mut |i| inside_indexed += i as u32);
+                assert_eq!(inside_indexed, inside_all, "n {n}, s {s}, h {h:?}: terms inside");
+                assert!((indexed - all).abs() <= 1e-5 * all.abs() + 1e-30, "n {n}, s {s}, h {h:?}: {indexed} vs {all}");
+                nonzero += (all > 0.0) as u32;
+            }
+            assert!(n < 10 || nonzero > 200, "n {n}: only {nonzero} points where the list is non-zero");
+        }
+    }
+
+    #[test]
+    fn the_s_index_reads_a_small_part_of_a_long_list() {
+        let l = list(3000, 5);
+        let mut u = uniforms(6);
+        let (mut read, mut inside) = (0u64, 0u64);
+        for _ in 0..2000 {
+            let s = Vec2::new(0.8 * u() - 0.4, 0.5 * u() - 0.25);
+            l.sum_at(s, [0.0; 4], &mut |i| {
+                read += 1;
+                inside += i as u64;
+            });
+        }
+        // 2000 evaluations of a 3000-term list read 6 M terms without the index.
+        assert!(read < 2000 * 3000 / 10, "{read} terms read");
+        assert!(inside * 10 >= read, "{inside} of {read} read terms contribute");
     }
 }

@@ -13,6 +13,11 @@ use super::pixel_cache::{IndirectKey, NdfCaches};
 use crate::bsdf::{Bsdf, ShadingContext};
 use crate::geometry::{Frame, SurfaceInteraction};
 use crate::ndf::{Beckmann, FootprintGeometry, Ndf, NormalMapped, Pndf};
+
+/// Levels coarser than its footprint's size calls for that an indirect vertex reads (16 times
+/// fewer cells, so a list of about a sixteenth of the elements): the lobe that sent the path
+/// there has blurred the glints below that scale already (docs/glints.md, "Indirect vertices").
+pub const INDIRECT_LEVEL_BIAS: f32 = 2.0;
 use crate::scene::{TextureMap, UvTransform};
 use crate::settings::{GlintSettings, NdfMethod, ShadingNormal};
 use crate::standard::SceneMaterial;
@@ -162,10 +167,14 @@ impl Microstructure {
                 let fp = self.footprint(&tf, si, film_offset, sigma_f);
                 let (w, h) = (self.view.width, self.view.height);
                 // After a bounce the path's previous lobe has already blurred the footprint's
-                // glints: indirect vertices read the level their footprint's size calls for,
-                // without stepping to finer levels for accuracy (docs/glints.md, "Indirect
-                // vertices").
-                let options = if film_offset.is_some() { options } else { QueryOptions { max_error: f32::INFINITY, ..options } };
+                // glints: indirect vertices read [`INDIRECT_LEVEL_BIAS`] levels coarser than
+                // their footprint's size calls for, without stepping to finer levels for accuracy
+                // (docs/glints.md, "Indirect vertices").
+                let options = if film_offset.is_some() {
+                    options
+                } else {
+                    QueryOptions { max_error: f32::INFINITY, level_bias: options.level_bias + INDIRECT_LEVEL_BIAS, ..options }
+                };
                 let gather = |fp: &Footprint| {
                     let q = self
                         .view

@@ -69,12 +69,12 @@ pub struct NdfCaches {
 }
 
 /// Slots of [`IndirectNdfCache`] (direct-mapped by key).
-const INDIRECT_SLOTS: usize = 256;
+const INDIRECT_SLOTS: usize = 1024;
 
 /// Candidate lists of indirect vertices (after a bounce), shared by every vertex whose footprint
 /// snaps to the same key. An indirect vertex's footprint is made isotropic at its major axis
 /// (the path's previous lobe blurs it at least that much), its standard deviation rounded to a
-/// half octave and its centre to a quarter of that on the texture: [`IndirectKey::snap`]. A
+/// half octave and its centre to half of that on the texture: [`IndirectKey::snap`]. A
 /// list is a pure function of its key, so whether a lookup finds it or gathers it again does
 /// not change the image, whatever the order in which threads take pixels. The cache persists
 /// across the pixels a worker renders.
@@ -93,7 +93,7 @@ impl Default for IndirectNdfCache {
 }
 
 /// A snapped indirect footprint: material, size class (half octaves of σ in texels) and centre
-/// cell (quarters of the snapped σ).
+/// cell (halves of the snapped σ).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct IndirectKey {
     material: u32,
@@ -111,7 +111,7 @@ impl IndirectKey {
         }
         let size = (2.0 * sigma.log2()).round().clamp(-64.0, 64.0) as i32;
         let s = (size as f32 * 0.5).exp2();
-        let step = 0.25 * s;
+        let step = 0.5 * s;
         let (w, h) = (width as f32, height as f32);
         let cell = [((center.x * w) / step).round() as i64, ((center.y * h) / step).round() as i64];
         let c = Vec2::new(cell[0] as f32 * step / w, cell[1] as f32 * step / h);
