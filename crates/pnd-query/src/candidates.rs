@@ -49,6 +49,10 @@ struct Term {
 struct Pick {
     prefix: f32,
     cov: [f32; 3],
+    /// `W` of this term.
+    weight: f32,
+    /// Half-widths of the box around the truncation ellipse, `√(S_TEST Σ_kk)`.
+    half: [f32; 2],
 }
 
 /// The s-index of a candidate list: a grid over the bounding rectangle of the terms' s-boxes (the
@@ -424,6 +428,91 @@ impl FootprintNdf {
         sum
     }
 
+    /// Term `i`'s mean moved by `H · shift_i` (the half vector's gradient over the footprint,
+    /// as [`FootprintNdf::eval_with_gradient`] reads it).
+    #[inline]
+    fn moved_mean(&self, i: usize, h: [f32; 4]) -> Vec2 {
+        let t = &self.terms[i];
+        Vec2::new(t.mean[0] + h[0] * t.shift[0] + h[1] * t.shift[1], t.mean[1] + h[2] * t.shift[0] + h[3] * t.shift[1])
+    }
+
+    /// Whether term `i` (its mean moved by `H · shift_i`) has a truncation box that meets the
+    /// square `c ± r`, and is not zero.
+    #[inline]
+    fn near(&self, i: usize, c: Vec2, r: f32, h: [f32; 4]) -> bool {
+        let p = &self.picks[i];
+        let m = self.moved_mean(i, h);
+        self.terms[i].norm > 0.0 && (m.x - c.x).abs() <= r + p.half[0] * 1.001 && (m.y - c.y).abs() <= r + p.half[1] * 1.001
+    }
+
+    /// Collects into `out` the terms (means moved by `H · shift`, see
+    /// [`FootprintNdf::eval_with_gradient`]) whose truncation boxes meet the square `c ± r`, the
+    /// only terms that are non-zero anywhere in it, and returns their weight `Z_near`: the
+    /// support and normaliser of [`FootprintNdf::sample_among`] (docs/glints.md, "Sampling
+    /// towards a light").
+    pub fn near_terms(&self, c: Vec2, r: f32, h: [f32; 4], out: &mut Vec<u32>) -> f32 {
+        out.clear();
+        if !(c.is_finite() && r.is_finite() && h.iter().all(|x| x.is_finite())) {
+            return 0.0;
+        }
+        let mut z = 0.0f32;
+        for i in 0..self.terms.len() {
+            if self.near(i, c, r, h) {
+                out.push(i as u32);
+                z += self.picks[i].weight;
+            }
+        }
+        z
+    }
+
+    /// Draws `s` from the terms `near` (from [`FootprintNdf::near_terms`], with its `h` and
+    /// weight `z_near`), means moved by `H · shift`: term `i` with probability `W_i / z_near`,
+    /// then `s` from its truncated conditional. Returns `(s, pdf_among(s))`. Inside the square
+    /// the terms were collected for, the density is `eval_with_gradient(s, H) / z_near`: a light
+    /// whose half vectors lie in the square is reached by every term that can reflect it.
+    pub fn sample_among(&self, near: &[u32], h: [f32; 4], z_near: f32, u: [f32; 3]) -> Option<(Vec2, f32)> {
+        if !(z_near > 0.0 && z_near.is_finite()) || near.is_empty() {
+            return None;
+        }
+        let target = u[0].clamp(0.0, 1.0) * z_near;
+        let mut acc = 0.0f32;
+        let mut pick = near[near.len() - 1] as usize;
+        for &i in near {
+            acc += self.picks[i as usize].weight;
+            if acc > target {
+                pick = i as usize;
+                break;
+            }
+        }
+        let m = self.moved_mean(pick, h);
+        let post = Posterior { weight: 0.0, mean: [m.x, m.y], shift: [0.0; 2], cov: self.picks[pick].cov };
+        let s = post.sample(u[1], u[2]);
+        let s = Vec2::new(s[0], s[1]);
+        if s.is_nan() || s.length_squared() >= 1.0 {
+            return None;
+        }
+        Some((s, self.pdf_among(near, s, h, z_near)))
+    }
+
+    /// The density of [`FootprintNdf::sample_among`]: the terms' sum at `s` over `z_near`.
+    pub fn pdf_among(&self, near: &[u32], s: Vec2, h: [f32; 4], z_near: f32) -> f32 {
+        if !(z_near > 0.0 && z_near.is_finite() && s.is_finite()) {
+            return 0.0;
+        }
+        let mut sum = 0.0f32;
+        for &i in near {
+            let t = &self.terms[i as usize];
+            let m = self.moved_mean(i as usize, h);
+            let dx = s.x - m.x;
+            let dy = s.y - m.y;
+            let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
+            if q <= S_TEST {
+                sum += t.norm * (-0.5 * q).exp();
+            }
+        }
+        sum / z_near
+    }
+
     /// The density of [`FootprintNdf::sample`]: `eval(s) / Z`.
     pub fn pdf(&self, s: Vec2) -> f32 {
         if self.z.is_nan() || self.z <= 0.0 { 0.0 } else { self.eval(s) / self.z }
@@ -474,7 +563,8 @@ impl<'v, 'a> Query<'v, 'a> {
             let (inv, norm) =
                 if det > 0.0 { (c.inverse().to_array(), post.weight / (TWO_PI * KAPPA * det.sqrt())) } else { ([0.0; 3], 0.0) };
             out.terms.push(Term { mean: post.mean, shift: post.shift, inv, norm });
-            out.picks.push(Pick { prefix: z, cov: post.cov });
+            let half = [(S_TEST * post.cov[0]).max(0.0).sqrt(), (S_TEST * post.cov[2]).max(0.0).sqrt()];
+            out.picks.push(Pick { prefix: z, cov: post.cov, weight: post.weight, half });
         });
         out.evals.set(0);
         out.index = OnceCell::new();
@@ -523,7 +613,8 @@ mod tests {
             let shift = [0.2 * u() - 0.1, 0.2 * u() - 0.1];
             z += w;
             out.terms.push(Term { mean, shift, inv, norm });
-            out.picks.push(Pick { prefix: z, cov });
+            let half = [(S_TEST * cov[0]).max(0.0).sqrt(), (S_TEST * cov[2]).max(0.0).sqrt()];
+            out.picks.push(Pick { prefix: z, cov, weight: w, half });
         }
         out.z = z;
         out.evals.set(0);
@@ -553,6 +644,47 @@ mod tests {
             }
             assert!(n < 10 || nonzero > 200, "n {n}: only {nonzero} points where the list is non-zero");
         }
+    }
+
+    #[test]
+    fn sampling_the_terms_near_a_square_has_density_d_over_their_weight_inside_it() {
+        // With the means moved by a gradient H: E[D_H(s)/pdf_near(s) · 1_A(s)] over draws of
+        // sample_among = ∫_A D_H ds (A the square), checked against a midpoint quadrature of
+        // eval_with_gradient; tolerance 4 standard errors of the
+        // estimate plus the quadrature's own error.
+        let l = list(400, 11);
+        let (c, r) = (Vec2::new(0.05, -0.02), 0.03);
+        let h = [0.02, -0.01, 0.005, 0.03];
+        let mut near = Vec::new();
+        let z = l.near_terms(c, r, h, &mut near);
+        assert!(z > 0.0 && z < l.total_weight(), "near weight {z} of {}", l.total_weight());
+        let mut u = uniforms(12);
+        let n = 200_000;
+        let (mut sum, mut sq) = (0.0f64, 0.0f64);
+        for _ in 0..n {
+            let Some((s, pdf)) = l.sample_among(&near, h, z, [u(), u(), u()]) else { continue };
+            assert!((pdf - l.pdf_among(&near, s, h, z)).abs() <= 1e-6 * pdf, "reported density");
+            let inside = (s - c).abs().max_element() <= r;
+            if inside {
+                let d = l.eval_with_gradient(s, h);
+                assert!((pdf * z - d).abs() <= 1e-4 * d + 1e-6, "inside: pdf·z = D");
+                let v = (d / pdf) as f64;
+                sum += v;
+                sq += v * v;
+            }
+        }
+        let mean = sum / n as f64;
+        let se = ((sq / n as f64 - mean * mean) / n as f64).sqrt();
+        let (k, grad) = (400, h);
+        let h = 2.0 * r / k as f32;
+        let mut quad = 0.0f64;
+        for i in 0..k {
+            for j in 0..k {
+                let s = c - Vec2::splat(r) + Vec2::new((i as f32 + 0.5) * h, (j as f32 + 0.5) * h);
+                quad += (l.eval_with_gradient(s, grad) * h * h) as f64;
+            }
+        }
+        assert!((mean - quad).abs() < 4.0 * se + 0.01 * quad, "{mean} ± {se} against ∫_A D = {quad}");
     }
 
     #[test]

@@ -20,6 +20,7 @@ use crate::bsdf::{LobeKind, ShadingContext};
 use crate::film::Film;
 use crate::frame::FrameScene;
 use crate::geometry::{Ray, SurfaceInteraction, offset_origin, power_heuristic};
+use crate::light::Light;
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
 use crate::sampler::{SampleStream, pixel_offset, ray_hash_uniform};
 
@@ -157,6 +158,7 @@ impl<'a> Integrator<'a> {
         let mut beta = Vec3::ONE;
         let mut depth = 0u32;
         let mut prev_pdf = 0.0f32;
+        let mut prev_toward = false;
         loop {
             let hit = self.closest_hit(&ray, c);
             let t_geo = hit.as_ref().map_or(f32::INFINITY, |h| h.0);
@@ -171,6 +173,9 @@ impl<'a> Integrator<'a> {
                         match strategy {
                             Strategy::BsdfOnly => 1.0,
                             Strategy::LightOnly => 0.0,
+                            // A footprint P-NDF vertex lights itself from sphere lights by light
+                            // sampling and its light-directed sampling alone (see below).
+                            Strategy::Mis if e.sphere && prev_toward => 0.0,
                             Strategy::Mis => power_heuristic(prev_pdf, e.pdf),
                         }
                     };
@@ -215,13 +220,28 @@ impl<'a> Integrator<'a> {
 
             // Next-event estimation: every delta light (point, spot, directional: BSDF sampling
             // cannot find them, so no MIS), and one other emitter chosen by power, each sampled
-            // as seen from the hit.
+            // as seen from the hit. At a footprint P-NDF vertex (under MIS) a sphere light is
+            // sampled twice: a point of the light, and a microfacet normal drawn from the
+            // P-NDF's terms that can reflect it (`Bsdf::sample_toward`), combined by the power
+            // heuristic; the path's BSDF sample then leaves sphere lights to those two
+            // (docs/glints.md, "Sampling towards a light").
             let u_light = stream.next_1d();
             let u_ls = stream.next_2d();
+            let toward = strategy == Strategy::Mis && bsdf.has_light_strategy(wo);
             if strategy != Strategy::BsdfOnly {
                 let chosen = lights.choose(u_light);
                 for &i in lights.delta_lights().iter().chain(chosen.as_ref()) {
                     let Some(ls) = lights.lights[i].sample(si.p, u_ls) else { continue };
+                    let sphere = match &lights.lights[i] {
+                        Light::Sphere(sp) if toward => Some(sp),
+                        _ => None,
+                    };
+                    let region = sphere.and_then(|sp| {
+                        let to_c = sp.center - si.p;
+                        let d = to_c.length();
+                        (d > 0.0).then(|| bsdf.toward_light(wo, sp.center, si.p, (sp.radius / d).min(1.0))).flatten()
+                    });
+                    let sel = lights.selection_pdf(i);
                     // Light from a point (of a sphere, a point or spot light): a footprint P-NDF
                     // follows the half vector over its footprint towards that point
                     // (docs/glints.md).
@@ -235,17 +255,34 @@ impl<'a> Integrator<'a> {
                         let o = offset_origin(si.p, si.n_geometric, ls.wi);
                         let vis = self.visibility(o, ls.wi, ls.dist, i, c);
                         if vis > 0.0 {
-                            let pl = lights.selection_pdf(i) * ls.pdf;
-                            let w = if strategy == Strategy::Mis && !ls.delta {
-                                power_heuristic(pl, bsdf.pdf(wo, ls.wi))
-                            } else {
-                                1.0
+                            let w = match (&region, sphere) {
+                                (Some(rg), _) => power_heuristic(ls.pdf, bsdf.pdf_toward(wo, ls.wi, rg)),
+                                (None, Some(_)) => 1.0,
+                                _ if strategy == Strategy::Mis && !ls.delta => power_heuristic(sel * ls.pdf, bsdf.pdf(wo, ls.wi)),
+                                _ => 1.0,
                             };
-                            l += beta * f * ls.radiance * (w * vis / pl);
+                            l += beta * f * ls.radiance * (w * vis / (sel * ls.pdf));
+                        }
+                    }
+                    if let (Some(rg), Some(sp)) = (&region, sphere) {
+                        let u_b = stream.next_3d();
+                        if let Some((wi, pb)) = bsdf.sample_toward(wo, rg, u_b)
+                            && let Some(t) = sp.intersect(si.p, wi)
+                        {
+                            let f = bsdf.f_from_point(wo, wi, si.p + wi * t) * cosine_weight(bsdf.frame.n, cos_normal, wo, wi);
+                            if f != Vec3::ZERO {
+                                let o = offset_origin(si.p, si.n_geometric, wi);
+                                let vis = self.visibility(o, wi, t, i, c);
+                                if vis > 0.0 {
+                                    let w = power_heuristic(pb, sp.pdf(si.p, wi));
+                                    l += beta * f * sp.radiance * (w * vis / (sel * pb));
+                                }
+                            }
                         }
                     }
                 }
             }
+            prev_toward = toward;
 
             // BSDF sampling continues the path.
             let uc = stream.next_1d();

@@ -528,6 +528,8 @@ impl Light {
 pub struct Emission {
     pub radiance: Vec3,
     pub pdf: f32,
+    /// Whether a sphere light emitted it (not the environment or background).
+    pub sphere: bool,
 }
 
 /// All emitters of a frame and how next-event estimation samples them: every delta light at
@@ -607,15 +609,15 @@ impl LightSet {
             }
         }
         if let Some((i, _, radiance)) = closest {
-            return Some(Emission { radiance, pdf: self.selection_pdf(i) * self.lights[i].pdf(o, w) });
+            return Some(Emission { radiance, pdf: self.selection_pdf(i) * self.lights[i].pdf(o, w), sphere: true });
         }
         if t_surface.is_finite() {
             return None;
         }
         if camera_ray && let Some(bg) = self.background {
-            return Some(Emission { radiance: bg, pdf: 0.0 });
+            return Some(Emission { radiance: bg, pdf: 0.0, sphere: false });
         }
-        let mut e = Emission { radiance: Vec3::ZERO, pdf: 0.0 };
+        let mut e = Emission { radiance: Vec3::ZERO, pdf: 0.0, sphere: false };
         for (i, l) in self.lights.iter().enumerate() {
             if let Light::Environment(_) = l
                 && let Some((_, le)) = l.eval(o, w, f32::INFINITY)

@@ -13,7 +13,7 @@ use render::metrics::{fireflies, luminance};
 use render::microstructure::{CacheOptions, NdfMethod, ShadingNormal};
 use render::pipeline::render_frame;
 use render::scene::{Light, Material, Mesh, Scene, TextureMap, Triangle, UvTransform};
-use render::settings::{GlintSettings, RenderSettings};
+use render::settings::{GlintSettings, RenderSettings, Strategy};
 use render::testing::{look_at_camera, quad, uv_sphere};
 
 fn write_map(dir: &Path, name: &str, kind: Kind, size: u32, seed: u64) -> PathBuf {
@@ -337,4 +337,45 @@ fn the_mixture_prepared_holds_the_level_pnd_query_reads_at_the_finest_footprint_
     let read = micro.view.query(&fp, &pnd_query::QueryOptions::default()).expect("query").level();
     assert!(read >= 1, "a footprint of {lo} texels reads a coarse level");
     assert_eq!(micro.source.levels.first().copied(), Some(read - opts.margin_levels), "levels {:?}", micro.source.levels);
+}
+
+#[test]
+fn light_directed_pndf_sampling_converges_to_light_sampling_with_less_noise() {
+    // The plate under a sphere light of radius 1.5 (its half vectors span about ten times the
+    // lobes' width, where light sampling alone is noisy): at a P-NDF vertex MIS combines a
+    // point of the light with a microfacet normal drawn from the P-NDF's terms that can reflect
+    // it (docs/glints.md, "Sampling towards a light"). Light sampling alone is unbiased too;
+    // the two must agree within the noise, and the combination must be the quieter one.
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), "scratches_micro.png", Kind::Scratches, 128, 3);
+    // Without the wall (which hides the light from this plate) and the background: the plate
+    // lit by the light alone.
+    let mut scene = glint_scene(&map);
+    scene.meshes.truncate(1);
+    scene.background = Vec3::ZERO;
+    let runs = |strategy: Strategy| {
+        let films: Vec<Film> = (0..8)
+            .map(|seed| {
+                let s = RenderSettings {
+                    max_depth: 1,
+                    strategy,
+                    light_radius: Some(1.5),
+                    ..settings(NdfMethod::Pndf, 16, 2000 + seed)
+                };
+                render_frame(&scene, 0, &s, &cache(dir.path())).expect("render").0
+            })
+            .collect();
+        pixel_mean_and_variance(&films)
+    };
+    let mis = runs(Strategy::Mis);
+    let light = runs(Strategy::LightOnly);
+    let (rmse, bound, rel) = compare(&mis, &light);
+    let var = |e: &(Vec<Vec3>, Vec<f32>)| e.1.iter().map(|&v| v as f64).sum::<f64>() / e.1.len() as f64;
+    let (vm, vl) = (var(&mis), var(&light));
+    eprintln!(
+        "MIS vs light sampling: RMSE {rmse:.5} (noise bound {bound:.5}), means differ by {rel:.4}; variance {vm:.3e} vs {vl:.3e}"
+    );
+    assert!(rel < 0.03, "means differ by {rel}");
+    assert!(rmse <= bound, "per-pixel differences exceed the noise: RMSE {rmse} > {bound}");
+    assert!(vm < vl, "the combination is not quieter: variance {vm} against {vl}");
 }

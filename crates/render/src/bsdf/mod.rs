@@ -16,7 +16,7 @@ use glam::Vec3;
 
 use crate::geometry::Frame;
 use crate::metrics::luminance;
-use crate::ndf::{Beckmann, Ndf};
+use crate::ndf::{Beckmann, LightRegion, Ndf};
 use crate::scene::Material;
 
 /// Renderer-wide settings a material needs.
@@ -188,6 +188,61 @@ impl Bsdf {
             f += self.transparency * t.f(lo, li);
         }
         if f.is_finite() { f } else { Vec3::ZERO }
+    }
+
+    /// Whether [`Bsdf::toward_light`] applies at `wo`: the specular lobe is a footprint P-NDF
+    /// and `wo` is in front of the surface.
+    pub fn has_light_strategy(&self, wo: Vec3) -> bool {
+        matches!(self.specular.as_ref().map(|s| &s.ndf), Some(Ndf::Pndf(_))) && self.frame.to_local(wo).z > 0.0
+    }
+
+    /// The light-directed strategy of a footprint P-NDF (docs/glints.md, "Sampling towards a
+    /// light"): where the specular lobe is a P-NDF and `wo` is in front, the region of projected
+    /// normals that reflect a light whose centre is the point `centre`, seen from the shading
+    /// point `p` across the angle `asin(sin_max)`; `None` otherwise.
+    pub fn toward_light(&self, wo: Vec3, centre: Vec3, p: Vec3, sin_max: f32) -> Option<LightRegion> {
+        let wc = (centre - p).normalize_or_zero();
+        let Some(Ndf::Pndf(pndf)) = self.specular.as_ref().map(|s| &s.ndf) else { return None };
+        let (lo, lc) = (self.frame.to_local(wo), self.frame.to_local(wc));
+        if lo.z <= 0.0 || !lo.is_finite() || !lc.is_finite() {
+            return None;
+        }
+        pndf.light_region(lo, lc, sin_max, centre)
+    }
+
+    /// Draws ωi by reflecting `wo` about a microfacet normal drawn from the P-NDF's terms near
+    /// `region`; returns ωi and its solid-angle density `pdf_h / (4 ωo·h)`.
+    pub fn sample_toward(&self, wo: Vec3, region: &LightRegion, u: [f32; 3]) -> Option<(Vec3, f32)> {
+        let Some(Ndf::Pndf(p)) = self.specular.as_ref().map(|s| &s.ndf) else { return None };
+        let lo = self.frame.to_local(wo);
+        let (h, pdf_h) = p.sample_near(region, u)?;
+        let cos = lo.dot(h);
+        if cos <= 0.0 {
+            return None;
+        }
+        let li = 2.0 * cos * h - lo;
+        if li.z <= 0.0 {
+            return None;
+        }
+        let wi = self.frame.to_world(li).normalize();
+        let pdf = pdf_h / (4.0 * cos);
+        (pdf > 0.0 && pdf.is_finite() && wi.is_finite()).then_some((wi, pdf))
+    }
+
+    /// The density of [`Bsdf::sample_toward`] drawing ωi.
+    pub fn pdf_toward(&self, wo: Vec3, wi: Vec3, region: &LightRegion) -> f32 {
+        let Some(Ndf::Pndf(p)) = self.specular.as_ref().map(|s| &s.ndf) else { return 0.0 };
+        let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
+        if lo.z <= 0.0 || li.z <= 0.0 {
+            return 0.0;
+        }
+        let h = (lo + li).normalize_or_zero();
+        let cos = lo.dot(h);
+        if cos <= 0.0 {
+            return 0.0;
+        }
+        let pdf = p.pdf_near(region, h) / (4.0 * cos);
+        if pdf.is_finite() { pdf } else { 0.0 }
     }
 
     /// The density of [`Bsdf::sample_f`] choosing ωi.

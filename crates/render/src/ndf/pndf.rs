@@ -32,6 +32,19 @@ thread_local! {
     static EMPTY: Rc<FootprintNdf> = Rc::new(FootprintNdf::default());
 }
 
+/// The projected normals that can reflect a light towards the eye: the square `c ± r` in `s`,
+/// the weight `z` of the candidate terms near it, their means moved by `gradient`
+/// ([`Pndf::light_region`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightRegion {
+    pub c: Vec2,
+    pub r: f32,
+    pub z: f32,
+    /// The half vector's gradient over the footprint towards the light's centre (row-major,
+    /// in `s` per UV unit; zero without footprint geometry).
+    pub gradient: [f32; 4],
+}
+
 /// A footprint P-NDF in the local frame.
 ///
 /// Cost: the footprint's candidate elements are gathered once per shading point (one BVH
@@ -56,6 +69,9 @@ pub struct Pndf {
     /// The last `(s, D_P(s))` evaluated without a gradient: a BSDF evaluates the same half vector
     /// for its value and its density.
     last: Cell<(Vec2, f32)>,
+    /// The terms of the last [`Pndf::light_region`], which [`Pndf::sample_near`] and
+    /// [`Pndf::pdf_near`] read (one light at a time).
+    near: RefCell<Vec<u32>>,
 }
 
 /// The world-space geometry of a footprint, for the variation of the half vector over it: the
@@ -105,7 +121,7 @@ impl Pndf {
 
     /// A P-NDF reading a candidate list gathered earlier (the same footprint).
     pub fn shared(ndf: Rc<FootprintNdf>, flip_y: bool, masking: Beckmann) -> Self {
-        Pndf { ndf, flip_y, masking, geometry: None, last: Cell::new((Vec2::NAN, 0.0)) }
+        Pndf { ndf, flip_y, masking, geometry: None, last: Cell::new((Vec2::NAN, 0.0)), near: RefCell::new(Vec::new()) }
     }
 
     /// This P-NDF with the footprint's geometry, so that [`Pndf::d_from_point`] follows the half
@@ -163,6 +179,50 @@ impl Pndf {
         let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
         let pdf = pdf_s * z;
         (pdf > 0.0 && pdf.is_finite() && h.is_finite()).then_some((h, pdf))
+    }
+
+    /// The square of projected normals `c ± r` that holds the half vectors of every direction
+    /// within the angle `asin(sin_max)` of the unit direction `wc` (local frame, towards a
+    /// light's centre) seen from `wo`, with the weight of the terms near it
+    /// ([`FootprintNdf::near_terms`], kept for [`Pndf::sample_near`] and [`Pndf::pdf_near`]);
+    /// `None` when no term is. A direction `δωi` away moves the
+    /// half vector by at most `|δωi| / (2 ωo·h)` (`h = (ωo + ωi)/(2 ωo·h)`), and the projection
+    /// to `s` shortens it; the radius has 25% to spare for the second order.
+    pub fn light_region(&self, wo: Vec3, wc: Vec3, sin_max: f32, centre: Vec3) -> Option<LightRegion> {
+        let h = (wo + wc).normalize_or_zero();
+        let cos_d = wo.dot(h);
+        if h.z <= 0.0 || cos_d <= 0.0 || sin_max.is_nan() || sin_max < 0.0 {
+            return None;
+        }
+        let alpha = sin_max.min(1.0).asin();
+        let r = 1.25 * alpha / (2.0 * cos_d.max(0.05)) + 1e-4;
+        let c = self.s_of(h);
+        // The terms move with the half vector's gradient towards the light's centre, as light
+        // samples from its points evaluate them (`d_from_point`).
+        let g = self.geometry.and_then(|g| g.gradient(centre)).unwrap_or([0.0; 4]);
+        let g = if self.flip_y { [g[0], g[1], -g[2], -g[3]] } else { g };
+        let z = self.ndf.near_terms(c, r, g, &mut self.near.borrow_mut());
+        (z > 0.0 && z.is_finite()).then_some(LightRegion { c, r, z, gradient: g })
+    }
+
+    /// Draws `h` from the P-NDF restricted to the terms near `region`, the last region this P-NDF
+    /// made (its density inside the region is `D_P / z`, [`FootprintNdf::sample_among`]), with
+    /// its solid-angle density `pdf_s · cos θh`.
+    pub fn sample_near(&self, region: &LightRegion, u: [f32; 3]) -> Option<(Vec3, f32)> {
+        let (s, pdf_s) = self.ndf.sample_among(&self.near.borrow(), region.gradient, region.z, [u[2], u[0], u[1]])?;
+        let z = (1.0 - s.length_squared()).max(0.0).sqrt();
+        let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
+        let pdf = pdf_s * z;
+        (pdf > 0.0 && pdf.is_finite() && h.is_finite()).then_some((h, pdf))
+    }
+
+    /// The density of [`Pndf::sample_near`] drawing `h`.
+    pub fn pdf_near(&self, region: &LightRegion, h: Vec3) -> f32 {
+        if h.z.is_nan() || h.z <= 0.0 {
+            return 0.0;
+        }
+        let p = self.ndf.pdf_among(&self.near.borrow(), self.s_of(h), region.gradient, region.z) * h.z;
+        if p.is_finite() { p } else { 0.0 }
     }
 
     /// The density of [`Pndf::sample`]: `D_P(s)/Z · cos θh`.
