@@ -2,7 +2,7 @@
 """Writes examples/glints/glints.ase: the glint demo scene (3ds Max ASCII Scene Export 2.00 style).
 
 Three spheres (flaked car paint, brushed aluminium, scratched steel) on a scratched-steel floor,
-seen from afar through a long lens under one small omni light: every pixel of the spheres covers
+seen from afar through a long lens under two small omni lights: every pixel of the spheres covers
 about six texels of their microstructure maps and every pixel of the floor five to twenty, the
 regime where the footprint P-NDF resolves glints that point sampling only finds after thousands of
 samples. Re-run this script to regenerate the file; the normal maps are made by `pnd-build gen`
@@ -32,4 +32,7 @@ sphere("SteelSphere", (2.3, 0.0, 1.0), 1.0, 40, 20, 3)
 camera((0.0, -14.0, 3.2), (0.0, 0.0, 0.8), 0.45, 14.0)
 # Behind the spheres, high up: its mirror image on the floor falls below the spheres.
 omni("Omni01", (3.0, 22.0, 6.0), (1.0, 0.96, 0.90), 60.0)
+# In front, above and to the left of the camera: the spheres' flakes, brushing and scratches
+# glint where their normals halve the way to it.
+omni("Omni02", (-7.0, -12.0, 10.0), (0.90, 0.94, 1.0), 30.0)
 save(sys.argv[1] if len(sys.argv) > 1 else "glints.ase")

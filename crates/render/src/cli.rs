@@ -447,6 +447,8 @@ pub enum CliError {
     Film(#[from] crate::film::FilmError),
     #[error(transparent)]
     Target(#[from] TargetError),
+    #[error("{}: cannot create the output directory: {source}", dir.display())]
+    CreateDir { dir: PathBuf, source: std::io::Error },
     #[error("{}: given as both -o and --exr; refusing to write one over the other", path.display())]
     SameOutput { path: PathBuf },
     #[error("{}: -o: cannot tell the image format from the name; use .png, .jpg, .jpeg or .exr", path.display())]
@@ -715,6 +717,18 @@ impl Progress {
     }
 }
 
+/// Creates the directory `path` is to be written into when it does not exist yet.
+fn create_parent(path: &Path) -> Result<(), CliError> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.exists() => {
+            std::fs::create_dir_all(dir).map_err(|source| CliError::CreateDir { dir: dir.to_path_buf(), source })?;
+            eprintln!("created directory {}", dir.display());
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
 /// The files a render of `scene` reads: the scene, every texture it found and the environment map.
 fn scene_inputs<'a>(scene_path: &'a Path, scene: &'a crate::scene::Scene, env: Option<&'a EnvArg>) -> Vec<&'a Path> {
     let maps = scene
@@ -795,6 +809,10 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
     };
     let inputs = scene_inputs(scene_path, &scene, args.env.as_ref());
     if !args.bake_only {
+        // The outputs' directories are made when missing (`-o out/a.png` on a fresh checkout).
+        for path in std::iter::once(&output).chain(args.exr.as_ref()) {
+            create_parent(path)?;
+        }
         // Refused before any work: an output that is an input, or -o and --exr the same file.
         for frame in first..=last {
             let (png, exr) = outputs(args, &output, frame, numbered_out);

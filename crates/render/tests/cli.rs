@@ -605,3 +605,18 @@ fn d6_a_cache_temporary_left_by_sigkill_is_removed_by_the_next_run() {
     assert!(temporaries(&cache).is_empty(), "{:?} left: {stderr}", temporaries(&cache));
     assert_eq!(std::fs::read_dir(&cache).unwrap().count(), 1, "the baked file alone");
 }
+
+#[test]
+fn missing_output_directories_are_created_and_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.ase");
+    std::fs::write(&scene, SCENE).unwrap();
+    let out = dir.path().join("out/a/b.png");
+    let exr = dir.path().join("exr/b.exr");
+    let args = [scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--exr", exr.to_str().unwrap(), "--width", "8"];
+    let o = run(&[&args[..], &["--height", "6", "--spp", "1"]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(out.is_file() && exr.is_file());
+    assert!(err.contains(&format!("created directory {}", dir.path().join("out/a").display())), "{err}");
+}
