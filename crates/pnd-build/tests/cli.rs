@@ -497,6 +497,64 @@ fn temporaries(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// Whether `dir` holds a temporary with content: the output's own temporary being written, not
+/// the empty one `check_target` creates and removes again to probe the directory before the bake.
+fn writing_output(dir: &Path) -> bool {
+    std::fs::read_dir(dir)
+        .expect("read_dir")
+        .flatten()
+        .any(|e| e.file_name().to_string_lossy().contains(".tmp-") && e.metadata().is_ok_and(|m| m.is_file() && m.len() > 0))
+}
+
+/// Spawns `pnd-build bake MAP -o OUT --quiet` (through `sh -c PRELUDE; exec …` when a prelude is
+/// given) with SIGTERM, SIGHUP and SIGINT at their defaults whatever this test inherited (under
+/// `nohup` it would pass SIGHUP on ignored), waits until it writes the output's temporary in
+/// `out_dir`, then sends it SIG`signal` (by name, through `kill`). Returns the exit status and
+/// whether the signal was sent while the temporary was being written (false: the bake finished
+/// first).
+fn signal_during_the_write(
+    prelude: Option<&str>,
+    map: &Path,
+    out: &Path,
+    out_dir: &Path,
+    signal: &str,
+) -> (std::process::ExitStatus, bool) {
+    use std::os::unix::process::CommandExt;
+    let args = ["bake", s(map), "-o", s(out), "--quiet"];
+    let mut command = match prelude {
+        Some(p) => {
+            let mut c = Command::new("sh");
+            c.arg("-c").arg(format!("{p}; exec \"$0\" \"$@\"")).arg(env!("CARGO_BIN_EXE_pnd-build"));
+            c
+        }
+        None => bin(),
+    };
+    // SAFETY: between fork and exec the closure only calls `signal`, which is async-signal-safe.
+    unsafe {
+        command.pre_exec(|| {
+            for signal in [libc::SIGTERM, libc::SIGHUP, libc::SIGINT] {
+                libc::signal(signal, libc::SIG_DFL);
+            }
+            Ok(())
+        });
+    }
+    let mut child = command.args(args).spawn().expect("spawn");
+    let seen = loop {
+        if writing_output(out_dir) {
+            break true;
+        }
+        if child.try_wait().expect("try_wait").is_some() {
+            break false;
+        }
+        std::thread::sleep(std::time::Duration::from_micros(200));
+    };
+    if seen {
+        let kill = Command::new("sh").arg("-c").arg(format!("kill -{signal} {}", child.id())).status().expect("kill");
+        assert!(kill.success());
+    }
+    (child.wait().expect("wait"), seen)
+}
+
 #[test]
 fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
     use std::os::unix::process::ExitStatusExt;
@@ -513,24 +571,13 @@ fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
                 ok(&["gen", "scratches", "-o", s(&map), "--size", &size.to_string(), "--quiet"]);
             }
             let out = out_dir.join("m.pnd");
-            let mut child = bin().args(["bake", s(&map), "-o", s(&out), "--quiet"]).spawn().expect("spawn");
-            let seen = loop {
-                if !temporaries(&out_dir).is_empty() {
-                    break true;
-                }
-                if child.try_wait().expect("try_wait").is_some() {
-                    break false;
-                }
-                std::thread::sleep(std::time::Duration::from_micros(500));
-            };
-            if seen {
-                let kill = Command::new("sh").arg("-c").arg(format!("kill -{signal} {}", child.id())).status().expect("kill");
-                assert!(kill.success());
-            }
-            let status = child.wait().expect("wait");
+            // Signalled only once the output's own temporary has content: the empty probe of
+            // `check_target` before the bake would test nothing of the write.
+            let (status, _) = signal_during_the_write(None, &map, &out, &out_dir, signal);
             assert!(temporaries(&out_dir).is_empty(), "SIG{signal} left {:?}", temporaries(&out_dir));
             // The bake may have finished before the signal landed; otherwise it died of it.
             if status.signal() == Some(number) {
+                assert!(!out.exists(), "SIG{signal} during the write left {}", out.display());
                 caught = true;
                 break;
             }
