@@ -589,6 +589,34 @@ fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
 }
 
 #[test]
+fn d6_sighup_inherited_as_ignored_stays_ignored_and_the_bake_completes() {
+    // Under `nohup` (here `trap "" HUP`, which hands the bake SIGHUP ignored) a SIGHUP killed the
+    // bake: the handler that removes temporaries was installed over the inherited SIG_IGN.
+    let d = tempfile::tempdir().expect("tempdir");
+    let out_dir = d.path().join("out");
+    std::fs::create_dir(&out_dir).expect("mkdir");
+    let mut hit = false;
+    for size in [512, 1024, 2048] {
+        let map = d.path().join(format!("m{size}.png"));
+        ok(&["gen", "scratches", "-o", s(&map), "--size", &size.to_string(), "--quiet"]);
+        let out = out_dir.join("m.pnd");
+        let (status, seen) = signal_during_the_write(Some("trap '' HUP"), &map, &out, &out_dir, "HUP");
+        assert!(status.success(), "a bake with SIGHUP ignored died of it: {status:?}");
+        assert!(out.exists() && temporaries(&out_dir).is_empty(), "{:?}", files_in(&out_dir));
+        // The file is whole: the same bake without the signal gives the same bytes.
+        let again = d.path().join("again.pnd");
+        ok(&["bake", s(&map), "-o", s(&again), "--quiet"]);
+        assert!(std::fs::read(&out).expect("out") == std::fs::read(&again).expect("again"), "the output differs");
+        let _ = std::fs::remove_file(&out);
+        if seen {
+            hit = true;
+            break;
+        }
+    }
+    assert!(hit, "never caught a write to send it SIGHUP");
+}
+
+#[test]
 fn d6_a_file_size_limit_is_a_write_error_that_leaves_no_temporary() {
     // SIGXFSZ used to kill the writer and leave its temporary; it is now a write error.
     let d = tempfile::tempdir().expect("tempdir");

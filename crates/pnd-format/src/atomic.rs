@@ -12,11 +12,12 @@
 //! minus the umask (`0o644` under umask 022), a replaced file keeps its mode.
 //!
 //! Faults: a process that calls [`remove_temporaries_on_signals`] removes its temporary files when
-//! it is stopped by SIGTERM, SIGHUP or SIGINT, and a file-size limit (SIGXFSZ) becomes a write
-//! error. A writer that dies without cleaning up (SIGKILL, a power cut) leaves its temporary;
-//! [`remove_stale_temporaries`] removes those of a directory, and only those no live process
-//! writes: each writer holds an exclusive `flock` on its temporary while it writes, and a
-//! temporary is stale only when that lock is free and its process `PID` no longer runs.
+//! it is stopped by SIGTERM, SIGHUP or SIGINT (one it inherited as ignored, as under `nohup`, stays
+//! ignored), and a file-size limit (SIGXFSZ) becomes a write error. A writer that dies without
+//! cleaning up (SIGKILL, a power cut) leaves its temporary; [`remove_stale_temporaries`] removes
+//! those of a directory, and only those no live process writes: each writer holds an exclusive
+//! `flock` on its temporary while it writes, and a temporary is stale only when that lock is free
+//! and its process `PID` no longer runs.
 
 use std::fs::File;
 use std::io;
@@ -217,11 +218,24 @@ fn without_path(e: io::Error) -> io::Error {
 /// temporary like any other error. The binaries call it once at start. The handler runs on a
 /// thread of its own and keeps the registry locked until the process is gone, so no write
 /// registers (and so creates) a temporary after the cleanup.
+///
+/// A stop signal the process inherited as ignored (`nohup` and `trap "" HUP` ignore SIGHUP, a
+/// non-interactive shell's `cmd &` ignores SIGINT) gets no handler and stays ignored: the process
+/// goes on through it, as it would have without this call.
 #[cfg(unix)]
 pub fn remove_temporaries_on_signals() -> io::Result<()> {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
     signal_hook::flag::register(SIGXFSZ, std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)))?;
-    let mut signals = signal_hook::iterator::Signals::new([SIGTERM, SIGHUP, SIGINT])?;
+    let mut stops = Vec::new();
+    for signal in [SIGTERM, SIGHUP, SIGINT] {
+        if !inherited_as_ignored(signal)? {
+            stops.push(signal);
+        }
+    }
+    if stops.is_empty() {
+        return Ok(());
+    }
+    let mut signals = signal_hook::iterator::Signals::new(&stops)?;
     std::thread::Builder::new().name("pnd-signals".into()).spawn(move || {
         if let Some(signal) = signals.forever().next() {
             let registered = temporaries();
@@ -233,6 +247,21 @@ pub fn remove_temporaries_on_signals() -> io::Result<()> {
         }
     })?;
     Ok(())
+}
+
+/// Whether `signal`'s disposition is "ignore" (`SIG_IGN`), as it is when the process inherited
+/// it ignored and nothing has installed a handler since.
+#[cfg(unix)]
+fn inherited_as_ignored(signal: i32) -> io::Result<bool> {
+    // SAFETY: `sigaction` is a plain C struct of integers, pointers and a signal set, for which
+    // all zero bytes are a valid value.
+    let mut current: libc::sigaction = unsafe { std::mem::zeroed() };
+    // SAFETY: a null new action only queries the current disposition, written into `current`,
+    // which is valid for writes; nothing is changed.
+    if unsafe { libc::sigaction(signal, std::ptr::null(), &mut current) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(current.sa_sigaction == libc::SIG_IGN)
 }
 
 /// Without Unix signals there is nothing to install.
@@ -322,10 +351,11 @@ pub fn write_atomic<T, E: std::error::Error + 'static>(
     file.sync_all().map_err(io_err("fsync"))?;
     // Forgotten once renamed (the registration drops with the returned pair), or removed by
     // tempfile when the rename fails.
-    let _renamed = temporary
-        .file
-        .persist(path)
-        .map_err(|e| AtomicError::Io { path: path.to_path_buf(), op: "rename temporary file", source: e.error })?;
+    let _renamed = temporary.file.persist(path).map_err(|e| AtomicError::Io {
+        path: path.to_path_buf(),
+        op: "rename temporary file",
+        source: e.error,
+    })?;
     // Persist the rename itself.
     if let Ok(d) = File::open(&dir) {
         let _ = d.sync_all();
