@@ -23,6 +23,9 @@ pub enum AseError {
     TooLarge { file: PathBuf, limit: u64 },
     #[error("{}:{line}:{column}: {kind}", file.display())]
     Parse { file: PathBuf, line: u32, column: u32, kind: ErrorKind },
+    /// Memory for the file's bytes could not be allocated (e.g. under `ulimit -v`).
+    #[error("{}: cannot read: no memory for its {bytes} bytes", file.display())]
+    NoMemory { file: PathBuf, bytes: u64 },
 }
 
 impl AseError {
@@ -30,7 +33,7 @@ impl AseError {
     pub fn kind(&self) -> Option<&ErrorKind> {
         match self {
             AseError::Parse { kind, .. } => Some(kind),
-            AseError::Io { .. } | AseError::TooLarge { .. } => None,
+            AseError::Io { .. } | AseError::TooLarge { .. } | AseError::NoMemory { .. } => None,
         }
     }
 
@@ -38,7 +41,7 @@ impl AseError {
     pub fn position(&self) -> Option<(u32, u32)> {
         match self {
             AseError::Parse { line, column, .. } => Some((*line, *column)),
-            AseError::Io { .. } | AseError::TooLarge { .. } => None,
+            AseError::Io { .. } | AseError::TooLarge { .. } | AseError::NoMemory { .. } => None,
         }
     }
 }

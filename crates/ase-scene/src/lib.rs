@@ -63,7 +63,9 @@ pub fn load(path: &Path) -> Result<Scene, AseError> {
 
 /// The bytes of the file at `path`, refusing a regular file larger than `limit` before reading
 /// it, a stream that goes on past `limit`, and a file whose first 64 KiB hold a NUL byte outside
-/// UTF-16 text.
+/// UTF-16 text. Memory for the rest of the file is reserved only once those 64 KiB passed, and
+/// fallibly: a file that does not fit in what the process may allocate (`ulimit -v`) is refused
+/// ([`AseError::NoMemory`]) rather than aborting the process.
 pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, AseError> {
     use std::io::Read;
     let io = |source| AseError::Io { file: path.to_path_buf(), source };
@@ -73,16 +75,53 @@ pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, AseError> {
     if meta.is_file() && meta.len() > limit {
         return Err(too_large());
     }
-    let size = if meta.is_file() { meta.len() as usize } else { SNIFF_BYTES };
-    let mut bytes = Vec::with_capacity(size.min(limit as usize) + 1);
-    let mut reader = file.take(limit.saturating_add(1));
+    let cap = limit.saturating_add(1);
+    let mut reader = file.take(cap);
+    let mut bytes = Vec::new();
     (&mut reader).take(SNIFF_BYTES as u64).read_to_end(&mut bytes).map_err(io)?;
     lexer::check_text(&bytes).map_err(|(kind, line)| AseError::Parse { file: path.to_path_buf(), line, column: 1, kind })?;
-    reader.read_to_end(&mut bytes).map_err(io)?;
+    // What a regular file says is left; a stream grows as it comes.
+    let expected = if meta.is_file() { meta.len().saturating_sub(bytes.len() as u64) } else { 0 };
+    read_rest(&mut reader, &mut bytes, expected, cap).map_err(|e| match e {
+        ReadFault::Io(source) => io(source),
+        ReadFault::NoMemory(bytes) => AseError::NoMemory { file: path.to_path_buf(), bytes },
+    })?;
     if bytes.len() as u64 > limit {
         return Err(too_large());
     }
     Ok(bytes)
+}
+
+/// Why [`read_rest`] stopped.
+enum ReadFault {
+    Io(std::io::Error),
+    /// Room for this many bytes in all could not be allocated.
+    NoMemory(u64),
+}
+
+/// Reads `reader` to its end onto `bytes`, reserving with `try_reserve` (a failed allocation is an
+/// error, not an abort): first `expected` more bytes, then as the data comes, at most doubling
+/// and never past `cap` bytes in all (what `reader` can deliver at most).
+fn read_rest(reader: &mut impl std::io::Read, bytes: &mut Vec<u8>, expected: u64, cap: u64) -> Result<(), ReadFault> {
+    let room = |bytes: &mut Vec<u8>, more: u64| {
+        let more = usize::try_from(more).map_err(|_| ReadFault::NoMemory(u64::MAX))?;
+        bytes.try_reserve_exact(more).map_err(|_| ReadFault::NoMemory(bytes.len() as u64 + more as u64))
+    };
+    room(bytes, expected.min(cap.saturating_sub(bytes.len() as u64)))?;
+    let mut chunk = vec![0u8; SNIFF_BYTES];
+    loop {
+        let n = match reader.read(&mut chunk) {
+            Ok(0) => return Ok(()),
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(ReadFault::Io(e)),
+        };
+        if bytes.capacity() - bytes.len() < n {
+            let len = bytes.len() as u64;
+            room(bytes, (n as u64).max(len.min(cap.saturating_sub(len))))?;
+        }
+        bytes.extend_from_slice(&chunk[..n]);
+    }
 }
 
 /// Parses ASE bytes; `path` names the file in messages and anchors relative texture paths.

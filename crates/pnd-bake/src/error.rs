@@ -12,6 +12,9 @@ pub enum BakeError {
     /// The input file could not be read.
     #[error("{}: cannot read: {source}", path.display())]
     Read { path: PathBuf, source: std::io::Error },
+    /// Memory for the input file's bytes could not be allocated (e.g. under `ulimit -v`).
+    #[error("{}: cannot read: no memory for its {bytes} bytes", path.display())]
+    NoMemory { path: PathBuf, bytes: u64 },
     /// The input file is not an image the decoder can read.
     #[error("{}: cannot decode image: {source}", path.display())]
     Decode { path: PathBuf, source: image::ImageError },

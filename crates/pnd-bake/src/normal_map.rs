@@ -89,7 +89,9 @@ impl LoadReport {
 
 /// Reads the file at `path` whole, refusing before reading it a regular file larger than
 /// [`MAX_FILE_BYTES`] or one whose first bytes are no image format, and a stream that goes on
-/// past [`MAX_FILE_BYTES`].
+/// past [`MAX_FILE_BYTES`]. Memory for the rest is reserved only after the header passed, and
+/// fallibly: a file that does not fit in what the process may allocate (`ulimit -v`) is refused
+/// ([`BakeError::NoMemory`]) rather than aborting the process.
 fn read_image_file(path: &Path) -> Result<Vec<u8>, BakeError> {
     use std::io::Read;
     let read_err = |source| BakeError::Read { path: path.to_path_buf(), source };
@@ -99,7 +101,8 @@ fn read_image_file(path: &Path) -> Result<Vec<u8>, BakeError> {
     if meta.is_file() && meta.len() > MAX_FILE_BYTES {
         return Err(too_large());
     }
-    let mut reader = file.take(MAX_FILE_BYTES + 1);
+    let cap = MAX_FILE_BYTES + 1;
+    let mut reader = file.take(cap);
     let mut head = [0u8; 64];
     let mut n = 0;
     while n < head.len() {
@@ -113,13 +116,49 @@ fn read_image_file(path: &Path) -> Result<Vec<u8>, BakeError> {
     if image::guess_format(&head[..n]).is_err() {
         return Err(BakeError::input(path, "not a recognised image file (expected PNG or EXR)"));
     }
-    let mut bytes = Vec::with_capacity(if meta.is_file() { meta.len() as usize } else { 1 << 20 });
-    bytes.extend_from_slice(&head[..n]);
-    reader.read_to_end(&mut bytes).map_err(read_err)?;
+    let mut bytes = head[..n].to_vec();
+    // What a regular file says is left; a stream grows as it comes.
+    let expected = if meta.is_file() { meta.len().saturating_sub(n as u64) } else { 1 << 20 };
+    read_rest(&mut reader, &mut bytes, expected, cap).map_err(|e| match e {
+        ReadFault::Io(source) => read_err(source),
+        ReadFault::NoMemory(bytes) => BakeError::NoMemory { path: path.to_path_buf(), bytes },
+    })?;
     if bytes.len() as u64 > MAX_FILE_BYTES {
         return Err(too_large());
     }
     Ok(bytes)
+}
+
+/// Why [`read_rest`] stopped.
+enum ReadFault {
+    Io(std::io::Error),
+    /// Room for this many bytes in all could not be allocated.
+    NoMemory(u64),
+}
+
+/// Reads `reader` to its end onto `bytes`, reserving with `try_reserve` (a failed allocation is an
+/// error, not an abort): first `expected` more bytes, then as the data comes, at most doubling
+/// and never past `cap` bytes in all (what `reader` can deliver at most).
+fn read_rest(reader: &mut impl std::io::Read, bytes: &mut Vec<u8>, expected: u64, cap: u64) -> Result<(), ReadFault> {
+    let room = |bytes: &mut Vec<u8>, more: u64| {
+        let more = usize::try_from(more).map_err(|_| ReadFault::NoMemory(u64::MAX))?;
+        bytes.try_reserve_exact(more).map_err(|_| ReadFault::NoMemory(bytes.len() as u64 + more as u64))
+    };
+    room(bytes, expected.min(cap.saturating_sub(bytes.len() as u64)))?;
+    let mut chunk = vec![0u8; 1 << 16];
+    loop {
+        let n = match reader.read(&mut chunk) {
+            Ok(0) => return Ok(()),
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(ReadFault::Io(e)),
+        };
+        if bytes.capacity() - bytes.len() < n {
+            let len = bytes.len() as u64;
+            room(bytes, (n as u64).max(len.min(cap.saturating_sub(len))))?;
+        }
+        bytes.extend_from_slice(&chunk[..n]);
+    }
 }
 
 /// "half (float16)" or "float32" for an EXR whose first colour channel is stored that way.

@@ -420,6 +420,21 @@ fn h5_a_10_gb_sparse_file_is_refused_by_its_header_not_mapped_whole() {
 }
 
 #[test]
+fn h3_a_large_sparse_normal_map_under_an_address_space_limit_is_refused_not_aborted() {
+    // Room for the whole file (up to 5 GiB) was reserved once its first 64 bytes looked like a
+    // PNG: under a 1 GB address-space limit a 3 GiB sparse file aborted the bake (SIGABRT,
+    // "memory allocation failed") instead of being refused.
+    let d = tempfile::tempdir().expect("tempdir");
+    let big = d.path().join("big.png");
+    std::fs::write(&big, png_header_only(64, 64)).expect("write");
+    std::fs::OpenOptions::new().write(true).open(&big).and_then(|f| f.set_len(3 << 30)).expect("sparse file");
+    let out = d.path().join("big.pnd");
+    let o = run_limited(1 << 20, &["bake", s(&big), "-o", s(&out)]);
+    refused(&o, "big.png", "no memory for its 3221225472 bytes");
+    assert!(!out.exists() && temporaries(d.path()).is_empty(), "{:?}", files_in(d.path()));
+}
+
+#[test]
 fn bake_memory_step_0_01_on_a_64_map_is_refused_up_front_with_its_estimate() {
     // 54.6 M elements: 4.3 GB of bake memory and a 3.7 GB file. Under a 1.5 GB address-space
     // limit the bake is refused before it allocates, saying what it needs and what there is.

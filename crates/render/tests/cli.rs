@@ -405,6 +405,30 @@ fn h3_render_refuses_dev_zero_after_its_first_bytes() {
 }
 
 #[test]
+fn h3_large_sparse_scenes_under_an_address_space_limit_are_refused_not_aborted() {
+    // Room for the whole file (up to 1 GiB) was reserved before the NUL sniff: under a 512 MB
+    // address-space limit a 1000 MiB sparse file aborted the process (SIGABRT, "memory
+    // allocation failed") instead of being refused.
+    let dir = tempfile::tempdir().unwrap();
+    let sparse = |name: &str, head: &[u8]| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, head).unwrap();
+        std::fs::OpenOptions::new().write(true).open(&p).and_then(|f| f.set_len(1000 << 20)).expect("sparse file");
+        p
+    };
+    // NUL from the first byte: refused by the sniff of its first 64 KiB, nothing more reserved.
+    let zeros = sparse("zeros.ase", b"");
+    let o = run_limited(512 * 1024, &[zeros.to_str().unwrap(), "-o", "/tmp/never.png"]);
+    refused(&o, "zeros.ase", "not an ASE file");
+    // 64 KiB of text pass the sniff; the rest does not fit under the limit: refused, naming it.
+    let mut text = b"*3DSMAX_ASCIIEXPORT 200\n".to_vec();
+    text.resize(1 << 16, b' ');
+    let text = sparse("text.ase", &text);
+    let o = run_limited(512 * 1024, &[text.to_str().unwrap(), "-o", "/tmp/never.png"]);
+    refused(&o, "text.ase", "no memory for its 1048576000 bytes");
+}
+
+#[test]
 fn h4_huge_images_are_refused_with_their_memory_estimate() {
     let (dir, scene) = scene_dir();
     let out = dir.path().join("o.png");
