@@ -51,7 +51,8 @@ pub struct PartInfo {
     /// The rows this part holds (`tile.rows(height)`).
     pub rows: [u32; 2],
     pub samples: SampleRange,
-    /// Whether the pixel pattern's strata depend on `samples.total` (`--sampler jitter`).
+    /// Whether the pixel pattern's strata depend on `samples.total` (`--sampler stratified`, the
+    /// default, and `jitter`; not `uniform`).
     pub stratified: bool,
     /// File names of the microstructure mixtures the render mapped.
     pub mixtures: Vec<String>,
@@ -97,7 +98,8 @@ impl PartInfo {
             tile,
             rows: [rows.start, rows.end],
             samples,
-            stratified: settings.pattern == PixelPattern::Jitter,
+            // Both patterns that stratify lay their strata out for the image's total.
+            stratified: settings.pattern != PixelPattern::Uniform,
             mixtures,
         }
     }

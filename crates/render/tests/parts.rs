@@ -164,7 +164,7 @@ fn farm_dry_run_prints_the_array_the_dependent_merge_and_changes_nothing() {
         "#SBATCH --account=lab".to_string(),
         "frame=$(( 0 + i / 4 ))".to_string(),
         "--footprint-frame 0 --frames \"$frame\" --tile \"$tile/4\"".to_string(),
-        "--spp=6 --sampler=jitter".to_string(),
+        "--spp=6 --sampler=stratified".to_string(),
         format!("JOB0=$(sbatch --parsable --array=0-7%3 {})", work.join("render.sbatch").display()),
         format!("sbatch --parsable --dependency=afterok:$JOB0 --kill-on-invalid-dep=yes {}", work.join("merge.sbatch").display()),
         "merge --frames 0..1 --expect-identity ".to_string(),
