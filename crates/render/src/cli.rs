@@ -65,8 +65,13 @@ pub enum Command {
 #[derive(Args, Debug, Clone)]
 pub struct MergeArgs {
     /// The part files (EXR files written by `render --tile` or `--spp-offset`).
-    #[arg(required = true)]
+    #[arg(required_unless_present = "parts_from")]
     pub parts: Vec<PathBuf>,
+    /// Also merge the part files listed in FILE, one path per line (empty lines skipped;
+    /// relative paths from the current directory), for more parts than one command line holds
+    /// (`render farm`'s merge job reads its `parts.list` so).
+    #[arg(long, value_name = "FILE")]
+    pub parts_from: Option<PathBuf>,
     /// Output PNG. With --frames, frame numbers are inserted before the extension, as `render`
     /// does.
     #[arg(short = 'o', long)]
@@ -926,11 +931,16 @@ pub fn run_render(args: &RenderArgs) -> Result<(), CliError> {
 /// Checks the parts, then assembles and writes each frame.
 pub fn run_merge(args: &MergeArgs) -> Result<(), CliError> {
     let opts = MergeOptions { frames: args.frames, expect_identity: args.expect_identity.clone() };
-    let inputs: Vec<&Path> = args.parts.iter().map(PathBuf::as_path).collect();
+    let mut parts = args.parts.clone();
+    if let Some(list) = &args.parts_from {
+        parts.extend(crate::merge::read_part_list(list)?);
+    }
+    // The list is an input too: never written over.
+    let inputs: Vec<&Path> = parts.iter().map(PathBuf::as_path).chain(args.parts_from.as_deref()).collect();
     let numbered_out = args.frames.is_some();
     let name = |p: &Path, frame: u32| if numbered_out { numbered(p, frame) } else { p.to_path_buf() };
     let start = Instant::now();
-    let plan = crate::merge::plan(&args.parts, &opts)?;
+    let plan = crate::merge::plan(&parts, &opts)?;
     for frame in plan.frames() {
         let png = name(&args.output, frame);
         check_target(&png, &inputs)?;

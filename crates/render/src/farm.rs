@@ -10,8 +10,10 @@
 //! new merge job; `--dry-run` prints the scripts and the `sbatch` commands instead.
 //!
 //! Work directory (default `OUT.farm/` beside `OUT.png`): `render.sbatch`, `merge.sbatch`,
-//! `farm.json` (the identity of the image and the job ids), `parts/` (`tileTTTT_FFFF.exr`) and
-//! `logs/`.
+//! `parts.list` (every expected part, one per line, which the merge job reads with
+//! `render merge --parts-from`: a command line naming 2^20 parts would pass Linux's limit on
+//! the arguments of one command), `farm.json` (the identity of the image and the job ids),
+//! `parts/` (`tileTTTT_FFFF.exr`) and `logs/`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -218,6 +220,8 @@ pub struct Layout {
     pub logs: PathBuf,
     pub render_script: PathBuf,
     pub merge_script: PathBuf,
+    /// Every expected part, one per line: what the merge job merges.
+    pub part_list: PathBuf,
     pub state: PathBuf,
 }
 
@@ -229,6 +233,7 @@ impl Layout {
             logs: work.join("logs"),
             render_script: work.join("render.sbatch"),
             merge_script: work.join("merge.sbatch"),
+            part_list: work.join("parts.list"),
             state: work.join("farm.json"),
         }
     }
@@ -255,6 +260,8 @@ pub struct Farm {
     pub tiles: u32,
     pub render_script: String,
     pub merge_script: String,
+    /// The content of [`Layout::part_list`].
+    pub part_list: String,
     slurm: SlurmArgs,
 }
 
@@ -330,13 +337,18 @@ impl Farm {
         if let Some(exr) = &req.exr {
             merge += &format!(" --exr {}", q(&absolute(exr)?)?);
         }
+        // The parts by name (so a missing one is named), from a file: one command line naming
+        // them all would pass the kernel's limit on a command's arguments (about 2 MB on Linux,
+        // some 40 000 parts).
+        merge += &format!(" \\\n  --parts-from {}\n", q(&layout.part_list)?);
+        let mut part_list = String::new();
         for frame in a..=b {
             for t in 0..n {
-                merge += &format!(" \\\n  {}", q(&layout.part(frame, t))?);
+                part_list += text(&layout.part(frame, t))?;
+                part_list.push('\n');
             }
         }
-        merge.push('\n');
-        Ok(Farm { layout, frames: req.frames, tiles: n, render_script, merge_script: merge, slurm: slurm.clone() })
+        Ok(Farm { layout, frames: req.frames, tiles: n, render_script, merge_script: merge, part_list, slurm: slurm.clone() })
     }
 
     /// Number of array tasks (frames × tiles).
@@ -468,6 +480,11 @@ pub fn run(req: &FarmRequest<'_>, slurm_args: &SlurmArgs, pool: &rayon::ThreadPo
         print!("{}", farm.render_script);
         println!("# {} (merge job)", layout.merge_script.display());
         print!("{}", farm.merge_script);
+        println!(
+            "# {} (written on submission: the {} parts the merge job reads, one per line)",
+            layout.part_list.display(),
+            farm.task_count()
+        );
         println!("# submission ({} of {} tasks: frames {a}..{b} x {} tiles)", tasks.len(), farm.task_count(), farm.tiles);
         for (k, job) in arrays.iter().enumerate() {
             println!("JOB{k}=$({})", command_line(&farm.array_command(job)?));
@@ -523,6 +540,7 @@ pub fn run(req: &FarmRequest<'_>, slurm_args: &SlurmArgs, pool: &rayon::ThreadPo
     }
     drop(prepared);
     write_text(&layout.render_script, &farm.render_script)?;
+    write_text(&layout.part_list, &farm.part_list)?;
     write_text(&layout.merge_script, &farm.merge_script)?;
     if let Some(m) = &stale_merge {
         // The old merge job waits for tasks that failed; this submission brings its own.

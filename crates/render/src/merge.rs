@@ -36,6 +36,64 @@ pub enum MergeError {
     Identity { path: PathBuf, found: String, expected: String },
     #[error("{}: changed since its header was checked", path.display())]
     Changed { path: PathBuf },
+    #[error("{}: cannot read the part list: {source}", path.display())]
+    ListRead { path: PathBuf, source: std::io::Error },
+    #[error("{}: larger than {MAX_PART_LIST_BYTES} bytes, the largest part list read", path.display())]
+    ListTooLarge { path: PathBuf },
+    #[error("{}:{line}: {reason}", path.display())]
+    ListLine { path: PathBuf, line: u64, reason: &'static str },
+}
+
+/// Largest part list [`read_part_list`] reads (256 MiB: 2^20 paths of 256 bytes); larger files,
+/// and streams that go on past it, are refused.
+pub const MAX_PART_LIST_BYTES: u64 = 256 << 20;
+
+/// Longest path of a part list, in bytes (Linux's `PATH_MAX`).
+pub const MAX_PART_PATH_BYTES: usize = 4096;
+
+/// The part files listed in the file at `path` (`render merge --parts-from`): one path per line,
+/// as bytes (no quoting; `\n` ends a line), empty lines skipped, relative paths taken from the
+/// current directory as on the command line. A NUL byte, a line longer than
+/// [`MAX_PART_PATH_BYTES`] and a list longer than [`MAX_PART_LIST_BYTES`] are refused, naming
+/// the list (and the line).
+pub fn read_part_list(path: &Path) -> Result<Vec<PathBuf>, MergeError> {
+    use std::io::{BufRead, Read};
+    let io = |source| MergeError::ListRead { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if meta.is_file() && meta.len() > MAX_PART_LIST_BYTES {
+        return Err(MergeError::ListTooLarge { path: path.to_path_buf() });
+    }
+    let mut reader = std::io::BufReader::new(file.take(MAX_PART_LIST_BYTES + 1));
+    let (mut parts, mut line, mut number, mut total) = (Vec::new(), Vec::new(), 0u64, 0u64);
+    let refuse = |line, reason| MergeError::ListLine { path: path.to_path_buf(), line, reason };
+    loop {
+        line.clear();
+        let n = (&mut reader).take(MAX_PART_PATH_BYTES as u64 + 1).read_until(b'\n', &mut line).map_err(io)?;
+        if n == 0 {
+            return Ok(parts);
+        }
+        number += 1;
+        total += n as u64;
+        if total > MAX_PART_LIST_BYTES {
+            return Err(MergeError::ListTooLarge { path: path.to_path_buf() });
+        }
+        let text = line.strip_suffix(b"\n").unwrap_or(&line);
+        if text.contains(&0) {
+            return Err(refuse(number, "a NUL byte, which no path holds (is this a part list?)"));
+        }
+        if text.len() > MAX_PART_PATH_BYTES {
+            return Err(refuse(number, "a line longer than 4096 bytes, the longest path (is this a part list?)"));
+        }
+        if text.is_empty() {
+            continue;
+        }
+        #[cfg(unix)]
+        let part = PathBuf::from(<std::ffi::OsStr as std::os::unix::ffi::OsStrExt>::from_bytes(text));
+        #[cfg(not(unix))]
+        let part = PathBuf::from(std::str::from_utf8(text).map_err(|_| refuse(number, "a path that is not UTF-8"))?);
+        parts.push(part);
+    }
 }
 
 /// What to merge.

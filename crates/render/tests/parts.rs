@@ -168,10 +168,12 @@ fn farm_dry_run_prints_the_array_the_dependent_merge_and_changes_nothing() {
         format!("JOB0=$(sbatch --parsable --array=0-7%3 {})", work.join("render.sbatch").display()),
         format!("sbatch --parsable --dependency=afterok:$JOB0 --kill-on-invalid-dep=yes {}", work.join("merge.sbatch").display()),
         "merge --frames 0..1 --expect-identity ".to_string(),
-        work.join("parts/tile0003_0001.exr").display().to_string(),
+        format!("--parts-from {}", work.join("parts.list").display()),
+        format!("# {} (written on submission: the 8 parts", work.join("parts.list").display()),
     ] {
         assert!(stdout.contains(&line), "{line:?} not in:\n{stdout}");
     }
+    assert!(!stdout.contains("tile0003_0001.exr"), "the merge job names its parts in parts.list:\n{stdout}");
     assert!(!work.exists() && !d.join(".pnd-cache").exists(), "a dry run writes nothing and bakes nothing");
     // More tasks than the cluster's array size: several arrays, each with its base index.
     let mut big = args.clone();
@@ -180,8 +182,52 @@ fn farm_dry_run_prints_the_array_the_dependent_merge_and_changes_nothing() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("--array=0-2%3 ") && stdout.contains("--array=0-1%3 --export=ALL,PND_TASK_BASE=6"), "{stdout}");
     assert!(stdout.contains("afterok:$JOB0:$JOB1:$JOB2"), "{stdout}");
+    // 24 000 tasks: the merge job's command stays a few lines (its parts are in parts.list; one
+    // exec line naming them all passed Linux's 2 MB argument limit at about 40 000 parts).
+    let mut many = strings(&[&"farm", &scene, &"-o", &out, &"--frames", &"0..999", &"--tiles", &"24", &"--dry-run"]);
+    many.extend(IMAGE.iter().map(OsString::from));
+    let o = render(&many);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let merge_job = &stdout[stdout.find("(merge job)").expect("merge job")..];
+    let merge_job = &merge_job[..merge_job.find("parts.list (written on submission").expect("end of the merge script")];
+    assert!(merge_job.len() < 2000 && merge_job.contains("--parts-from"), "{} bytes:\n{merge_job}", merge_job.len());
     // Options the farm sets per task are refused.
     let mut tiled = args.clone();
     tiled.extend(["--tile", "0/2"].map(OsString::from));
     refused(&render(&tiled), "render farm", "--tile");
+}
+
+#[test]
+fn merge_reads_its_parts_from_a_list_file_and_refuses_a_list_that_is_none() {
+    let (dir, scene) = scene_dir();
+    let d = dir.path();
+    let (a, b) = (d.join("t0.exr"), d.join("t1.exr"));
+    part(&scene, &a, &["--tile", "0/2"]);
+    part(&scene, &b, &["--tile", "1/2"]);
+    assert_eq!(merge(d, &[&a, &b], &[]).status.code(), Some(0));
+    let by_args = (std::fs::read(d.join("merged.png")).unwrap(), common::exr_bits(&d.join("merged.exr")));
+    // One path per line, empty lines skipped, relative paths from the current directory (here
+    // the test's): the same image as the parts given on the command line.
+    let list = d.join("parts.list");
+    std::fs::write(&list, format!("{}\n\n{}\n", a.display(), b.display())).unwrap();
+    let o = merge(d, &[], &["--parts-from", list.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read(d.join("merged.png")).unwrap() == by_args.0, "PNG differs");
+    assert_eq!(common::exr_bits(&d.join("merged.exr")), by_args.1);
+    // Listed and given parts add up.
+    std::fs::write(&list, format!("{}", b.display())).unwrap();
+    assert_eq!(merge(d, &[&a], &["--parts-from", list.to_str().unwrap()]).status.code(), Some(0));
+    // A listed part that is missing is named, as on the command line.
+    std::fs::write(&list, format!("{}\n{}\n", a.display(), d.join("gone.exr").display())).unwrap();
+    refused(&merge(d, &[], &["--parts-from", list.to_str().unwrap()]), "gone.exr", "cannot read");
+    // Not a list: a NUL byte (`/dev/zero` at once, not after reading 256 MiB), a missing file.
+    refused(&merge(d, &[], &["--parts-from", "/dev/zero"]), "/dev/zero:1", "NUL byte");
+    refused(&merge(d, &[], &["--parts-from", d.join("none.list").to_str().unwrap()]), "none.list", "cannot read the part list");
+    // Nothing given at all is a usage error; the list is never written over.
+    let o = render(&["merge", "-o", "x.png"]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(&list, format!("{}\n{}\n", a.display(), b.display())).unwrap();
+    let o = render(&strings(&[&"merge", &"-o", &list, &"--parts-from", &list]));
+    refused(&o, "parts.list", "an input of this command");
 }
