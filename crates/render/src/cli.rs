@@ -986,6 +986,13 @@ pub fn run_farm(args: &FarmArgs) -> Result<(), CliError> {
     }
     let Some(output) = &r.output else { return Err(CliError::Usage("-o OUT.png is required")) };
     Tile::new(0, args.slurm.tiles, r.settings().height)?;
+    // Refused before the scene is read and before anything is checked per frame: more tasks
+    // than a farm submits, and names that cannot go into the batch scripts.
+    crate::farm::check_task_count(r.frames.unwrap_or((0, 0)), args.slurm.tiles)?;
+    crate::farm::check_script_path("-o", output)?;
+    if let Some(w) = &args.slurm.work_dir {
+        crate::farm::check_script_path("--work-dir", w)?;
+    }
     let scene = crate::ase::load(scene_path)?;
     check_scene(&scene)?;
     for w in &scene.warnings {

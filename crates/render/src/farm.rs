@@ -131,12 +131,32 @@ pub enum FarmError {
     Running { job: String, dir: PathBuf },
     #[error("{tasks} tasks (frames × tiles) are more than a farm submits ({MAX_TASKS}); split the frame range")]
     TooManyTasks { tasks: u64 },
+    #[error("{flag} {path:?}: the path holds a line break or another control character, which cannot go into a batch script")]
+    ControlCharacter { flag: &'static str, path: PathBuf },
     #[error(transparent)]
     Micro(#[from] crate::microstructure::MicroError),
 }
 
-/// The most tasks one farm submits (the merge job's command lists every part).
+/// The most tasks one farm submits (each is an array index, a part file and a line of
+/// `parts.list`).
 pub const MAX_TASKS: u64 = 1 << 20;
+
+/// The tasks (frames × tiles) of a farm of `frames` (first and last, inclusive) in `tiles`
+/// tiles, refused beyond [`MAX_TASKS`]: checked before anything is done per frame.
+pub fn check_task_count(frames: (u32, u32), tiles: u32) -> Result<u64, FarmError> {
+    let tasks = (frames.1 as u64).saturating_sub(frames.0 as u64).saturating_add(1).saturating_mul(tiles as u64);
+    if tasks > MAX_TASKS { Err(FarmError::TooManyTasks { tasks }) } else { Ok(tasks) }
+}
+
+/// Refuses a path with a control character (a line break, a tab, …) for `flag`: the output's
+/// name becomes the job names and the work directory the `#SBATCH --output` lines, and a line
+/// break there would end the line and start another (an `#SBATCH` option of its own).
+pub fn check_script_path(flag: &'static str, path: &Path) -> Result<(), FarmError> {
+    if path.to_string_lossy().chars().any(char::is_control) {
+        return Err(FarmError::ControlCharacter { flag, path: path.to_path_buf() });
+    }
+    Ok(())
+}
 
 /// What `farm.json` records.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -268,9 +288,10 @@ pub struct Farm {
 impl Farm {
     /// Builds the scripts of `req` split by `slurm` (paths made absolute, nothing written).
     pub fn new(req: &FarmRequest<'_>, slurm: &SlurmArgs) -> Result<Farm, FarmError> {
-        let tasks = (req.frames.1 as u64).saturating_sub(req.frames.0 as u64).saturating_add(1) * slurm.tiles as u64;
-        if tasks > MAX_TASKS {
-            return Err(FarmError::TooManyTasks { tasks });
+        check_task_count(req.frames, slurm.tiles)?;
+        check_script_path("-o", &req.output)?;
+        if let Some(w) = &slurm.work_dir {
+            check_script_path("--work-dir", w)?;
         }
         let output = absolute(&req.output)?;
         let work = match &slurm.work_dir {

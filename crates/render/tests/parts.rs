@@ -1,7 +1,9 @@
 //! Parts and merges through the `render` binary (no Slurm needed): tiles and sample passes of an
 //! animated scene with a microstructure floor merge into the one-process images bit for bit, and
 //! `render merge` refuses missing, foreign and unreadable parts with one line naming them;
-//! `render farm --dry-run` prints the job array and its dependent merge.
+//! `render merge --parts-from` reads its parts from a list; `render farm --dry-run` prints the
+//! job array and its dependent merge, and refuses more tasks than a farm submits and paths that
+//! cannot go into a batch script before anything else.
 
 mod common;
 
@@ -230,4 +232,33 @@ fn merge_reads_its_parts_from_a_list_file_and_refuses_a_list_that_is_none() {
     std::fs::write(&list, format!("{}\n{}\n", a.display(), b.display())).unwrap();
     let o = render(&strings(&[&"merge", &"-o", &list, &"--parts-from", &list]));
     refused(&o, "parts.list", "an input of this command");
+}
+
+#[test]
+fn farm_refuses_too_many_tasks_before_checking_each_frame_and_control_characters_in_paths() {
+    let (dir, scene) = scene_dir();
+    let d = dir.path();
+    let out = d.join("anim.png");
+    let farm = |extra: &[&dyn AsRef<std::ffi::OsStr>]| {
+        let mut args = strings(&[&"farm", &scene, &"--dry-run"]);
+        args.extend(IMAGE.iter().map(OsString::from));
+        args.extend(strings(extra));
+        render(&args)
+    };
+    // 100 000 frames × 11 tiles: refused by the task cap before the outputs of the frames are
+    // checked one by one (frame 5's is a directory, which that check would refuse first).
+    std::fs::create_dir(d.join("anim_0005.png")).unwrap();
+    let start = std::time::Instant::now();
+    let o = farm(&[&"-o", &out, &"--frames", &"0..99999", &"--tiles", &"11"]);
+    refused(&o, "1100000 tasks", "more than a farm submits (1048576)");
+    assert!(start.elapsed().as_secs() < 20, "{:?}", start.elapsed());
+    // A line break in -o would end the `#SBATCH --job-name` line; in --work-dir the
+    // `#SBATCH --output` line.
+    let o = farm(&[&"-o", &d.join("a\nb.png")]);
+    refused(&o, "-o", "control character");
+    let o = farm(&[&"-o", &out, &"--work-dir", &d.join("w\n#SBATCH --x")]);
+    refused(&o, "--work-dir", "control character");
+    let o = farm(&[&"-o", &d.join("tab\there.png")]);
+    refused(&o, "-o", "control character");
+    assert!(!d.join("anim.farm").exists());
 }
