@@ -2,7 +2,7 @@
 //! `.ci/run` runs when it can): a 2-frame × 4-tile job array of a tiny animated glint scene and
 //! its merge job give the single-process images bit for bit; a cancelled tile submitted again by
 //! `--resume` alone completes its frame; a foreign part is refused by the merge, naming it, and
-//! `--resume` renders only that part again.
+//! `--resume` renders only that part again and merges the frames anew.
 //!
 //! Without a cluster (no `sinfo`, or no node up) the test says so and passes, unless
 //! `PND_REQUIRE_SLURM` is set (as `.ci/run` does once the cluster started), when it fails.
@@ -129,6 +129,13 @@ fn a_farm_of_two_frames_by_four_tiles_merges_bit_for_bit_and_recovers_from_a_can
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.starts_with("error: ") && err.contains(&*foreign.to_string_lossy()), "{err}");
     assert!(err.contains("seed 1, not 0") && err.trim_end().lines().count() == 1, "{err}");
+    // Step 1's frames would still match if the resumed merge never ran: only a merge that runs
+    // writes them again.
+    for f in ["0000", "0001"] {
+        for e in ["png", "exr"] {
+            std::fs::remove_file(d.join(format!("a_{f}.{e}"))).expect("remove step 1's frame");
+        }
+    }
     let st = farm("a", &["--resume"]);
     assert_eq!(st["submitted"], serde_json::json!([6]));
     wait_for(&jobs(&st));
