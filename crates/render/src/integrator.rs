@@ -23,11 +23,35 @@ use crate::geometry::{Ray, SurfaceInteraction, offset_origin, power_heuristic};
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
 use crate::sampler::{SampleStream, pixel_offset, ray_hash_uniform};
 
-/// Most cut-out surfaces a ray passes before it is taken as blocked.
-const MAX_CUTOUT_PASSES: u32 = 64;
 use crate::settings::{RenderSettings, Strategy};
 use crate::sum::RgbSum;
 use crate::tiles::SampleRange;
+
+/// Most cut-out surfaces a ray passes before it is taken as blocked.
+const MAX_CUTOUT_PASSES: u32 = 64;
+
+/// What a ray traced by [`Integrator::closest_hit`] meets.
+#[derive(Clone, Copy, Debug)]
+enum Hit {
+    /// A surface that stops it, at this distance from the ray's origin.
+    Surface(f32, SurfaceInteraction),
+    /// Nothing: the ray escapes to the environment.
+    Miss,
+    /// It passed [`MAX_CUTOUT_PASSES`] cut-out surfaces, the last at this distance, and is taken
+    /// as blocked there: it sees nothing behind that surface, neither an emitter nor the
+    /// environment.
+    Blocked(f32),
+}
+
+impl Hit {
+    /// Distance to where the ray stops (infinite when it escapes).
+    fn distance(&self) -> f32 {
+        match self {
+            Hit::Surface(t, _) | Hit::Blocked(t) => *t,
+            Hit::Miss => f32::INFINITY,
+        }
+    }
+}
 
 /// Counters of a finished render.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -84,26 +108,28 @@ impl<'a> Integrator<'a> {
     /// The first surface along `ray` that is not cut out, its distance from `ray.origin`, and
     /// the interaction there. A surface of opacity o stops the ray when a uniform hashed from
     /// the ray (`ray_hash_uniform`) is below o (pbrt-v4's stochastic alpha test), else the ray
-    /// goes on from it unchanged (same direction and differentials).
-    fn closest_hit(&self, ray: &Ray, c: &mut Counters) -> Option<(f32, SurfaceInteraction)> {
+    /// goes on from it unchanged (same direction and differentials); after
+    /// [`MAX_CUTOUT_PASSES`] cut-out surfaces it is blocked (as shadow rays are in
+    /// [`Integrator::visibility`]).
+    fn closest_hit(&self, ray: &Ray, c: &mut Counters) -> Hit {
         let accel = &self.scene.accel;
         let mut r = *ray;
         let mut travelled = 0.0;
         for _ in 0..MAX_CUTOUT_PASSES {
             c.rays += 1;
-            let hit = accel.intersect(&r, f32::INFINITY)?;
+            let Some(hit) = accel.intersect(&r, f32::INFINITY) else { return Hit::Miss };
             let si = accel.interaction(&self.scene.meshes, &r, &hit);
             if !self.cutouts {
-                return Some((hit.t, si));
+                return Hit::Surface(hit.t, si);
             }
             let opacity = self.materials.get(si.material).opacity(si.uv);
             if opacity >= 1.0 || ray_hash_uniform(r.origin, r.direction) < opacity {
-                return Some((travelled + hit.t, si));
+                return Hit::Surface(travelled + hit.t, si);
             }
             travelled += (si.p - r.origin).length();
             r.origin = offset_origin(si.p, si.n_geometric, r.direction);
         }
-        None
+        Hit::Blocked(travelled)
     }
 
     fn max_depth(&self) -> u32 {
@@ -159,7 +185,8 @@ impl<'a> Integrator<'a> {
         let mut prev_pdf = 0.0f32;
         loop {
             let hit = self.closest_hit(&ray, c);
-            let t_geo = hit.as_ref().map_or(f32::INFINITY, |h| h.0);
+            // A blocked ray still sees an emitter before the surface that blocked it.
+            let t_geo = hit.distance();
             // Emission found by the camera ray or a BSDF-sampled ray. Its light-sampling density
             // is taken from the ray's own origin (the offset point it was traced from), the point
             // the emitter was intersected from, so a ray that hits a light never gets density 0.
@@ -178,7 +205,7 @@ impl<'a> Integrator<'a> {
                 }
                 break;
             }
-            let Some((_, mut si)) = hit else { break };
+            let Hit::Surface(_, mut si) = hit else { break };
             if depth == self.max_depth() {
                 break;
             }
@@ -192,7 +219,11 @@ impl<'a> Integrator<'a> {
             if depth == 0 && material.integrates_pixel_footprint(self.settings) {
                 if c.centre.is_none() {
                     let rc = self.scene.camera.generate_ray(Vec2::new(pixel.0 as f32 + 0.5, pixel.1 as f32 + 0.5));
-                    c.centre = Some(self.closest_hit(&rc, c).map(|(_, sc)| (sc, rc)));
+                    let centre = match self.closest_hit(&rc, c) {
+                        Hit::Surface(_, sc) => Some((sc, rc)),
+                        Hit::Miss | Hit::Blocked(_) => None,
+                    };
+                    c.centre = Some(centre);
                 }
                 if let Some(Some((sc, rc))) = &c.centre
                     && sc.mesh == si.mesh

@@ -162,3 +162,58 @@ fn opacity_map_cuts_out_the_surface_for_camera_and_shadow_rays() {
     let clear = 1.0 - 128.0 / 255.0;
     assert!((m - clear * clear).abs() < 0.02, "{m} vs {}", clear * clear);
 }
+
+#[test]
+fn a_ray_past_64_cut_out_surfaces_is_blocked_not_escaping() {
+    // 70 black quads stacked 0.01 apart, each of uniform opacity 1/255: a camera ray passes
+    // each with probability 254/255, so most pass the 64 the renderer follows. Such a ray used
+    // to be taken as escaping (it saw the white background); it is blocked there, as shadow rays
+    // are, and the image is black.
+    let dir = tempfile::tempdir().unwrap();
+    halves(&dir.path().join("mask.png"), 1, 1);
+    let mut objects = String::new();
+    for k in 0..70 {
+        let z = -0.01 * k as f32;
+        objects += &format!(
+            r#"*GEOMOBJECT {{ *NODE_NAME "q{k}" *MESH {{ *MESH_NUMVERTEX 4 *MESH_NUMFACES 2
+    *MESH_VERTEX_LIST {{ *MESH_VERTEX 0 -1 -1 {z} *MESH_VERTEX 1 1 -1 {z} *MESH_VERTEX 2 1 1 {z} *MESH_VERTEX 3 -1 1 {z} }}
+    *MESH_FACE_LIST {{ *MESH_FACE 0: A: 0 B: 1 C: 2 *MESH_FACE 1: A: 0 B: 2 C: 3 }}
+    *MESH_NUMTVERTEX 4 *MESH_TVERTLIST {{ *MESH_TVERT 0 0 0 0 *MESH_TVERT 1 1 0 0 *MESH_TVERT 2 1 1 0 *MESH_TVERT 3 0 1 0 }}
+    *MESH_NUMTVFACES 2 *MESH_TFACELIST {{ *MESH_TFACE 0 0 1 2 *MESH_TFACE 1 0 2 3 }} }} *MATERIAL_REF 0 }}
+"#
+        );
+    }
+    let text = format!(
+        r#"*3DSMAX_ASCIIEXPORT 200
+*MATERIAL_LIST {{ *MATERIAL_COUNT 1
+  *MATERIAL 0 {{ *MATERIAL_NAME "veil" *MATERIAL_DIFFUSE 0 0 0 *MATERIAL_SPECULAR 0 0 0
+    *MAP_OPACITY {{ *MAP_CLASS "Bitmap" *BITMAP "mask.png" }} }} }}
+{objects}"#
+    );
+    let path = dir.path().join("stack.ase");
+    std::fs::write(&path, text).unwrap();
+    let mut s = render::ase::load(&path).expect("scene parses");
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    s.cameras = vec![look_at_camera(Vec3::new(0.0, -0.001, 20.0), Vec3::ZERO, 0.05)];
+    s.lights = Vec::new();
+    let settings = RenderSettings {
+        width: 16,
+        height: 16,
+        spp: 4,
+        max_depth: 1,
+        lighting: Lighting { default_light: false, background: Some(Vec3::ONE), environment: None },
+        ..Default::default()
+    };
+    let (film, stats, _) = render::pipeline::render_frame(&s, 0, &settings, &CacheOptions::for_scene(&s.source)).expect("render");
+    assert_eq!(stats.nonfinite_samples, 0);
+    // Every pixel looks at the stack (its 2 × 2 covers the view); rays that stop at a quad see
+    // black, rays past 64 quads are blocked.
+    let bright = film.pixels.iter().filter(|p| p.max_element() > 0.0).count();
+    assert_eq!(bright, 0, "{bright} of {} pixels see the background through 70 cut-out quads", film.pixels.len());
+    // The same scene with the stack cut to 10 quads lets most rays through to the background.
+    s.meshes.truncate(10);
+    let (film, _, _) = render::pipeline::render_frame(&s, 0, &settings, &CacheOptions::for_scene(&s.source)).expect("render");
+    let mean = film.pixels.iter().map(|p| p.x).sum::<f32>() / film.pixels.len() as f32;
+    let expect = (254.0f32 / 255.0).powi(10);
+    assert!((mean - expect).abs() < 0.05, "{mean} vs {expect}");
+}
