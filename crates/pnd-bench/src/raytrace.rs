@@ -37,7 +37,6 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use crate::error::BenchError;
 
 use glam::{Vec2, Vec3};
 use rand_core::{RngCore, SeedableRng};
@@ -47,6 +46,8 @@ use render::camera::PinholeCamera;
 use render::geometry::{Frame, Ray, offset_origin};
 use render::scene::{Mesh, Triangle};
 use render::testing::{look_at_camera, quad, uv_sphere};
+
+use crate::error::BenchError;
 
 /// Image size of the primary ray set.
 pub const WIDTH: u32 = 512;

@@ -200,7 +200,6 @@ pub fn parse_camera(text: &str) -> Result<CameraArg, BadValue> {
     })
 }
 
-
 /// Most frames one command renders (`--frames A..B`): every frame's outputs are checked before
 /// the first is rendered.
 pub const MAX_FRAMES: u32 = 100_000;
@@ -532,14 +531,12 @@ impl RenderArgs {
             Some(CameraArg::Name(n)) => push("camera", n.clone()),
             None => {}
         }
-        for (set, flag) in
-            [
+        for (set, flag) in [
             (self.direct_only, "--direct-only"),
             (self.no_mis, "--no-mis"),
             (self.no_pndf_pixel_reuse, "--no-pndf-pixel-reuse"),
             (self.no_default_light, "--no-default-light"),
-        ]
-        {
+        ] {
             if set {
                 a.push(flag.to_string());
             }
@@ -556,7 +553,6 @@ impl RenderArgs {
     pub fn samples(&self) -> Result<SampleRange, WorkError> {
         SampleRange::new(self.spp_offset.unwrap_or(0), self.spp, self.spp_total)
     }
-
 
     /// The settings these arguments ask for `scene`: [`RenderArgs::settings`] with the camera
     /// name or index looked up among the scene's cameras and an environment map loaded.
