@@ -436,17 +436,25 @@ fn h3_a_large_sparse_normal_map_under_an_address_space_limit_is_refused_not_abor
 
 #[test]
 fn bake_memory_step_0_01_on_a_64_map_is_refused_up_front_with_its_estimate() {
-    // 54.6 M elements: 4.3 GB of bake memory and a 3.7 GB file. Under a 1.5 GB address-space
-    // limit the bake is refused before it allocates, saying what it needs and what there is.
+    // Single-lobe levels (--lobes 1): 54.6 M elements, 4.3 GB of bake memory measured and a
+    // 3.7 GB file. The default coarse levels keep up to 2^k lobes a cell (at most 16), which the
+    // estimate counts in full: 80.2 M elements. Under a 1.5 GB address-space limit the bake is
+    // refused before it allocates, saying what it needs and what there is.
     let d = tempfile::tempdir().expect("tempdir");
     let map = d.path().join("m.png");
     ok(&["gen", "bumps", "-o", s(&map), "--size", "64", "--quiet"]);
     let out = d.path().join("m.pnd");
-    let o = run_limited(1536 * 1024, &["bake", s(&map), "-o", s(&out), "--step", "0.01"]);
-    refused(&o, "m.png", "invalid step");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("54613269 elements") && err.contains("5.6 GB of memory") && err.contains("is available"), "{err}");
-    assert!(!out.exists());
+    for (lobes, elements, memory) in
+        [(None, "80212304 elements", "7.1 GB of memory"), (Some("1"), "54613269 elements", "5.6 GB of memory")]
+    {
+        let mut args = vec!["bake", s(&map), "-o", s(&out), "--step", "0.01"];
+        args.extend(lobes.iter().flat_map(|l| ["--lobes", *l]));
+        let o = run_limited(1536 * 1024, &args);
+        refused(&o, "m.png", "invalid step");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(elements) && err.contains(memory) && err.contains("is available"), "{err}");
+        assert!(!out.exists());
+    }
 }
 
 #[test]
