@@ -73,7 +73,8 @@ fn excerpt(name: &str) -> String {
 }
 
 /// Refuses a scene with a vertex coordinate beyond [`MAX_COORDINATE`] (in its stored, frame-0
-/// pose; posed frames leave such triangles out with a warning, [`crate::bvh::Accel::left_out`]).
+/// pose; posed frames leave such triangles out with a warning, counted by the BVH's
+/// `Accel::left_out`: named in words, as the BVH depends on this module and not the reverse).
 pub fn check_scene(scene: &Scene) -> Result<(), LimitError> {
     for mesh in &scene.meshes {
         if let Some((vertex, p)) = mesh.positions.iter().enumerate().find(|(_, p)| !within_limit(**p)) {
