@@ -48,6 +48,8 @@ use render::geometry::{Frame, Ray, offset_origin};
 use render::scene::{Mesh, Triangle};
 use render::testing::{look_at_camera, quad, uv_sphere};
 
+use crate::error::BenchError;
+
 /// Image size of the primary ray set.
 pub const WIDTH: u32 = 512;
 pub const HEIGHT: u32 = 384;

@@ -420,18 +420,41 @@ fn h5_a_10_gb_sparse_file_is_refused_by_its_header_not_mapped_whole() {
 }
 
 #[test]
+fn h3_a_large_sparse_normal_map_under_an_address_space_limit_is_refused_not_aborted() {
+    // Room for the whole file (up to 5 GiB) was reserved once its first 64 bytes looked like a
+    // PNG: under a 1 GB address-space limit a 3 GiB sparse file aborted the bake (SIGABRT,
+    // "memory allocation failed") instead of being refused.
+    let d = tempfile::tempdir().expect("tempdir");
+    let big = d.path().join("big.png");
+    std::fs::write(&big, png_header_only(64, 64)).expect("write");
+    std::fs::OpenOptions::new().write(true).open(&big).and_then(|f| f.set_len(3 << 30)).expect("sparse file");
+    let out = d.path().join("big.pnd");
+    let o = run_limited(1 << 20, &["bake", s(&big), "-o", s(&out)]);
+    refused(&o, "big.png", "no memory for its 3221225472 bytes");
+    assert!(!out.exists() && temporaries(d.path()).is_empty(), "{:?}", files_in(d.path()));
+}
+
+#[test]
 fn bake_memory_step_0_01_on_a_64_map_is_refused_up_front_with_its_estimate() {
-    // 80.2 M elements (multi-lobe coarse levels): 7.1 GB of bake memory. Under a 1.5 GB address-space
-    // limit the bake is refused before it allocates, saying what it needs and what there is.
+    // Single-lobe levels (--lobes 1): 54.6 M elements, 4.3 GB of bake memory measured and a
+    // 3.7 GB file. The default coarse levels keep up to 2^k lobes a cell (at most 16), which the
+    // estimate counts in full: 80.2 M elements. Under a 1.5 GB address-space limit the bake is
+    // refused before it allocates, saying what it needs and what there is.
     let d = tempfile::tempdir().expect("tempdir");
     let map = d.path().join("m.png");
     ok(&["gen", "bumps", "-o", s(&map), "--size", "64", "--quiet"]);
     let out = d.path().join("m.pnd");
-    let o = run_limited(1536 * 1024, &["bake", s(&map), "-o", s(&out), "--step", "0.01"]);
-    refused(&o, "m.png", "invalid step");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("80212304 elements") && err.contains("7.1 GB of memory") && err.contains("is available"), "{err}");
-    assert!(!out.exists());
+    for (lobes, elements, memory) in
+        [(None, "80212304 elements", "7.1 GB of memory"), (Some("1"), "54613269 elements", "5.6 GB of memory")]
+    {
+        let mut args = vec!["bake", s(&map), "-o", s(&out), "--step", "0.01"];
+        args.extend(lobes.iter().flat_map(|l| ["--lobes", *l]));
+        let o = run_limited(1536 * 1024, &args);
+        refused(&o, "m.png", "invalid step");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(elements) && err.contains(memory) && err.contains("is available"), "{err}");
+        assert!(!out.exists());
+    }
 }
 
 #[test]
@@ -497,6 +520,64 @@ fn temporaries(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// Whether `dir` holds a temporary with content: the output's own temporary being written, not
+/// the empty one `check_target` creates and removes again to probe the directory before the bake.
+fn writing_output(dir: &Path) -> bool {
+    std::fs::read_dir(dir)
+        .expect("read_dir")
+        .flatten()
+        .any(|e| e.file_name().to_string_lossy().contains(".tmp-") && e.metadata().is_ok_and(|m| m.is_file() && m.len() > 0))
+}
+
+/// Spawns `pnd-build bake MAP -o OUT --quiet` (through `sh -c PRELUDE; exec …` when a prelude is
+/// given) with SIGTERM, SIGHUP and SIGINT at their defaults whatever this test inherited (under
+/// `nohup` it would pass SIGHUP on ignored), waits until it writes the output's temporary in
+/// `out_dir`, then sends it SIG`signal` (by name, through `kill`). Returns the exit status and
+/// whether the signal was sent while the temporary was being written (false: the bake finished
+/// first).
+fn signal_during_the_write(
+    prelude: Option<&str>,
+    map: &Path,
+    out: &Path,
+    out_dir: &Path,
+    signal: &str,
+) -> (std::process::ExitStatus, bool) {
+    use std::os::unix::process::CommandExt;
+    let args = ["bake", s(map), "-o", s(out), "--quiet"];
+    let mut command = match prelude {
+        Some(p) => {
+            let mut c = Command::new("sh");
+            c.arg("-c").arg(format!("{p}; exec \"$0\" \"$@\"")).arg(env!("CARGO_BIN_EXE_pnd-build"));
+            c
+        }
+        None => bin(),
+    };
+    // SAFETY: between fork and exec the closure only calls `signal`, which is async-signal-safe.
+    unsafe {
+        command.pre_exec(|| {
+            for signal in [libc::SIGTERM, libc::SIGHUP, libc::SIGINT] {
+                libc::signal(signal, libc::SIG_DFL);
+            }
+            Ok(())
+        });
+    }
+    let mut child = command.args(args).spawn().expect("spawn");
+    let seen = loop {
+        if writing_output(out_dir) {
+            break true;
+        }
+        if child.try_wait().expect("try_wait").is_some() {
+            break false;
+        }
+        std::thread::sleep(std::time::Duration::from_micros(200));
+    };
+    if seen {
+        let kill = Command::new("sh").arg("-c").arg(format!("kill -{signal} {}", child.id())).status().expect("kill");
+        assert!(kill.success());
+    }
+    (child.wait().expect("wait"), seen)
+}
+
 #[test]
 fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
     use std::os::unix::process::ExitStatusExt;
@@ -513,24 +594,13 @@ fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
                 ok(&["gen", "scratches", "-o", s(&map), "--size", &size.to_string(), "--quiet"]);
             }
             let out = out_dir.join("m.pnd");
-            let mut child = bin().args(["bake", s(&map), "-o", s(&out), "--quiet"]).spawn().expect("spawn");
-            let seen = loop {
-                if !temporaries(&out_dir).is_empty() {
-                    break true;
-                }
-                if child.try_wait().expect("try_wait").is_some() {
-                    break false;
-                }
-                std::thread::sleep(std::time::Duration::from_micros(500));
-            };
-            if seen {
-                let kill = Command::new("sh").arg("-c").arg(format!("kill -{signal} {}", child.id())).status().expect("kill");
-                assert!(kill.success());
-            }
-            let status = child.wait().expect("wait");
+            // Signalled only once the output's own temporary has content: the empty probe of
+            // `check_target` before the bake would test nothing of the write.
+            let (status, _) = signal_during_the_write(None, &map, &out, &out_dir, signal);
             assert!(temporaries(&out_dir).is_empty(), "SIG{signal} left {:?}", temporaries(&out_dir));
             // The bake may have finished before the signal landed; otherwise it died of it.
             if status.signal() == Some(number) {
+                assert!(!out.exists(), "SIG{signal} during the write left {}", out.display());
                 caught = true;
                 break;
             }
@@ -539,6 +609,34 @@ fn d6_sigterm_sighup_and_sigint_during_a_write_remove_the_temporary() {
         }
         assert!(caught, "never caught a write to signal it with SIG{signal}");
     }
+}
+
+#[test]
+fn d6_sighup_inherited_as_ignored_stays_ignored_and_the_bake_completes() {
+    // Under `nohup` (here `trap "" HUP`, which hands the bake SIGHUP ignored) a SIGHUP killed the
+    // bake: the handler that removes temporaries was installed over the inherited SIG_IGN.
+    let d = tempfile::tempdir().expect("tempdir");
+    let out_dir = d.path().join("out");
+    std::fs::create_dir(&out_dir).expect("mkdir");
+    let mut hit = false;
+    for size in [512, 1024, 2048] {
+        let map = d.path().join(format!("m{size}.png"));
+        ok(&["gen", "scratches", "-o", s(&map), "--size", &size.to_string(), "--quiet"]);
+        let out = out_dir.join("m.pnd");
+        let (status, seen) = signal_during_the_write(Some("trap '' HUP"), &map, &out, &out_dir, "HUP");
+        assert!(status.success(), "a bake with SIGHUP ignored died of it: {status:?}");
+        assert!(out.exists() && temporaries(&out_dir).is_empty(), "{:?}", files_in(&out_dir));
+        // The file is whole: the same bake without the signal gives the same bytes.
+        let again = d.path().join("again.pnd");
+        ok(&["bake", s(&map), "-o", s(&again), "--quiet"]);
+        assert!(std::fs::read(&out).expect("out") == std::fs::read(&again).expect("again"), "the output differs");
+        let _ = std::fs::remove_file(&out);
+        if seen {
+            hit = true;
+            break;
+        }
+    }
+    assert!(hit, "never caught a write to send it SIGHUP");
 }
 
 #[test]

@@ -10,8 +10,10 @@
 //! new merge job; `--dry-run` prints the scripts and the `sbatch` commands instead.
 //!
 //! Work directory (default `OUT.farm/` beside `OUT.png`): `render.sbatch`, `merge.sbatch`,
-//! `farm.json` (the identity of the image and the job ids), `parts/` (`tileTTTT_FFFF.exr`) and
-//! `logs/`.
+//! `parts.list` (every expected part, one per line, which the merge job reads with
+//! `render merge --parts-from`: a command line naming 2^20 parts would pass Linux's limit on
+//! the arguments of one command), `farm.json` (the identity of the image and the job ids),
+//! `parts/` (`tileTTTT_FFFF.exr`) and `logs/`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -129,12 +131,32 @@ pub enum FarmError {
     Running { job: String, dir: PathBuf },
     #[error("{tasks} tasks (frames × tiles) are more than a farm submits ({MAX_TASKS}); split the frame range")]
     TooManyTasks { tasks: u64 },
+    #[error("{flag} {path:?}: the path holds a line break or another control character, which cannot go into a batch script")]
+    ControlCharacter { flag: &'static str, path: PathBuf },
     #[error(transparent)]
     Micro(#[from] crate::microstructure::MicroError),
 }
 
-/// The most tasks one farm submits (the merge job's command lists every part).
+/// The most tasks one farm submits (each is an array index, a part file and a line of
+/// `parts.list`).
 pub const MAX_TASKS: u64 = 1 << 20;
+
+/// The tasks (frames × tiles) of a farm of `frames` (first and last, inclusive) in `tiles`
+/// tiles, refused beyond [`MAX_TASKS`]: checked before anything is done per frame.
+pub fn check_task_count(frames: (u32, u32), tiles: u32) -> Result<u64, FarmError> {
+    let tasks = (frames.1 as u64).saturating_sub(frames.0 as u64).saturating_add(1).saturating_mul(tiles as u64);
+    if tasks > MAX_TASKS { Err(FarmError::TooManyTasks { tasks }) } else { Ok(tasks) }
+}
+
+/// Refuses a path with a control character (a line break, a tab, …) for `flag`: the output's
+/// name becomes the job names and the work directory the `#SBATCH --output` lines, and a line
+/// break there would end the line and start another (an `#SBATCH` option of its own).
+pub fn check_script_path(flag: &'static str, path: &Path) -> Result<(), FarmError> {
+    if path.to_string_lossy().chars().any(char::is_control) {
+        return Err(FarmError::ControlCharacter { flag, path: path.to_path_buf() });
+    }
+    Ok(())
+}
 
 /// What `farm.json` records.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -218,6 +240,8 @@ pub struct Layout {
     pub logs: PathBuf,
     pub render_script: PathBuf,
     pub merge_script: PathBuf,
+    /// Every expected part, one per line: what the merge job merges.
+    pub part_list: PathBuf,
     pub state: PathBuf,
 }
 
@@ -229,6 +253,7 @@ impl Layout {
             logs: work.join("logs"),
             render_script: work.join("render.sbatch"),
             merge_script: work.join("merge.sbatch"),
+            part_list: work.join("parts.list"),
             state: work.join("farm.json"),
         }
     }
@@ -255,15 +280,18 @@ pub struct Farm {
     pub tiles: u32,
     pub render_script: String,
     pub merge_script: String,
+    /// The content of [`Layout::part_list`].
+    pub part_list: String,
     slurm: SlurmArgs,
 }
 
 impl Farm {
     /// Builds the scripts of `req` split by `slurm` (paths made absolute, nothing written).
     pub fn new(req: &FarmRequest<'_>, slurm: &SlurmArgs) -> Result<Farm, FarmError> {
-        let tasks = (req.frames.1 as u64).saturating_sub(req.frames.0 as u64).saturating_add(1) * slurm.tiles as u64;
-        if tasks > MAX_TASKS {
-            return Err(FarmError::TooManyTasks { tasks });
+        check_task_count(req.frames, slurm.tiles)?;
+        check_script_path("-o", &req.output)?;
+        if let Some(w) = &slurm.work_dir {
+            check_script_path("--work-dir", w)?;
         }
         let output = absolute(&req.output)?;
         let work = match &slurm.work_dir {
@@ -330,13 +358,18 @@ impl Farm {
         if let Some(exr) = &req.exr {
             merge += &format!(" --exr {}", q(&absolute(exr)?)?);
         }
+        // The parts by name (so a missing one is named), from a file: one command line naming
+        // them all would pass the kernel's limit on a command's arguments (about 2 MB on Linux,
+        // some 40 000 parts).
+        merge += &format!(" \\\n  --parts-from {}\n", q(&layout.part_list)?);
+        let mut part_list = String::new();
         for frame in a..=b {
             for t in 0..n {
-                merge += &format!(" \\\n  {}", q(&layout.part(frame, t))?);
+                part_list += text(&layout.part(frame, t))?;
+                part_list.push('\n');
             }
         }
-        merge.push('\n');
-        Ok(Farm { layout, frames: req.frames, tiles: n, render_script, merge_script: merge, slurm: slurm.clone() })
+        Ok(Farm { layout, frames: req.frames, tiles: n, render_script, merge_script: merge, part_list, slurm: slurm.clone() })
     }
 
     /// Number of array tasks (frames × tiles).
@@ -468,6 +501,11 @@ pub fn run(req: &FarmRequest<'_>, slurm_args: &SlurmArgs, pool: &rayon::ThreadPo
         print!("{}", farm.render_script);
         println!("# {} (merge job)", layout.merge_script.display());
         print!("{}", farm.merge_script);
+        println!(
+            "# {} (written on submission: the {} parts the merge job reads, one per line)",
+            layout.part_list.display(),
+            farm.task_count()
+        );
         println!("# submission ({} of {} tasks: frames {a}..{b} x {} tiles)", tasks.len(), farm.task_count(), farm.tiles);
         for (k, job) in arrays.iter().enumerate() {
             println!("JOB{k}=$({})", command_line(&farm.array_command(job)?));
@@ -523,6 +561,7 @@ pub fn run(req: &FarmRequest<'_>, slurm_args: &SlurmArgs, pool: &rayon::ThreadPo
     }
     drop(prepared);
     write_text(&layout.render_script, &farm.render_script)?;
+    write_text(&layout.part_list, &farm.part_list)?;
     write_text(&layout.merge_script, &farm.merge_script)?;
     if let Some(m) = &stale_merge {
         // The old merge job waits for tasks that failed; this submission brings its own.
