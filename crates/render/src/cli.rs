@@ -1018,6 +1018,12 @@ pub fn run_farm(args: &FarmArgs) -> Result<(), CliError> {
         None => ((scene.frames.first, scene.frames.first), false),
     };
     let inputs = scene_inputs(scene_path, &scene, r.env.as_ref());
+    // A dry run changes nothing; a submission makes the outputs' directories when missing.
+    if !args.slurm.dry_run {
+        for path in std::iter::once(output).chain(r.exr.as_ref()) {
+            create_parent(path)?;
+        }
+    }
     for frame in frames.0..=frames.1 {
         let (png, exr) = outputs(r, output, frame, numbered_out);
         check_target(&png, &inputs)?;
