@@ -32,12 +32,9 @@ use crate::error::BakeError;
 use crate::normal_map::NormalMap;
 
 /// Level-0 element step (texels) of the renderer's own bakes (`render --pnd-step`). Measured by
-/// `pnd-bench images` (docs/results.md §5): at step 1 the P-NDF image levels off above the classic
-/// method's error on grooved maps (64 spp at 128 × 96, RMSE against a 1024-spp classic reference:
-/// scratches 0.62 against classic's 0.38, brushed 0.66 against 0.31, flakes 0.84 against 0.52) and
-/// loses 6–8% of the energy on scratches, because one curved element per texel cannot follow a
-/// groove's normals; at step 0.5 those are 0.36, 0.47 and 0.59 with the energy within 1–3%, for
-/// 1.2–2.3× the P-NDF render time and 4× the level-0 elements.
+/// `pnd-bench images` (docs/results.md §5): at step 1 one curved element per texel cannot follow a
+/// groove's normals, and the P-NDF images of the grooved quads are 4–9% too dark; at step 0.5
+/// their means are within 2% of the reference's, for 1.5–1.8× the render time at 16 spp.
 pub const DEFAULT_STEP: f32 = 0.5;
 
 /// Parameters of the bakes the cache does.

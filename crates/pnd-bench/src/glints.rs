@@ -223,7 +223,9 @@ fn run_case(
     let classic_pts: Vec<(f64, f64)> = classic.iter().map(|p| (p.0, p.1)).collect();
     let last = pndf.last().expect("at least one pndf spp");
     let pndf_error = last.1;
-    let pndf_seconds = time_to_rmse(&pndf_pts, pndf_error).unwrap_or(last.0);
+    // The first spp at which pndf is within rounding of its final error: a deterministic pndf
+    // (point lights) has the same error at every spp but for the last bits.
+    let pndf_seconds = time_to_rmse(&pndf_pts, pndf_error * (1.0 + 1e-4)).unwrap_or(last.0);
     let (classic_seconds, extrapolated) = time_to_error(&classic_pts, pndf_error);
     // Side by side: pndf at its largest spp and the classic render closest to its time.
     write_png(png_dir, &format!("{name}-pndf"), &last.3, log)?;
