@@ -181,12 +181,13 @@ fn run(cli: &Cli) -> Result<(), BenchError> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let machine = format!(
         "command: pnd-bench {}\ncpu: {cpu}\nthreads: {threads}\nload average (1, 5, 15 min): {load_start} at the start, {load_end} at the end\n\
-         seconds: {total:.1}\npnd-query LEVEL_C = {}, R_U = {}, R_S = {}; baked with sigma_r = {}\n",
+         seconds: {total:.1}\npnd-query LEVEL_C = {}, R_U = {}, R_S = {}; baked with sigma_r = {} (the query group at {:?})\n",
         args.join(" "),
         pnd_query::LEVEL_C,
         pnd_query::contribution::R_U,
         pnd_query::contribution::R_S,
         pnd_bench::queries::SIGMA_R,
+        pnd_bench::queries::QUERY_SIGMA_RS,
     );
     let path = cli.out.join("machine.txt");
     // One record per run, appended, so a run of one group keeps the record of the others.

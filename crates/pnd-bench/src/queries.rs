@@ -1,11 +1,17 @@
 //! The query group: relative L1 error against the brute-force `D_ref` versus ns per query, and
-//! elements evaluated per query, for every method and footprint on one baked map per `gen` kind.
+//! elements evaluated per query, for every method and footprint on one generated map per `gen`
+//! kind, at each intrinsic roughness of [`QUERY_SIGMA_RS`].
+//!
+//! Each kind × σr is baked twice: with the default multi-lobe coarse levels (up to
+//! [`DEFAULT_MAX_LOBES`] lobes per cell, read by every method but one) and with `max_lobes: 1`,
+//! the single moment-matched Gaussian per cell of format 1, read by [`SINGLE_LOBE`] for the
+//! comparison with the old levels. Level 0 is the same in both bakes.
 
 use std::time::Instant;
 
 use glam::Vec2;
 use pnd_bake::generate::Kind;
-use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
+use pnd_bake::{BakeParams, DEFAULT_MAX_LOBES, NoProgress, NormalMap, bake};
 use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions, QueryStats};
 use rand_core::{RngCore, SeedableRng};
 use rayon::prelude::*;
@@ -18,35 +24,88 @@ use render::metrics::relative_l1;
 
 use crate::reference::{Reference, SGrid, reference};
 
-/// Intrinsic roughness of every mixture baked by the suite: wide enough that the comparison grid
-/// (spacing ≤ σr at the footprints where lobes are distinct) resolves each lobe.
+/// Intrinsic roughness of the mixtures of the bake and stability groups, and the first of the
+/// query group's ([`QUERY_SIGMA_RS`]): wide enough that the comparison grid of `cfg.s_side`
+/// points per axis (spacing ≤ about 2σr at the footprints where lobes are distinct) resolves
+/// each lobe.
 pub const SIGMA_R: f32 = 0.02;
+
+/// The renderer's intrinsic roughness (`BakeParams::default().sigma_r`), the second σr of the
+/// query group.
+pub const RENDER_SIGMA_R: f32 = 0.005;
+
+/// The intrinsic roughnesses the query group bakes and measures each kind at.
+pub const QUERY_SIGMA_RS: [f32; 2] = [SIGMA_R, RENDER_SIGMA_R];
+
+/// Most the comparison grid's side grows for σr below [`SIGMA_R`] ([`compare_side`]): at most
+/// 16× the comparison points (and evaluations per method) of σr = [`SIGMA_R`].
+pub const MAX_SIDE_SCALE: f32 = 4.0;
+
+/// Name of the level-0 BVH method (the accuracy floor of the automatic levels).
+pub const LEVEL0: &str = "level 0 + BVH";
+/// Name of the default automatic choice on the multi-lobe levels.
+pub const AUTO: &str = "auto level bias 0";
+/// Name of the automatic choice on the single-lobe levels (format 1's).
+pub const SINGLE_LOBE: &str = "single-lobe auto level";
+
+/// Which of a kind's two bakes a method reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lobes {
+    /// The default bake: up to [`DEFAULT_MAX_LOBES`] lobes per coarse cell.
+    Multi,
+    /// The `max_lobes: 1` bake: one moment-matched Gaussian per coarse cell.
+    Single,
+}
 
 /// One of the compared methods.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum QueryMethod {
-    /// pnd-query with these options (BVH traversal).
+    /// pnd-query with these options (BVH traversal) on the default (multi-lobe) bake.
     Bvh(&'static str, QueryOptions),
+    /// pnd-query with these options on the single-lobe bake.
+    SingleLobe(&'static str, QueryOptions),
     /// A BVH-free method over the level-0 lattice.
     Lattice(&'static str, Method),
 }
 
 impl QueryMethod {
+    /// The legend name, also the `method` column of the CSV.
     pub fn name(&self) -> &'static str {
         match self {
-            QueryMethod::Bvh(n, _) | QueryMethod::Lattice(n, _) => n,
+            QueryMethod::Bvh(n, _) | QueryMethod::SingleLobe(n, _) | QueryMethod::Lattice(n, _) => n,
+        }
+    }
+
+    /// The bake the method reads (the lattice methods read level 0, the same in both).
+    pub fn lobes(&self) -> Lobes {
+        match self {
+            QueryMethod::SingleLobe(..) => Lobes::Single,
+            QueryMethod::Bvh(..) | QueryMethod::Lattice(..) => Lobes::Multi,
+        }
+    }
+
+    /// The pnd-query options of a BVH method (none for the lattice methods).
+    pub fn options(&self) -> Option<&QueryOptions> {
+        match self {
+            QueryMethod::Bvh(_, o) | QueryMethod::SingleLobe(_, o) => Some(o),
+            QueryMethod::Lattice(..) => None,
         }
     }
 }
 
 /// The methods of the query charts, in legend order.
+///
+/// The automatic multi-lobe methods choose by spacing and the stored error (the default
+/// `max_error`); [`SINGLE_LOBE`] chooses as format 1 did, by spacing alone (`max_error` = ∞), so
+/// it reads the old single-lobe levels wherever their spacing fits the footprint.
 pub fn methods() -> Vec<QueryMethod> {
     let auto = |b: f32| QueryOptions { level: LevelChoice::Auto, level_bias: b, ..QueryOptions::default() };
     vec![
-        QueryMethod::Bvh("level 0 + BVH", QueryOptions { level: LevelChoice::Forced(0), ..QueryOptions::default() }),
+        QueryMethod::Bvh(LEVEL0, QueryOptions { level: LevelChoice::Forced(0), ..QueryOptions::default() }),
         QueryMethod::Bvh("auto level bias -1", auto(-1.0)),
-        QueryMethod::Bvh("auto level bias 0", auto(0.0)),
+        QueryMethod::Bvh(AUTO, auto(0.0)),
         QueryMethod::Bvh("auto level bias +1", auto(1.0)),
+        QueryMethod::SingleLobe(SINGLE_LOBE, QueryOptions { max_error: f32::INFINITY, ..auto(0.0) }),
         QueryMethod::Lattice("grid pruning (no BVH)", Method::Grid),
         QueryMethod::Lattice("min-max pyramid", Method::Pyramid),
         QueryMethod::Lattice("exhaustive", Method::Exhaustive),
@@ -64,23 +123,37 @@ pub fn kind_name(kind: Kind) -> String {
     format!("{kind:?}").to_lowercase()
 }
 
-/// A baked map with its level-0 lattice.
+/// A baked map (its source kept for the reference).
 #[derive(Debug)]
 pub struct Prepared {
     pub kind: Kind,
     pub map: NormalMap,
     pub baked: pnd_bake::Baked,
     pub bake_seconds: f64,
+    /// The intrinsic roughness baked in.
+    pub sigma_r: f32,
 }
 
 impl Prepared {
-    /// Generates and bakes `kind` at `size²` (all levels, σr = [`SIGMA_R`]).
+    /// Generates and bakes `kind` at `size²` (all levels, σr = [`SIGMA_R`], default lobes).
     pub fn new(kind: Kind, size: u32, seed: u64) -> Result<Prepared, BenchError> {
-        let map = normal_map(kind, size, seed);
+        Prepared::bake(kind, normal_map(kind, size, seed), SIGMA_R, DEFAULT_MAX_LOBES)
+    }
+
+    /// Bakes `map` (all levels) with intrinsic roughness `sigma_r` and at most `max_lobes` lobes
+    /// per coarse cell (1: the single-lobe levels of format 1).
+    pub fn bake(kind: Kind, map: NormalMap, sigma_r: f32, max_lobes: u32) -> Result<Prepared, BenchError> {
         let t = Instant::now();
-        let params = BakeParams { sigma_r: SIGMA_R, ..BakeParams::default() };
+        let params = BakeParams { sigma_r, max_lobes, ..BakeParams::default() };
         let baked = bake(&map, &format!("{}.png", kind_name(kind)), 0, &params, &NoProgress)?;
-        Ok(Prepared { kind, map, baked, bake_seconds: t.elapsed().as_secs_f64() })
+        Ok(Prepared { kind, map, baked, bake_seconds: t.elapsed().as_secs_f64(), sigma_r })
+    }
+
+    /// Mean lobes per cell and stored median error of every level, finest first, as
+    /// `"1/0.000 1.4/0.021 …"` (for the log).
+    pub fn level_summary(&self) -> String {
+        let l = &self.baked.metadata.levels;
+        l.iter().map(|l| format!("{:.1}/{:.3}", l.lobes_mean(), l.error_p50)).collect::<Vec<_>>().join(" ")
     }
 
     pub fn view(&self) -> Result<MixtureView<'_>, BenchError> {
@@ -97,6 +170,8 @@ impl Prepared {
 #[derive(Clone, Debug, Serialize)]
 pub struct QueryRow {
     pub kind: String,
+    /// Intrinsic roughness of the bakes and of the reference.
+    pub sigma_r: f32,
     /// Footprint standard deviation in level-0 texels.
     pub footprint: f32,
     pub method: String,
@@ -149,7 +224,7 @@ pub struct Timing {
 }
 
 /// Runs `method` over `work` (query + one eval each) until the list ends or `budget` seconds
-/// have passed (at least 3 queries).
+/// have passed (at least 3 queries). `view` is the bake the method reads ([`QueryMethod::lobes`]).
 pub fn time_method(
     view: &MixtureView<'_>,
     lattice: &Lattice,
@@ -165,7 +240,7 @@ pub fn time_method(
     let start = Instant::now();
     for (f, s) in work {
         match method {
-            QueryMethod::Bvh(_, opts) => {
+            QueryMethod::Bvh(_, opts) | QueryMethod::SingleLobe(_, opts) => {
                 let q = view.query(f, opts)?;
                 levels += q.level() as u64;
                 sink += q.eval_with_stats(*s, &mut stats);
@@ -193,18 +268,42 @@ pub fn time_method(
     })
 }
 
-/// The reference for footprint `f` and the comparison grid: every `stride`-th fine-grid point,
-/// at most `side` per axis.
+/// The reference at σr = [`SIGMA_R`] for footprint `f` and the comparison grid: every
+/// `stride`-th fine-grid point, at most `side` per axis.
 pub fn reference_for(map: &NormalMap, f: &Footprint, side: usize) -> (Reference, SGrid, Vec<f64>) {
+    reference_at(map, f, side, SIGMA_R)
+}
+
+/// Points per axis of the comparison grid at intrinsic roughness `sigma_r` for a configured side
+/// `side` (chosen for σr = [`SIGMA_R`]).
+///
+/// The fine reference grid already scales with σr (spacing σr/4, at most 1024 points per axis,
+/// see [`reference`]), but the comparison grid takes a fixed number of points per axis over the
+/// footprint's s-range, which at σr = 0.02 is about 2σr apart on the widest ranges. At the
+/// renderer's σr = 0.005 that would be 8σr apart, sampling narrow lobes (flakes, groove walls)
+/// at a few random points each, so the side grows as `SIGMA_R / sigma_r` to keep the spacing in
+/// σr units; the growth is capped at [`MAX_SIDE_SCALE`] (16× the points of σr = 0.02) to bound
+/// the evaluations. Narrower lobes per point are also cheaper to evaluate: pnd-query's s-pruning
+/// and the lattice's s-boxes shrink with σr, so the cost per footprint stays of the same order.
+pub fn compare_side(side: usize, sigma_r: f32) -> usize {
+    let scale = (SIGMA_R / sigma_r).clamp(1.0, MAX_SIDE_SCALE);
+    (side as f32 * scale).ceil() as usize
+}
+
+/// The reference at intrinsic roughness `sigma_r` for footprint `f` and the comparison grid:
+/// every `stride`-th fine-grid point, at most [`compare_side`]`(side, sigma_r)` per axis.
+pub fn reference_at(map: &NormalMap, f: &Footprint, side: usize, sigma_r: f32) -> (Reference, SGrid, Vec<f64>) {
     let (w, h) = (map.width as f64, map.height as f64);
     let cov = [f.cov[0] as f64 * w * w, f.cov[1] as f64 * w * h, f.cov[2] as f64 * h * h];
-    let r = reference(map, [f.center.x, f.center.y], cov, SIGMA_R);
+    let r = reference(map, [f.center.x, f.center.y], cov, sigma_r);
+    let side = compare_side(side, sigma_r);
     let stride = r.grid.nx.max(r.grid.ny).div_ceil(side.max(2)).max(1);
     let (g, d) = r.subsampled(stride);
     (r, g, d)
 }
 
-/// `D_P` of `method` for footprint `f` at every point of `grid`.
+/// `D_P` of `method` for footprint `f` at every point of `grid`; `view` is the bake the method
+/// reads ([`QueryMethod::lobes`]).
 pub fn eval_on_grid(
     view: &MixtureView<'_>,
     lattice: &Lattice,
@@ -213,7 +312,7 @@ pub fn eval_on_grid(
     grid: &SGrid,
 ) -> Result<Vec<f64>, BenchError> {
     match method {
-        QueryMethod::Bvh(_, opts) => {
+        QueryMethod::Bvh(_, opts) | QueryMethod::SingleLobe(_, opts) => {
             let q = view.query(f, opts)?;
             Ok((0..grid.nx * grid.ny)
                 .into_par_iter()
@@ -231,66 +330,276 @@ pub fn eval_on_grid(
     }
 }
 
-/// The query table for every kind × footprint × method of `cfg`.
+/// A kind's two bakes at one σr as views, with the level-0 lattice the lattice methods read.
+struct Views<'a> {
+    multi: MixtureView<'a>,
+    single: MixtureView<'a>,
+    lattice: Lattice,
+}
+
+impl<'a> Views<'a> {
+    /// The view `method` reads.
+    fn of(&self, method: &QueryMethod) -> &MixtureView<'a> {
+        match method.lobes() {
+            Lobes::Multi => &self.multi,
+            Lobes::Single => &self.single,
+        }
+    }
+}
+
+/// The query table for every kind × σr of [`QUERY_SIGMA_RS`] × footprint × method of `cfg`.
 pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<Vec<QueryRow>, BenchError> {
     let mut rows = Vec::new();
     let methods = methods();
     for &kind in &cfg.kinds {
-        let prep = Prepared::new(kind, cfg.map_size, cfg.seed)?;
-        let view = prep.view()?;
-        let lattice = prep.lattice(&view)?;
-        log(&format!(
-            "queries: {} {}² baked in {:.1} s ({} levels)",
-            kind_name(kind),
-            cfg.map_size,
-            prep.bake_seconds,
-            prep.baked.metadata.levels.len()
-        ));
-        for &sigma in &cfg.footprints {
-            let work = workload(&view, [sigma, sigma, 0.0], cfg.max_queries, cfg.seed ^ sigma.to_bits() as u64)?;
-            let t_ref = Instant::now();
-            // Small footprints see few features, so their error varies more between footprints;
-            // they are also cheap: up to 8× more error footprints below 16 texels.
-            let n_err = cfg.error_footprints * (16.0 / sigma).clamp(1.0, 8.0) as usize;
-            let refs: Vec<_> = work.iter().take(n_err).map(|(f, _)| (f, reference_for(&prep.map, f, cfg.s_side))).collect();
-            let ref_seconds = t_ref.elapsed().as_secs_f64();
-            // Three interleaved rounds per method, keeping the fastest: other processes on the
-            // machine slow single rounds down, never speed them up.
-            let mut best: Vec<Option<Timing>> = vec![None; methods.len()];
-            for _ in 0..3 {
-                for (m, b) in methods.iter().zip(best.iter_mut()) {
-                    let t = time_method(&view, &lattice, m, &work, cfg.time_budget / 3.0)?;
-                    if b.is_none_or(|b| t.ns_per_query < b.ns_per_query) {
-                        *b = Some(t);
-                    }
-                }
+        let map = normal_map(kind, cfg.map_size, cfg.seed);
+        for &sigma_r in &QUERY_SIGMA_RS {
+            let multi = Prepared::bake(kind, map.clone(), sigma_r, DEFAULT_MAX_LOBES)?;
+            let single = Prepared::bake(kind, map.clone(), sigma_r, 1)?;
+            log(&format!(
+                "queries: {} {}² σr {sigma_r}: baked in {:.1} s (≤ {DEFAULT_MAX_LOBES} lobes) and {:.1} s (1 lobe); \
+                 lobes per cell / stored error p50 by level: {} (multi-lobe), {} (single-lobe)",
+                kind_name(kind),
+                cfg.map_size,
+                multi.bake_seconds,
+                single.bake_seconds,
+                multi.level_summary(),
+                single.level_summary(),
+            ));
+            let (mv, sv) = (multi.view()?, single.view()?);
+            let lattice = multi.lattice(&mv)?;
+            let views = Views { multi: mv, single: sv, lattice };
+            for &sigma in &cfg.footprints {
+                rows.extend(measure_footprint(cfg, &multi, &views, &methods, sigma, log)?);
             }
-            for (m, t) in methods.iter().zip(best) {
-                let t = t.unwrap_or_default();
-                // Work counts over the same first queries for every method (the timed prefix
-                // differs between methods, so its counts would not compare).
-                let counted = time_method(&view, &lattice, m, &work[..cfg.count_queries.min(work.len())], f64::INFINITY)?;
-                let mut err = 0.0;
-                for (f, (_, g, d_ref)) in &refs {
-                    let d = eval_on_grid(&view, &lattice, m, f, g)?;
-                    err += relative_l1(&d, d_ref);
-                }
-                let row = QueryRow {
-                    kind: kind_name(kind),
-                    footprint: sigma,
-                    method: m.name().to_string(),
-                    level: counted.level,
-                    ns_per_query: t.ns_per_query,
-                    elements_per_query: counted.elements_per_query,
-                    nodes_per_query: counted.nodes_per_query,
-                    rel_l1: err / refs.len().max(1) as f64,
-                    timed_queries: t.queries,
-                    error_footprints: refs.len(),
-                };
-                rows.push(row);
-            }
-            log(&format!("  σ = {sigma} texels: reference {ref_seconds:.1} s, {} methods done", methods.len()));
         }
     }
     Ok(rows)
+}
+
+/// One row per method for the footprints of σ = `sigma` texels on the bakes of `prep`'s kind
+/// and σr (`prep` is the default bake, whose source map gives the reference).
+fn measure_footprint(
+    cfg: &Config,
+    prep: &Prepared,
+    views: &Views<'_>,
+    methods: &[QueryMethod],
+    sigma: f32,
+    log: &mut dyn FnMut(&str),
+) -> Result<Vec<QueryRow>, BenchError> {
+    let sigma_r = prep.sigma_r;
+    let t_cell = Instant::now();
+    let work = workload(&views.multi, [sigma, sigma, 0.0], cfg.max_queries, cfg.seed ^ sigma.to_bits() as u64)?;
+    let t_ref = Instant::now();
+    // Small footprints see few features, so their error varies more between footprints;
+    // they are also cheap: up to 8× more error footprints below 16 texels.
+    let n_err = cfg.error_footprints * (16.0 / sigma).clamp(1.0, 8.0) as usize;
+    let refs: Vec<_> = work.iter().take(n_err).map(|(f, _)| (f, reference_at(&prep.map, f, cfg.s_side, sigma_r))).collect();
+    let ref_seconds = t_ref.elapsed().as_secs_f64();
+    // Three interleaved rounds per method, keeping the fastest: other processes on the
+    // machine slow single rounds down, never speed them up.
+    let t_timing = Instant::now();
+    let mut best: Vec<Option<Timing>> = vec![None; methods.len()];
+    for _ in 0..3 {
+        for (m, b) in methods.iter().zip(best.iter_mut()) {
+            let t = time_method(views.of(m), &views.lattice, m, &work, cfg.time_budget / 3.0)?;
+            if b.is_none_or(|b| t.ns_per_query < b.ns_per_query) {
+                *b = Some(t);
+            }
+        }
+    }
+    let timing_seconds = t_timing.elapsed().as_secs_f64();
+    let (mut count_seconds, mut error_seconds) = (0.0, vec![0.0f64; methods.len()]);
+    let mut rows = Vec::with_capacity(methods.len());
+    for ((m, t), err_s) in methods.iter().zip(best).zip(error_seconds.iter_mut()) {
+        let t = t.unwrap_or_default();
+        let view = views.of(m);
+        // Work counts over the same first queries for every method (the timed prefix
+        // differs between methods, so its counts would not compare).
+        let t_count = Instant::now();
+        let counted = time_method(view, &views.lattice, m, &work[..cfg.count_queries.min(work.len())], f64::INFINITY)?;
+        count_seconds += t_count.elapsed().as_secs_f64();
+        let t_err = Instant::now();
+        let mut err = 0.0;
+        for (f, (_, g, d_ref)) in &refs {
+            let d = eval_on_grid(view, &views.lattice, m, f, g)?;
+            err += relative_l1(&d, d_ref);
+        }
+        *err_s = t_err.elapsed().as_secs_f64();
+        rows.push(QueryRow {
+            kind: kind_name(prep.kind),
+            sigma_r,
+            footprint: sigma,
+            method: m.name().to_string(),
+            level: counted.level,
+            ns_per_query: t.ns_per_query,
+            elements_per_query: counted.elements_per_query,
+            nodes_per_query: counted.nodes_per_query,
+            rel_l1: err / refs.len().max(1) as f64,
+            timed_queries: t.queries,
+            error_footprints: refs.len(),
+        });
+    }
+    // How finely the references resolve σr: the largest fine and comparison grids, and the
+    // widest comparison spacing in σr units.
+    let fine = refs.iter().map(|(_, (r, _, _))| r.grid.nx.max(r.grid.ny)).max().unwrap_or(0);
+    let fine_dx = refs.iter().map(|(_, (r, _, _))| r.grid.dx).fold(0.0f32, f32::max) / sigma_r;
+    let compared = refs.iter().map(|(_, (_, g, _))| g.nx.max(g.ny)).max().unwrap_or(0);
+    let spacing = refs.iter().map(|(_, (_, g, _))| g.dx).fold(0.0f32, f32::max) / sigma_r;
+    let (slowest, slowest_s) =
+        methods.iter().zip(&error_seconds).max_by(|a, b| a.1.total_cmp(b.1)).map_or(("-", 0.0), |(m, s)| (m.name(), *s));
+    log(&format!(
+        "  σ = {sigma} texels: reference {ref_seconds:.1} s for {} footprints (fine grid ≤ {fine} per axis, \
+         dx ≤ {fine_dx:.2} σr; compared on ≤ {compared} per axis, ≤ {spacing:.2} σr apart); {} methods in {:.1} s \
+         (timing {timing_seconds:.1} s, counts {count_seconds:.1} s, errors {:.1} s, the slowest {slowest} {slowest_s:.1} s)",
+        refs.len(),
+        methods.len(),
+        t_cell.elapsed().as_secs_f64(),
+        error_seconds.iter().sum::<f64>(),
+    ));
+    Ok(rows)
+}
+
+/// Issue 11's bound on the automatic levels' error: [`AUTO`] within this relative L1 …
+pub const MAX_REL_L1: f64 = 0.10;
+/// … or within this factor of level 0's own error where that is larger.
+pub const LEVEL0_FACTOR: f64 = 1.5;
+/// Issue 11's bound on the cost: elements per query of [`AUTO`] grow at most this much …
+pub const MAX_GROWTH: f64 = 4.0;
+/// … from the smallest footprint to the largest one up to this σ (texels).
+pub const GROWTH_UP_TO: f32 = 64.0;
+
+/// Issue 11's check for one kind × σr, from the rows of [`run`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct QuerySummary {
+    pub kind: String,
+    pub sigma_r: f32,
+    /// Per footprint σ (texels), in row order: relative L1 of [`AUTO`], [`SINGLE_LOBE`] and
+    /// [`LEVEL0`] (NaN where a row is missing).
+    pub errors: Vec<(f32, [f64; 3])>,
+    /// Footprints where [`AUTO`] exceeds `max(MAX_REL_L1, LEVEL0_FACTOR × level 0)`.
+    pub failures: Vec<f32>,
+    /// Elements per query of [`AUTO`] as `(σ, elements)` at the smallest footprint and at the
+    /// largest footprint up to [`GROWTH_UP_TO`] (none without [`AUTO`] rows there).
+    pub elements: Option<[(f32, f64); 2]>,
+}
+
+impl QuerySummary {
+    /// Growth of [`AUTO`]'s elements per query over [`QuerySummary::elements`].
+    pub fn growth(&self) -> Option<f64> {
+        self.elements.map(|[(_, a), (_, b)]| b / a.max(1e-9))
+    }
+
+    /// The footprint with the largest error of method `i` (0 = [`AUTO`], 1 = [`SINGLE_LOBE`],
+    /// 2 = [`LEVEL0`]) and that error.
+    pub fn worst(&self, i: usize) -> Option<(f32, f64)> {
+        self.errors.iter().map(|(s, e)| (*s, e[i])).filter(|(_, e)| !e.is_nan()).max_by(|a, b| a.1.total_cmp(&b.1))
+    }
+}
+
+/// One [`QuerySummary`] per kind × σr of `rows`, in row order.
+pub fn summarise(rows: &[QueryRow]) -> Vec<QuerySummary> {
+    let mut keys: Vec<(&str, f32)> = Vec::new();
+    for r in rows {
+        if !keys.contains(&(r.kind.as_str(), r.sigma_r)) {
+            keys.push((r.kind.as_str(), r.sigma_r));
+        }
+    }
+    keys.into_iter()
+        .map(|(kind, sigma_r)| {
+            let sel: Vec<&QueryRow> = rows.iter().filter(|r| r.kind == kind && r.sigma_r == sigma_r).collect();
+            let find = |sigma: f32, name: &str| sel.iter().find(|r| r.footprint == sigma && r.method == name);
+            let mut footprints: Vec<f32> = Vec::new();
+            for r in &sel {
+                if !footprints.contains(&r.footprint) {
+                    footprints.push(r.footprint);
+                }
+            }
+            let errors: Vec<(f32, [f64; 3])> = footprints
+                .iter()
+                .map(|&s| (s, [AUTO, SINGLE_LOBE, LEVEL0].map(|m| find(s, m).map_or(f64::NAN, |r| r.rel_l1))))
+                .collect();
+            let failures =
+                errors.iter().filter(|(_, [a, _, l0])| !(*a <= MAX_REL_L1.max(LEVEL0_FACTOR * l0))).map(|(s, _)| *s).collect();
+            let auto: Vec<(f32, f64)> = footprints
+                .iter()
+                .filter(|&&s| s <= GROWTH_UP_TO)
+                .filter_map(|&s| find(s, AUTO).map(|r| (s, r.elements_per_query)))
+                .collect();
+            let lo = auto.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0));
+            let hi = auto.iter().copied().max_by(|a, b| a.0.total_cmp(&b.0));
+            QuerySummary { kind: kind.to_string(), sigma_r, errors, failures, elements: lo.zip(hi).map(|(lo, hi)| [lo, hi]) }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_second_sigma_r_is_the_renderers() {
+        assert_eq!(RENDER_SIGMA_R, BakeParams::default().sigma_r);
+    }
+
+    #[test]
+    fn the_comparison_grid_scales_with_sigma_r_up_to_the_cap() {
+        assert_eq!(compare_side(28, SIGMA_R), 28);
+        assert_eq!(compare_side(28, 0.01), 56);
+        assert_eq!(compare_side(28, RENDER_SIGMA_R), 112);
+        assert_eq!(compare_side(28, 0.001), 112);
+        assert_eq!(compare_side(28, 0.1), 28);
+    }
+
+    #[test]
+    fn every_method_has_a_distinct_name_and_single_lobe_reads_its_bake() {
+        let m = methods();
+        let names: std::collections::BTreeSet<&str> = m.iter().map(QueryMethod::name).collect();
+        assert_eq!(names.len(), m.len());
+        for n in [LEVEL0, AUTO, SINGLE_LOBE] {
+            assert!(names.contains(n), "{n}");
+        }
+        for q in &m {
+            assert_eq!(q.lobes() == Lobes::Single, q.name() == SINGLE_LOBE, "{}", q.name());
+        }
+    }
+
+    fn row(sigma: f32, method: &str, rel_l1: f64, elements: f64) -> QueryRow {
+        QueryRow {
+            kind: "bumps".into(),
+            sigma_r: 0.005,
+            footprint: sigma,
+            method: method.into(),
+            level: 0.0,
+            ns_per_query: 1.0,
+            elements_per_query: elements,
+            nodes_per_query: 0.0,
+            rel_l1,
+            timed_queries: 1,
+            error_footprints: 1,
+        }
+    }
+
+    #[test]
+    fn the_summary_applies_both_bounds() {
+        let rows = vec![
+            row(1.0, LEVEL0, 0.02, 60.0),
+            row(1.0, AUTO, 0.02, 60.0),
+            row(1.0, SINGLE_LOBE, 0.02, 60.0),
+            row(16.0, LEVEL0, 0.09, 2000.0),
+            row(16.0, AUTO, 0.12, 200.0),
+            row(16.0, SINGLE_LOBE, 0.5, 150.0),
+            row(64.0, LEVEL0, 0.02, 30000.0),
+            row(64.0, AUTO, 0.11, 240.0),
+            row(256.0, AUTO, 0.01, 1e6),
+        ];
+        let s = summarise(&rows);
+        assert_eq!(s.len(), 1);
+        // 0.12 is within 1.5 × 0.09; 0.11 exceeds both 10 % and 1.5 × 0.02; level 0 is missing at 256.
+        assert_eq!(s[0].failures, vec![64.0]);
+        assert_eq!(s[0].elements, Some([(1.0, 60.0), (64.0, 240.0)]));
+        assert_eq!(s[0].growth(), Some(4.0));
+        assert_eq!(s[0].worst(1), Some((16.0, 0.5)));
+        assert_eq!(s[0].worst(2), Some((16.0, 0.09)));
+    }
 }

@@ -34,7 +34,6 @@
 //! thread spent on a CPU ([`thread_cpu_ns`]): on a shared machine `cpu_mrays_s` is the steadier
 //! figure.
 
-use crate::error::BenchError;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -29,11 +29,12 @@ trait Csv {
 }
 
 impl Csv for QueryRow {
-    const HEADER: &'static str = "kind,footprint_texels,method,level,ns_per_query,elements_per_query,nodes_per_query,rel_l1,timed_queries,error_footprints";
+    const HEADER: &'static str = "kind,sigma_r,footprint_texels,method,level,ns_per_query,elements_per_query,nodes_per_query,rel_l1,timed_queries,error_footprints";
     fn fields(&self) -> String {
         format!(
-            "{},{},{},{:.3},{:.1},{:.2},{:.2},{:.6},{},{}",
+            "{},{},{},{},{:.3},{:.1},{:.2},{:.2},{:.6},{},{}",
             self.kind,
+            self.sigma_r,
             self.footprint,
             self.method,
             self.level,
@@ -201,32 +202,37 @@ fn distinct<T: PartialEq + Clone>(it: impl Iterator<Item = T>) -> Vec<T> {
     v
 }
 
+/// One panel per kind × σr (a row per kind, a column per σr) with a curve per method.
 fn query_charts(out: &Path, rows: &[QueryRow], map_size: u32) -> Result<(), BenchError> {
     let kinds = distinct(rows.iter().map(|r| r.kind.clone()));
+    let sigma_rs = distinct(rows.iter().map(|r| r.sigma_r));
     let methods = distinct(rows.iter().map(|r| r.method.clone()));
     let panels = |y: &dyn Fn(&QueryRow) -> (f64, f64), x_label: &str, y_label: &str, labels: bool| -> Vec<Panel> {
-        kinds
-            .iter()
-            .map(|k| Panel {
-                title: format!("{k} {map_size}²"),
-                x_label: x_label.into(),
-                y_label: y_label.into(),
-                series: methods
-                    .iter()
-                    .map(|m| {
-                        let sel: Vec<&QueryRow> = rows.iter().filter(|r| &r.kind == k && &r.method == m).collect();
-                        Series {
-                            name: m.clone(),
-                            points: sel.iter().map(|r| y(r)).collect(),
-                            labels: if labels { sel.iter().map(|r| format!("{}", r.footprint)).collect() } else { vec![] },
-                        }
-                    })
-                    .collect(),
-            })
-            .collect()
+        let mut panels = Vec::with_capacity(kinds.len() * sigma_rs.len());
+        for k in &kinds {
+            for &sr in &sigma_rs {
+                panels.push(Panel {
+                    title: format!("{k} {map_size}², σr {sr}"),
+                    x_label: x_label.into(),
+                    y_label: y_label.into(),
+                    series: methods
+                        .iter()
+                        .map(|m| {
+                            let sel: Vec<&QueryRow> =
+                                rows.iter().filter(|r| &r.kind == k && r.sigma_r == sr && &r.method == m).collect();
+                            Series {
+                                name: m.clone(),
+                                points: sel.iter().map(|r| y(r)).collect(),
+                                labels: if labels { sel.iter().map(|r| format!("{}", r.footprint)).collect() } else { vec![] },
+                            }
+                        })
+                        .collect(),
+                });
+            }
+        }
+        panels
     };
-    let grid = |n: usize| if n <= 1 { (1, 1) } else { (n.div_ceil(2), 2) };
-    let (r, c) = grid(kinds.len());
+    let (r, c) = (kinds.len().max(1), sigma_rs.len().max(1));
     draw(
         &out.join("queries_error_vs_time.svg"),
         "P-NDF query: relative L1 error vs time (labels: footprint σ in texels)",
@@ -246,6 +252,51 @@ fn query_charts(out: &Path, rows: &[QueryRow], map_size: u32) -> Result<(), Benc
             false,
         ),
     )
+}
+
+/// Issue 11's check per kind × σr ([`queries::summarise`]).
+fn query_summary_table(t: &mut String, rows: &[QueryRow]) {
+    let _ = writeln!(
+        t,
+        "\nautomatic levels (\"{}\") against the single-lobe levels and level 0: worst relative L1 over the \
+         footprints (at σ); within {:.0}% (or {}× level 0) at every σ; elements per query from the smallest σ to \
+         σ ≤ {} (growth at most {}×)",
+        queries::AUTO,
+        100.0 * queries::MAX_REL_L1,
+        queries::LEVEL0_FACTOR,
+        queries::GROWTH_UP_TO,
+        queries::MAX_GROWTH
+    );
+    let _ = writeln!(
+        t,
+        "{:<10} {:>6} {:>16} {:>16} {:>16} {:>24} {:>7}  check",
+        "kind", "σr", "auto bias 0", "single-lobe", "level 0", "auto elems/query", "growth"
+    );
+    let worst = |w: Option<(f32, f64)>| w.map_or_else(|| "-".to_string(), |(s, e)| format!("{e:.4} ({s})"));
+    for s in queries::summarise(rows) {
+        let elems = s.elements.map_or_else(|| "-".to_string(), |[(a, ea), (b, eb)]| format!("{ea:.0} (σ {a}) → {eb:.0} (σ {b})"));
+        let growth = s.growth();
+        let mut check = Vec::new();
+        if !s.failures.is_empty() {
+            let f: Vec<String> = s.failures.iter().map(|f| f.to_string()).collect();
+            check.push(format!("error above the bound at σ = {}", f.join(", ")));
+        }
+        if growth.is_none_or(|g| !(g <= queries::MAX_GROWTH)) {
+            check.push("cost not flat".to_string());
+        }
+        let _ = writeln!(
+            t,
+            "{:<10} {:>6} {:>16} {:>16} {:>16} {:>24} {:>7}  {}",
+            s.kind,
+            s.sigma_r,
+            worst(s.worst(0)),
+            worst(s.worst(1)),
+            worst(s.worst(2)),
+            elems,
+            growth.map_or_else(|| "-".to_string(), |g| format!("{g:.2}×")),
+            if check.is_empty() { "ok".to_string() } else { check.join("; ") }
+        );
+    }
 }
 
 fn bake_chart(out: &Path, rows: &[BakeRow]) -> Result<(), BenchError> {
@@ -546,16 +597,17 @@ pub fn run_group(group: Group, cfg: &Config, out: &Path, exe: &Path, log: &mut d
             wrote(log, &["queries.csv", "queries_error_vs_time.svg", "queries_elements.svg"]);
             let _ = writeln!(
                 t,
-                "{:<10} {:>7} {:<24} {:>6} {:>12} {:>12} {:>9}",
-                "kind", "σ", "method", "level", "ns/query", "elems/query", "rel L1"
+                "{:<10} {:>6} {:>7} {:<24} {:>6} {:>12} {:>12} {:>9}",
+                "kind", "σr", "σ", "method", "level", "ns/query", "elems/query", "rel L1"
             );
             for r in &rows {
                 let _ = writeln!(
                     t,
-                    "{:<10} {:>7} {:<24} {:>6.2} {:>12.0} {:>12.1} {:>9.4}",
-                    r.kind, r.footprint, r.method, r.level, r.ns_per_query, r.elements_per_query, r.rel_l1
+                    "{:<10} {:>6} {:>7} {:<24} {:>6.2} {:>12.0} {:>12.1} {:>9.4}",
+                    r.kind, r.sigma_r, r.footprint, r.method, r.level, r.ns_per_query, r.elements_per_query, r.rel_l1
                 );
             }
+            query_summary_table(&mut t, &rows);
         }
         Group::Bake => {
             let rows = bakebench::run(exe, &cfg.bake_sizes, cfg.seed, log)?;

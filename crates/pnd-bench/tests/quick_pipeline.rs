@@ -49,26 +49,35 @@ fn tiny_pipeline_writes_complete_csvs_and_charts() {
         assert!(table.lines().count() > 1, "{g:?} printed no rows");
     }
 
-    // Queries: every kind × footprint × method exactly once, numbers finite.
+    // Queries: every kind × σr × footprint × method exactly once (the single-lobe method
+    // included), numbers finite.
     let (h, rows) = read_csv(&dir.path().join("queries.csv"));
     let methods: Vec<&str> = queries::methods().iter().map(|m| m.name()).collect();
+    assert!(methods.contains(&queries::SINGLE_LOBE), "{methods:?}");
     let mut want = BTreeSet::new();
     for k in &cfg.kinds {
-        for f in &cfg.footprints {
-            for m in &methods {
-                want.insert((queries::kind_name(*k), f.to_string(), m.to_string()));
+        for sr in queries::QUERY_SIGMA_RS {
+            for f in &cfg.footprints {
+                for m in &methods {
+                    want.insert((queries::kind_name(*k), sr.to_string(), f.to_string(), m.to_string()));
+                }
             }
         }
     }
     let got: Vec<_> = rows
         .iter()
-        .map(|r| (r[col(&h, "kind")].clone(), r[col(&h, "footprint_texels")].clone(), r[col(&h, "method")].clone()))
+        .map(|r| {
+            let c = |n: &str| r[col(&h, n)].clone();
+            (c("kind"), c("sigma_r"), c("footprint_texels"), c("method"))
+        })
         .collect();
     assert_eq!(got.len(), want.len(), "duplicate or missing query cells");
     assert_eq!(got.into_iter().collect::<BTreeSet<_>>(), want);
-    assert_finite(&h, &rows, &["level", "ns_per_query", "elements_per_query", "nodes_per_query", "rel_l1"]);
-    assert_svg(&dir.path().join("queries_error_vs_time.svg"), &methods);
-    assert_svg(&dir.path().join("queries_elements.svg"), &methods);
+    assert_finite(&h, &rows, &["sigma_r", "level", "ns_per_query", "elements_per_query", "nodes_per_query", "rel_l1"]);
+    let mut legend = methods.clone();
+    legend.extend(["σr 0.02", "σr 0.005"]);
+    assert_svg(&dir.path().join("queries_error_vs_time.svg"), &legend);
+    assert_svg(&dir.path().join("queries_elements.svg"), &legend);
 
     // Bake: every size × variant, positive sizes.
     let (h, rows) = read_csv(&dir.path().join("bake.csv"));
