@@ -134,9 +134,12 @@ fn adversarial_setups_render_finite_pixels() {
 /// the half vector across one footprint (≈ 0.0005) far below σr = 0.005: the P-NDF treats the
 /// half vector as constant over a footprint, and at 32×24 pixels with a wide view it is not
 /// (docs/glints.md, "Footprints").
+/// The plate seen at 45° with the light in the mirror direction, and no wall (it would hide the
+/// light from the plate): the image is the light's glints.
 fn glint_scene(map: &Path) -> Scene {
     let mut s = plate_scene(map, 8.0, Vec3::new(0.0, -13.0, 13.0), Vec3::ZERO, 0.1, Vec3::new(0.0, 13.0, 13.0));
     s.lights[0].intensity = 700.0;
+    s.meshes.truncate(1);
     s
 }
 
@@ -348,10 +351,8 @@ fn light_directed_pndf_sampling_converges_to_light_sampling_with_less_noise() {
     // the two must agree within the noise, and the combination must be the quieter one.
     let dir = tempfile::tempdir().unwrap();
     let map = write_map(dir.path(), "scratches_micro.png", Kind::Scratches, 128, 3);
-    // Without the wall (which hides the light from this plate) and the background: the plate
-    // lit by the light alone.
+    // Without the background: the plate lit by the light alone.
     let mut scene = glint_scene(&map);
-    scene.meshes.truncate(1);
     scene.background = Vec3::ZERO;
     let runs = |strategy: Strategy| {
         let films: Vec<Film> = (0..8)
