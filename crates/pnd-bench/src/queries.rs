@@ -12,7 +12,7 @@ use std::time::Instant;
 use glam::Vec2;
 use pnd_bake::generate::Kind;
 use pnd_bake::{BakeParams, DEFAULT_MAX_LOBES, NoProgress, NormalMap, bake};
-use pnd_query::{Footprint, LevelChoice, MixtureView, QueryOptions, QueryStats};
+use pnd_query::{Footprint, FootprintNdf, LevelChoice, MixtureView, QueryOptions, QueryStats};
 use rand_core::{RngCore, SeedableRng};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -26,8 +26,8 @@ use crate::reference::{Reference, SGrid, reference};
 
 /// Intrinsic roughness of the mixtures of the bake and stability groups, and the first of the
 /// query group's ([`QUERY_SIGMA_RS`]): wide enough that the comparison grid of `cfg.s_side`
-/// points per axis (spacing ≤ about 2σr at the footprints where lobes are distinct) resolves
-/// each lobe.
+/// points per axis (1–3σr apart with the `--quick` side, see [`compare_side`]) resolves each
+/// lobe.
 pub const SIGMA_R: f32 = 0.02;
 
 /// The renderer's intrinsic roughness (`BakeParams::default().sigma_r`), the second σr of the
@@ -195,10 +195,29 @@ pub fn uniform(rng: &mut rand_pcg::Pcg64) -> f32 {
 /// P-NDF by pnd-query's exact sampler at the automatic level (so queries land where D is large,
 /// as they do when shading).
 pub fn workload(view: &MixtureView<'_>, sigma: [f32; 3], n: usize, seed: u64) -> Result<Vec<(Footprint, Vec2)>, BenchError> {
+    workload_within(view, sigma, n, n, f64::INFINITY, seed)
+}
+
+/// [`workload`], stopping before `n` pairs once it holds at least `min_n` and `budget` seconds
+/// have passed: where a query is slow (large footprints on fine levels) the timing reads only
+/// the first few of a long list, so drawing the rest would only cost time. The pairs drawn are
+/// the first of [`workload`]'s with the same arguments.
+pub fn workload_within(
+    view: &MixtureView<'_>,
+    sigma: [f32; 3],
+    n: usize,
+    min_n: usize,
+    budget: f64,
+    seed: u64,
+) -> Result<Vec<(Footprint, Vec2)>, BenchError> {
+    let start = Instant::now();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let mut out = Vec::with_capacity(n);
     let mut tries = 0usize;
     while out.len() < n {
+        if out.len() >= min_n && start.elapsed().as_secs_f64() > budget {
+            break;
+        }
         tries += 1;
         if tries > 100 * n + 1000 {
             return Err(BenchError::SamplerFails);
@@ -212,6 +231,10 @@ pub fn workload(view: &MixtureView<'_>, sigma: [f32; 3], n: usize, seed: u64) ->
     }
     Ok(out)
 }
+
+/// Seconds a query list may take to draw, in units of `cfg.time_budget`, once it holds the
+/// queries that are counted and those whose error is measured ([`workload_within`]).
+pub const WORKLOAD_BUDGET: f64 = 4.0;
 
 /// Timing and counts of one method over a workload.
 #[derive(Clone, Copy, Debug, Default)]
@@ -277,14 +300,17 @@ pub fn reference_for(map: &NormalMap, f: &Footprint, side: usize) -> (Reference,
 /// Points per axis of the comparison grid at intrinsic roughness `sigma_r` for a configured side
 /// `side` (chosen for σr = [`SIGMA_R`]).
 ///
-/// The fine reference grid already scales with σr (spacing σr/4, at most 1024 points per axis,
-/// see [`reference`]), but the comparison grid takes a fixed number of points per axis over the
-/// footprint's s-range, which at σr = 0.02 is about 2σr apart on the widest ranges. At the
-/// renderer's σr = 0.005 that would be 8σr apart, sampling narrow lobes (flakes, groove walls)
-/// at a few random points each, so the side grows as `SIGMA_R / sigma_r` to keep the spacing in
-/// σr units; the growth is capped at [`MAX_SIDE_SCALE`] (16× the points of σr = 0.02) to bound
-/// the evaluations. Narrower lobes per point are also cheaper to evaluate: pnd-query's s-pruning
-/// and the lattice's s-boxes shrink with σr, so the cost per footprint stays of the same order.
+/// The fine reference grid already scales with σr (spacing σr/4 up to 1024 points per axis, see
+/// [`reference`]; at σr = 0.005 the widest s-ranges, scratches and brushed, reach that cap and
+/// get 0.27–0.29σr). The comparison grid, though, takes a fixed number of points per axis over
+/// the footprint's s-range: with the `--quick` side of 28 they are 1–3σr apart at σr = 0.02, and
+/// would be 4–12σr apart at the renderer's σr = 0.005, sampling narrow lobes (flakes, groove
+/// walls) at a few arbitrary points each. So the side grows as `SIGMA_R / sigma_r`, keeping the
+/// spacing in σr units (1–3σr at 0.005 too), capped at [`MAX_SIDE_SCALE`] to bound the cost: at
+/// most 16× the points, and so 16× the per-point evaluations, of σr = 0.02. (Per point the
+/// evaluations are not cheaper at the smaller σr where the elements' s-extent comes from the
+/// normals' variation rather than σr, e.g. level 0 at σ = 256 texels; [`eval_on_grid`] picks
+/// the faster of two evaluation paths there.)
 pub fn compare_side(side: usize, sigma_r: f32) -> usize {
     let scale = (SIGMA_R / sigma_r).clamp(1.0, MAX_SIDE_SCALE);
     (side as f32 * scale).ceil() as usize
@@ -302,8 +328,20 @@ pub fn reference_at(map: &NormalMap, f: &Footprint, side: usize, sigma_r: f32) -
     (r, g, d)
 }
 
+/// Grid points probed by [`eval_on_grid`] to choose how a BVH method evaluates a grid (the
+/// candidate list builds its s-index within the first pass over them).
+pub const PROBE_POINTS: usize = 32;
+
 /// `D_P` of `method` for footprint `f` at every point of `grid`; `view` is the bake the method
 /// reads ([`QueryMethod::lobes`]).
+///
+/// A BVH method is evaluated either by a query per point ([`pnd_query::Query::eval`]) or through
+/// the footprint's candidate list ([`FootprintNdf`]: one u-only traversal, then an s-indexed sum
+/// per point), which equals it up to rounding; whichever is faster over [`PROBE_POINTS`] points
+/// of the grid (the list's build included). The choice changes the time only: a traversal per
+/// point costs about a whole query where the nodes' s-boxes span many lobes (flakes), the list
+/// scans every term per point where the terms' s-boxes are too wide to index (scratches), and
+/// at σ = 256 texels and σr = 0.005 either one alone took minutes per error grid on some kind.
 pub fn eval_on_grid(
     view: &MixtureView<'_>,
     lattice: &Lattice,
@@ -314,13 +352,31 @@ pub fn eval_on_grid(
     match method {
         QueryMethod::Bvh(_, opts) | QueryMethod::SingleLobe(_, opts) => {
             let q = view.query(f, opts)?;
-            Ok((0..grid.nx * grid.ny)
-                .into_par_iter()
-                .map(|k| {
-                    let p = grid.point(k % grid.nx, k / grid.nx);
-                    q.eval(Vec2::new(p[0], p[1])) as f64
-                })
-                .collect())
+            let n = grid.nx * grid.ny;
+            let probes = PROBE_POINTS.min(n);
+            let probe: Vec<Vec2> = (0..probes).map(|i| grid_point(grid, i * n / probes)).collect();
+            let seconds = |f: &mut dyn FnMut()| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            };
+            let mut sink = 0.0f32;
+            let by_query = seconds(&mut || probe.iter().for_each(|&s| sink += q.eval(s)));
+            let mut ndf = FootprintNdf::new();
+            // The first pass over the probe builds the list's s-index (lazily, within its first
+            // evaluations), so the second one times evaluations as the grid will see them.
+            let build = seconds(&mut || {
+                ndf = q.footprint_ndf();
+                probe.iter().for_each(|&s| sink += ndf.eval(s));
+            });
+            let by_list = seconds(&mut || probe.iter().for_each(|&s| sink += ndf.eval(s)));
+            std::hint::black_box(sink);
+            let per_probe = n as f64 / probes.max(1) as f64;
+            if build + per_probe * by_list <= per_probe * by_query {
+                Ok(eval_list_on_grid(ndf, grid))
+            } else {
+                Ok((0..n).into_par_iter().map(|k| q.eval(grid_point(grid, k)) as f64).collect())
+            }
         }
         QueryMethod::Lattice(_, m) => {
             let l0 = QueryOptions { level: LevelChoice::Forced(0), ..QueryOptions::default() };
@@ -328,6 +384,28 @@ pub fn eval_on_grid(
             Ok(lattice.eval_grid(*m, &Fp::from_query(&q, f, view.wrap), grid))
         }
     }
+}
+
+/// Point `k` (row-major) of `grid`.
+fn grid_point(grid: &SGrid, k: usize) -> Vec2 {
+    let p = grid.point(k % grid.nx, k / grid.nx);
+    Vec2::new(p[0], p[1])
+}
+
+/// `ndf` at every point of `grid`. The list is not `Sync` (its s-index is built lazily), so each
+/// worker thread evaluates a contiguous part of the grid with its own copy.
+fn eval_list_on_grid(ndf: FootprintNdf, grid: &SGrid) -> Vec<f64> {
+    let n = grid.nx * grid.ny;
+    let parts = rayon::current_num_threads().clamp(1, n.max(1));
+    let part = n.div_ceil(parts).max(1);
+    let mut copies: Vec<FootprintNdf> = (1..parts).map(|_| ndf.clone()).collect();
+    copies.push(ndf);
+    let values: Vec<Vec<f64>> = copies
+        .into_par_iter()
+        .enumerate()
+        .map(|(i, ndf)| (i * part..((i + 1) * part).min(n)).map(|k| ndf.eval(grid_point(grid, k)) as f64).collect())
+        .collect();
+    values.concat()
 }
 
 /// A kind's two bakes at one σr as views, with the level-0 lattice the lattice methods read.
@@ -389,11 +467,18 @@ fn measure_footprint(
 ) -> Result<Vec<QueryRow>, BenchError> {
     let sigma_r = prep.sigma_r;
     let t_cell = Instant::now();
-    let work = workload(&views.multi, [sigma, sigma, 0.0], cfg.max_queries, cfg.seed ^ sigma.to_bits() as u64)?;
-    let t_ref = Instant::now();
     // Small footprints see few features, so their error varies more between footprints;
     // they are also cheap: up to 8× more error footprints below 16 texels.
     let n_err = cfg.error_footprints * (16.0 / sigma).clamp(1.0, 8.0) as usize;
+    let work = workload_within(
+        &views.multi,
+        [sigma, sigma, 0.0],
+        cfg.max_queries,
+        n_err.max(cfg.count_queries),
+        WORKLOAD_BUDGET * cfg.time_budget,
+        cfg.seed ^ sigma.to_bits() as u64,
+    )?;
+    let t_ref = Instant::now();
     let refs: Vec<_> = work.iter().take(n_err).map(|(f, _)| (f, reference_at(&prep.map, f, cfg.s_side, sigma_r))).collect();
     let ref_seconds = t_ref.elapsed().as_secs_f64();
     // Three interleaved rounds per method, keeping the fastest: other processes on the
@@ -451,10 +536,12 @@ fn measure_footprint(
     log(&format!(
         "  σ = {sigma} texels: reference {ref_seconds:.1} s for {} footprints (fine grid ≤ {fine} per axis, \
          dx ≤ {fine_dx:.2} σr; compared on ≤ {compared} per axis, ≤ {spacing:.2} σr apart); {} methods in {:.1} s \
-         (timing {timing_seconds:.1} s, counts {count_seconds:.1} s, errors {:.1} s, the slowest {slowest} {slowest_s:.1} s)",
+         (timing {timing_seconds:.1} s over ≤ {} queries, counts {count_seconds:.1} s, errors {:.1} s, the slowest \
+         {slowest} {slowest_s:.1} s)",
         refs.len(),
         methods.len(),
         t_cell.elapsed().as_secs_f64(),
+        work.len(),
         error_seconds.iter().sum::<f64>(),
     ));
     Ok(rows)
@@ -561,6 +648,31 @@ mod tests {
         }
         for q in &m {
             assert_eq!(q.lobes() == Lobes::Single, q.name() == SINGLE_LOBE, "{}", q.name());
+        }
+    }
+
+    #[test]
+    fn the_grid_evaluation_matches_per_point_queries() {
+        let prep =
+            Prepared::bake(Kind::Scratches, normal_map(Kind::Scratches, 64, 3), RENDER_SIGMA_R, DEFAULT_MAX_LOBES).expect("bake");
+        let view = prep.view().expect("view");
+        let lattice = prep.lattice(&view).expect("lattice");
+        for sigma in [1.0, 6.0] {
+            let f = Footprint::anisotropic_texels(Vec2::new(0.3, 0.6), sigma, sigma, 0.0, view.width, view.height);
+            let (_, grid, _) = reference_at(&prep.map, &f, 10, RENDER_SIGMA_R);
+            for m in methods().iter().filter(|m| m.options().is_some()) {
+                let q = view.query(&f, m.options().expect("a BVH method")).expect("query");
+                let want: Vec<f64> = (0..grid.nx * grid.ny).map(|k| q.eval(grid_point(&grid, k)) as f64).collect();
+                assert!(want.iter().sum::<f64>() > 0.0, "{} at σ {sigma}: D = 0 on the grid", m.name());
+                // Whichever path eval_on_grid chooses, and the candidate list's path itself.
+                let chosen = eval_on_grid(&view, &lattice, m, &f, &grid).expect("grid");
+                let listed = eval_list_on_grid(q.footprint_ndf(), &grid);
+                for (path, got) in [("chosen", chosen), ("list", listed)] {
+                    assert_eq!(got.len(), want.len());
+                    let l1 = relative_l1(&got, &want);
+                    assert!(l1 < 1e-4, "{} at σ {sigma}, {path}: {l1}", m.name());
+                }
+            }
         }
     }
 
