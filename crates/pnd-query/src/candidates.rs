@@ -20,12 +20,13 @@
 //! `acc > u·Z` rule of `Query::sample`) and draws from its conditional with [`Posterior::sample`],
 //! so its density is exactly `eval / Z` over the same list.
 
-use std::cell::{Cell, OnceCell};
+use std::cell::{Cell, OnceCell, RefCell};
 
 use glam::{Vec2, Vec3};
 use pnd_format::Sym2;
 
-use crate::contribution::{KAPPA, Posterior, S_TEST, posterior};
+use crate::contribution::{KAPPA, Posterior, R_S, S_TEST, posterior};
+use crate::ellipse::{Ellipse, gaussian_mass};
 use crate::query::{Query, QueryStats};
 
 const TWO_PI: f32 = core::f32::consts::TAU;
@@ -257,6 +258,19 @@ pub struct FootprintNdf {
     /// Evaluations so far; the s-index is built at the [`LAZY_INDEX_EVALS`]-th.
     evals: Cell<u32>,
     index: OnceCell<SIndex>,
+    /// The last [`FootprintNdf::mass_in`]: its inputs, terms, their shares and total.
+    ellipse: RefCell<EllipseMemo>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct EllipseMemo {
+    key: Option<([f32; 4], Ellipse)>,
+    near: Vec<u32>,
+    masses: Vec<f32>,
+    /// Per term, the point of the ellipse nearest its (moved) mean, in the ellipse's
+    /// coordinates: the mean itself when inside, else the boundary point towards it.
+    at: Vec<Vec2>,
+    total: f32,
 }
 
 /// Two lists are equal when they hold the same terms (whether an index was built is not part of
@@ -289,6 +303,7 @@ impl FootprintNdf {
             mean_normal: Vec2::ZERO,
             evals: Cell::new(0),
             index: OnceCell::new(),
+            ellipse: RefCell::new(EllipseMemo::default()),
         }
     }
 
@@ -513,6 +528,94 @@ impl FootprintNdf {
         sum / z_near
     }
 
+    /// The P-NDF's mass over the ellipse `e` of the s-plane, `∫_e D_P ds = Σ_i W_i P_i(e)`, with
+    /// the means moved by `H · shift` (as [`FootprintNdf::eval_with_gradient`] reads them): the
+    /// terms whose truncation boxes meet the box around `e`, each truncated conditional
+    /// integrated over `e` by [`gaussian_mass`]. The terms and their shares are kept for
+    /// [`FootprintNdf::sample_in`], and a repeated call with the same `h` and `e` (the camera
+    /// samples of one pixel, shaded at its centre) returns them without recomputing.
+    pub fn mass_in(&self, h: [f32; 4], e: &Ellipse) -> f32 {
+        if !(h.iter().all(|x| x.is_finite()) && e.c.is_finite() && e.m.iter().all(|x| x.is_finite())) {
+            return 0.0;
+        }
+        let mut memo = self.ellipse.borrow_mut();
+        if memo.key == Some((h, *e)) {
+            return memo.total;
+        }
+        let EllipseMemo { key, near, masses, at, total } = &mut *memo;
+        let half = e.half_extent();
+        self.near_terms(e.c, half.x.max(half.y), h, near);
+        masses.clear();
+        at.clear();
+        *total = 0.0;
+        for &i in near.iter() {
+            let i = i as usize;
+            let p = &self.picks[i];
+            let mean = self.moved_mean(i, h);
+            let m = p.weight * gaussian_mass(mean, p.cov, e, R_S);
+            masses.push(m);
+            let v = e.coordinates(mean).unwrap_or(Vec2::ZERO);
+            at.push(if v.length_squared() > 1.0 { v.normalize() } else { v });
+            *total += m;
+        }
+        *key = Some((h, *e));
+        *total
+    }
+
+    /// [`FootprintNdf::mass_in`] term by term: `visit(v, m)` for each term's share `m` of the
+    /// mass over `e` and the point of `e` nearest its mean (ellipse coordinates `v`), for a
+    /// caller that weighs each share by a factor varying across the ellipse.
+    pub fn visit_mass_in(&self, h: [f32; 4], e: &Ellipse, visit: &mut dyn FnMut(Vec2, f32)) {
+        if self.mass_in(h, e) > 0.0 {
+            let memo = self.ellipse.borrow();
+            for (&v, &m) in memo.at.iter().zip(&memo.masses) {
+                if m > 0.0 {
+                    visit(v, m);
+                }
+            }
+        }
+    }
+
+    /// A point of the ellipse `e` drawn from the P-NDF restricted to it, as the ellipse's
+    /// coordinates `v` (`s = c + M v`, `|v| ≤ 1`): a term with probability proportional to its
+    /// share of [`FootprintNdf::mass_in`], then `s` from its conditional, redrawn up to 8 times
+    /// until it falls in `e`; failing that (a term that barely reaches the ellipse), the
+    /// boundary point in the direction of the last draw. It places a shadow ray, so the
+    /// restricted density need not be exact where a term meets the boundary.
+    pub fn sample_in(&self, h: [f32; 4], e: &Ellipse, u: [f32; 3]) -> Option<Vec2> {
+        let total = self.mass_in(h, e);
+        let memo = self.ellipse.borrow();
+        if !(total > 0.0 && total.is_finite()) || memo.near.is_empty() {
+            return None;
+        }
+        let target = u[0].clamp(0.0, 1.0) * total;
+        let mut acc = 0.0f32;
+        let mut pick = memo.near.len() - 1;
+        for (k, &m) in memo.masses.iter().enumerate() {
+            acc += m;
+            if acc > target {
+                pick = k;
+                break;
+            }
+        }
+        let i = memo.near[pick] as usize;
+        let m = self.moved_mean(i, h);
+        let post = Posterior { weight: 0.0, mean: [m.x, m.y], shift: [0.0; 2], cov: self.picks[i].cov };
+        let mut v = Vec2::ZERO;
+        let (mut u1, mut u2) = (u[1], u[2]);
+        for _ in 0..8 {
+            let s = post.sample(u1, u2);
+            v = e.coordinates(Vec2::new(s[0], s[1]))?;
+            if v.length_squared() <= 1.0 {
+                return Some(v);
+            }
+            // The next draw from the same uniforms, moved by the golden ratio's fractions.
+            u1 = (u1 + 0.618_034).fract();
+            u2 = (u2 + 0.754_877_7).fract();
+        }
+        Some(v.normalize_or_zero())
+    }
+
     /// The density of [`FootprintNdf::sample`]: `eval(s) / Z`.
     pub fn pdf(&self, s: Vec2) -> f32 {
         if self.z.is_nan() || self.z <= 0.0 { 0.0 } else { self.eval(s) / self.z }
@@ -568,6 +671,7 @@ impl<'v, 'a> Query<'v, 'a> {
         });
         out.evals.set(0);
         out.index = OnceCell::new();
+        out.ellipse.get_mut().key = None;
         out.z = z;
         out.mean_normal = if z > 0.0 {
             let s = Vec2::new(m[0] / z, m[1] / z);

@@ -34,6 +34,7 @@
 mod candidates;
 pub mod contribution;
 mod distribution;
+pub mod ellipse;
 mod footprint;
 mod level;
 mod query;

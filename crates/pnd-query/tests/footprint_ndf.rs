@@ -87,3 +87,58 @@ fn empty_candidate_set_evaluates_to_zero_and_draws_nothing() {
     assert_eq!(ndf.sample(0.5, 0.5, 0.5), None);
     assert_eq!(ndf.mean_normal(), glam::Vec3::Z);
 }
+
+/// `mass_in` is `∫_ellipse D_P ds` of the list it reads, gradient included: against a 120²
+/// midpoint quadrature of `eval_with_gradient` over ellipses of several sizes and shears, placed
+/// on the distribution's bulk and on its flanks, within 1% of the mass (or 10⁻³ of `Z`). And
+/// `sample_in` only returns points of the ellipse, more often where more mass lies.
+#[test]
+fn mass_over_an_ellipse_is_the_integral_of_the_eval_and_sample_in_stays_inside() {
+    use pnd_query::ellipse::Ellipse;
+    let lat = Lattice::new(W, 0.5, 0.02);
+    let v = view(&lat, WrapMode::Repeat);
+    let mut rng = Uniforms::new(7);
+    let mut buf = FootprintNdf::new();
+    let mut checked = 0;
+    for k in 0..4 {
+        let fp = Footprint::isotropic_texels(Vec2::new(rng.next(), rng.next()), 1.0 + k as f32, W, W);
+        let q = v.query(&fp, &QueryOptions::default()).expect("query");
+        q.footprint_ndf_into(&mut buf, &mut QueryStats::default());
+        let z = buf.total_weight();
+        let h = if k % 2 == 0 { [0.0; 4] } else { [0.4, -0.1, 0.2, 0.3] };
+        let centre = buf.mean_normal();
+        for (j, m) in [[0.05f32, 0.0, 0.0, 0.05], [0.03, 0.02, -0.01, 0.04], [0.12, 0.0, 0.03, 0.06], [0.01, 0.0, 0.0, 0.015]]
+            .iter()
+            .enumerate()
+        {
+            let c = Vec2::new(centre.x, centre.y) + Vec2::new(0.04 * j as f32 - 0.05, 0.03 * (j % 2) as f32);
+            let e = Ellipse { c, m: *m };
+            let got = buf.mass_in(h, &e) as f64;
+            let n = 120;
+            let mut want = 0.0f64;
+            for a in 0..n {
+                for b in 0..n {
+                    let p = Vec2::new((a as f32 + 0.5) / n as f32 * 2.0 - 1.0, (b as f32 + 0.5) / n as f32 * 2.0 - 1.0);
+                    if p.length_squared() <= 1.0 {
+                        want += buf.eval_with_gradient(e.point(p), h) as f64;
+                    }
+                }
+            }
+            want *= (m[0] * m[3] - m[1] * m[2]).abs() as f64 * (2.0 / n as f64).powi(2);
+            assert!(
+                (got - want).abs() <= (0.01 * want).max(1e-3 * z as f64),
+                "footprint {k}, ellipse {j}: {got} vs {want} (Z {z})"
+            );
+            checked += usize::from(want > 0.01 * z as f64);
+            let mut inside = 0;
+            for _ in 0..50 {
+                if let Some(p) = buf.sample_in(h, &e, [rng.next(), rng.next(), rng.next()]) {
+                    assert!(p.length_squared() <= 1.0 + 1e-5, "{p}");
+                    inside += 1;
+                }
+            }
+            assert_eq!(inside > 0, got > 0.0, "footprint {k}, ellipse {j}: {inside} samples, mass {got}");
+        }
+    }
+    assert!(checked >= 8, "only {checked} ellipses hold mass");
+}

@@ -376,6 +376,12 @@ pub struct RenderArgs {
     /// this flag is for comparison and costs one BVH traversal per sample).
     #[arg(long)]
     pub no_pndf_pixel_reuse: bool,
+    /// Sample small sphere lights at microstructure (pndf) vertices instead of integrating their
+    /// specular light in closed form (by default a sphere light seen across less than
+    /// asin 0.15 ≈ 8.6° is integrated over its ellipse of half vectors, with one shadow ray;
+    /// docs/glints.md). For comparison: the sampled estimate is unbiased but noisy.
+    #[arg(long)]
+    pub no_pndf_sphere_closed_form: bool,
     /// Bake (or find) the mixtures of the microstructure materials, report them and exit.
     #[arg(long)]
     pub bake_only: bool,
@@ -421,6 +427,7 @@ pub const FORWARDED: &[&str] = &[
     "pndf_level_bias",
     "pndf_max_error",
     "no_pndf_pixel_reuse",
+    "no_pndf_sphere_closed_form",
     "env",
     "background",
     "no_default_light",
@@ -537,6 +544,7 @@ impl RenderArgs {
             (self.direct_only, "--direct-only"),
             (self.no_mis, "--no-mis"),
             (self.no_pndf_pixel_reuse, "--no-pndf-pixel-reuse"),
+            (self.no_pndf_sphere_closed_form, "--no-pndf-sphere-closed-form"),
             (self.no_default_light, "--no-default-light"),
         ] {
             if set {
@@ -619,6 +627,7 @@ impl RenderArgs {
                 level_bias: self.pndf_level_bias,
                 max_error: self.pndf_max_error,
                 pixel_reuse: !self.no_pndf_pixel_reuse,
+                sphere_closed_form: !self.no_pndf_sphere_closed_form,
             },
         }
     }

@@ -70,6 +70,12 @@ pub struct RenderStats {
 /// normal `n`; with a separate cosine normal `m` (a microstructure's mixture normal) the
 /// BSDF's cosines |ωo·n||ωi·n| in its denominator are exchanged for |ωo·m||ωi·m|, giving
 /// |ωo·n||ωi·n|/|ωo·m|. When ωo is (nearly) tangent to `m` the BSDF's own normal is used.
+/// The largest `sin α` (light radius over distance) of a sphere light whose specular light a
+/// footprint P-NDF takes in closed form ([`Bsdf::sphere_specular`]): the light's half vectors
+/// are an ellipse of projected normals to first order, and the factor before `D_P` is taken at
+/// the light's centre, both of which lose accuracy as the cone widens (docs/glints.md).
+pub const MAX_CLOSED_FORM_SIN: f32 = 0.15;
+
 fn cosine_weight(n: Vec3, m: Option<Vec3>, wo: Vec3, wi: Vec3) -> f32 {
     let own = wi.dot(n).abs();
     match m {
@@ -267,7 +273,19 @@ impl<'a> Integrator<'a> {
                         Light::Sphere(sp) if toward => Some(sp),
                         _ => None,
                     };
-                    let region = sphere.and_then(|sp| {
+                    // A small sphere light's specular light in closed form: the P-NDF's mass over
+                    // the light's ellipse of half vectors, with one shadow ray where the P-NDF
+                    // reflects it; light sampling then adds only the other lobes. Larger lights
+                    // (and a light the closed form cannot take) are sampled twice: a point of the
+                    // light, and a microfacet normal drawn from the P-NDF's terms that can
+                    // reflect it, by MIS (docs/glints.md).
+                    let closed = sphere.filter(|_| self.settings.glints.sphere_closed_form).and_then(|sp| {
+                        let d = (sp.center - si.p).length();
+                        (d > 0.0 && sp.radius <= MAX_CLOSED_FORM_SIN * d)
+                            .then(|| bsdf.sphere_specular(wo, sp.center, si.p, sp.radius / d))
+                            .flatten()
+                    });
+                    let region = sphere.filter(|_| closed.is_none()).and_then(|sp| {
                         let to_c = sp.center - si.p;
                         let d = to_c.length();
                         (d > 0.0).then(|| bsdf.toward_light(wo, sp.center, si.p, (sp.radius / d).min(1.0))).flatten()
@@ -276,7 +294,9 @@ impl<'a> Integrator<'a> {
                     // Light from a point (of a sphere, a point or spot light): a footprint P-NDF
                     // follows the half vector over its footprint towards that point
                     // (docs/glints.md).
-                    let f = if ls.dist.is_finite() {
+                    let f = if closed.is_some() {
+                        bsdf.f_without_specular(wo, ls.wi)
+                    } else if ls.dist.is_finite() {
                         bsdf.f_from_point(wo, ls.wi, si.p + ls.wi * ls.dist)
                     } else {
                         bsdf.f(wo, ls.wi)
@@ -295,7 +315,22 @@ impl<'a> Integrator<'a> {
                             l += beta * f * ls.radiance * (w * vis / (sel * ls.pdf));
                         }
                     }
-                    if let (Some(rg), Some(sp)) = (&region, sphere) {
+                    if let (Some(cf), Some(sp)) = (&closed, sphere) {
+                        let u_b = stream.next_3d();
+                        if let Some(wi) = bsdf.sample_sphere_specular(cf, u_b) {
+                            // The cone's direction hits the sphere but for rounding at its rim.
+                            let t = sp.intersect(si.p, wi).unwrap_or_else(|| ((sp.center - si.p).length() - sp.radius).max(0.0));
+                            let o = offset_origin(si.p, si.n_geometric, wi);
+                            let vis = self.visibility(o, wi, t, i, c);
+                            // `value` holds cos θi about the frame's normal; the cosine weight's
+                            // ratio to it depends on ωo alone.
+                            let cos_i = wi.dot(bsdf.frame.n).abs();
+                            if vis > 0.0 && cos_i > 0.0 {
+                                let cw = cosine_weight(bsdf.frame.n, cos_normal, wo, wi) / cos_i;
+                                l += beta * cf.value * sp.radiance * (cw * vis / sel);
+                            }
+                        }
+                    } else if let (Some(rg), Some(sp)) = (&region, sphere) {
                         let u_b = stream.next_3d();
                         if let Some((wi, pb)) = bsdf.sample_toward(wo, rg, u_b)
                             && let Some(t) = sp.intersect(si.p, wi)

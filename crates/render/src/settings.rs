@@ -103,6 +103,9 @@ pub struct GlintSettings {
     /// The camera samples of a pixel share one P-NDF candidate list when their footprints match
     /// (`--no-pndf-pixel-reuse` turns it off).
     pub pixel_reuse: bool,
+    /// Small sphere lights' specular light at P-NDF vertices in closed form
+    /// (`--no-pndf-sphere-closed-form` samples them instead).
+    pub sphere_closed_form: bool,
 }
 
 impl Default for GlintSettings {
@@ -113,6 +116,7 @@ impl Default for GlintSettings {
             level_bias: 0.0,
             max_error: pnd_query::DEFAULT_MAX_ERROR,
             pixel_reuse: true,
+            sphere_closed_form: true,
         }
     }
 }

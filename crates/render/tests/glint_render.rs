@@ -225,9 +225,18 @@ fn doubling_the_normal_map_resolution_renders_the_same_image() {
     let a = mean_and_variance(&glint_scene(&map), dir.path(), NdfMethod::Pndf, 16, 8);
     let b = mean_and_variance(&glint_scene(&map2), dir.path(), NdfMethod::Pndf, 16, 8);
     let (rmse, bound, rel) = compare(&a, &b);
-    eprintln!("128² vs 256²: per-pixel RMSE {rmse:.5} (noise bound {bound:.5}), relative difference of the mean {rel:.4}");
+    let mean = b.0.iter().map(|&c| luminance(c) as f64).sum::<f64>() / b.0.len() as f64;
+    // The resized map is not quite the same surface: the triangle filter interpolates the
+    // normals between the old texel centres (bilinear in the 256² texels, where the 128² map's
+    // elements are curved patches). With the light's specular light in closed form the images
+    // hardly have noise left, so that difference shows: allowed, a per-pixel RMS difference of
+    // 2% of the mean pixel, added to the noise bound in quadrature.
+    let allowed = (bound * bound + (0.02 * mean).powi(2)).sqrt();
+    eprintln!(
+        "128² vs 256²: per-pixel RMSE {rmse:.5} (noise bound {bound:.5}, with the surface difference {allowed:.5}), mean {mean:.5}, relative difference of the mean {rel:.4}"
+    );
     assert!(rel < 0.02, "means differ by {rel}");
-    assert!(rmse <= bound, "per-pixel differences exceed the noise: RMSE {rmse} > {bound}");
+    assert!(rmse <= allowed, "per-pixel differences exceed the noise and the surface difference: RMSE {rmse} > {allowed}");
 }
 
 #[test]
@@ -343,40 +352,54 @@ fn the_mixture_prepared_holds_the_level_pnd_query_reads_at_the_finest_footprint_
 }
 
 #[test]
-fn light_directed_pndf_sampling_converges_to_light_sampling_with_less_noise() {
-    // The plate under a sphere light of radius 1.5 (its half vectors span about ten times the
-    // lobes' width, where light sampling alone is noisy): at a P-NDF vertex MIS combines a
-    // point of the light with a microfacet normal drawn from the P-NDF's terms that can reflect
-    // it (docs/glints.md, "Sampling towards a light"). Light sampling alone is unbiased too;
-    // the two must agree within the noise, and the combination must be the quieter one.
+fn sphere_light_closed_form_and_light_directed_sampling_converge_to_light_sampling_with_less_noise() {
+    // The plate under a sphere light of radius 1.5 at distance 18 (sin α = 0.08; its half
+    // vectors span about ten times the lobes' width, where light sampling alone is noisy). At a
+    // P-NDF vertex the default integrates the light's specular light in closed form (the
+    // P-NDF's mass over the light's ellipse of half vectors, docs/glints.md "Sphere lights in
+    // closed form"); `--no-pndf-sphere-closed-form` combines by MIS a point of the light with a
+    // microfacet normal drawn from the P-NDF's terms that can reflect it ("Sampling towards a
+    // light"). Light sampling alone is unbiased: the MIS estimate must agree with it within the
+    // noise, the closed form within the noise and its model bias (its first-order ellipse and
+    // per-term factor, within 2% by the unit test against quadrature), and each must be quieter
+    // than the one before.
     let dir = tempfile::tempdir().unwrap();
     let map = write_map(dir.path(), "scratches_micro.png", Kind::Scratches, 128, 3);
     // Without the background: the plate lit by the light alone.
     let mut scene = glint_scene(&map);
     scene.background = Vec3::ZERO;
-    let runs = |strategy: Strategy| {
+    let runs = |strategy: Strategy, closed: bool| {
         let films: Vec<Film> = (0..8)
             .map(|seed| {
-                let s = RenderSettings {
+                let mut s = RenderSettings {
                     max_depth: 1,
                     strategy,
                     light_radius: Some(1.5),
                     ..settings(NdfMethod::Pndf, 16, 2000 + seed)
                 };
+                s.glints.sphere_closed_form = closed;
                 render_frame(&scene, 0, &s, &cache(dir.path())).expect("render").0
             })
             .collect();
         pixel_mean_and_variance(&films)
     };
-    let mis = runs(Strategy::Mis);
-    let light = runs(Strategy::LightOnly);
-    let (rmse, bound, rel) = compare(&mis, &light);
+    let closed = runs(Strategy::Mis, true);
+    let mis = runs(Strategy::Mis, false);
+    let light = runs(Strategy::LightOnly, true);
+    let mean = light.0.iter().map(|&c| luminance(c) as f64).sum::<f64>() / light.0.len() as f64;
+    assert!(mean > 1e-3, "the test scene must not be black ({mean})");
     let var = |e: &(Vec<Vec3>, Vec<f32>)| e.1.iter().map(|&v| v as f64).sum::<f64>() / e.1.len() as f64;
-    let (vm, vl) = (var(&mis), var(&light));
-    eprintln!(
-        "MIS vs light sampling: RMSE {rmse:.5} (noise bound {bound:.5}), means differ by {rel:.4}; variance {vm:.3e} vs {vl:.3e}"
-    );
+    let (vc, vm, vl) = (var(&closed), var(&mis), var(&light));
+    let (rmse, bound, rel) = compare(&mis, &light);
+    eprintln!("MIS vs light sampling: RMSE {rmse:.5} (noise bound {bound:.5}), means differ by {rel:.4}");
     assert!(rel < 0.03, "means differ by {rel}");
     assert!(rmse <= bound, "per-pixel differences exceed the noise: RMSE {rmse} > {bound}");
-    assert!(vm < vl, "the combination is not quieter: variance {vm} against {vl}");
+    let (rmse_c, bound_c, rel_c) = compare(&closed, &light);
+    let allowed = (bound_c * bound_c + (0.02 * mean).powi(2)).sqrt();
+    eprintln!(
+        "closed form vs light sampling: RMSE {rmse_c:.5} (noise bound {bound_c:.5}, with the model bias {allowed:.5}), means differ by {rel_c:.4}; variance {vc:.3e} vs MIS {vm:.3e} vs light {vl:.3e}"
+    );
+    assert!(rel_c < 0.03, "means differ by {rel_c}");
+    assert!(rmse_c <= allowed, "per-pixel differences exceed the noise and model bias: RMSE {rmse_c} > {allowed}");
+    assert!(vc < vm && vm < vl, "not quieter in turn: variance {vc} (closed form), {vm} (MIS), {vl} (light)");
 }

@@ -16,7 +16,7 @@ use glam::Vec3;
 
 use crate::geometry::Frame;
 use crate::metrics::luminance;
-use crate::ndf::{Beckmann, LightRegion, Ndf};
+use crate::ndf::{Beckmann, LightEllipse, LightRegion, Ndf};
 use crate::scene::Material;
 
 /// Renderer-wide settings a material needs.
@@ -38,6 +38,19 @@ pub enum LobeKind {
     Diffuse,
     Glossy,
     Transmission,
+}
+
+/// How much the factor before `D_P` in [`Bsdf::sphere_specular`] may vary across a light
+/// (largest over smallest at its centre and the four axis ends of its cone, minus 1) for the
+/// closed form to be used.
+pub const FACTOR_SPREAD: f32 = 0.3;
+
+/// A sphere light's specular contribution in closed form ([`Bsdf::sphere_specular`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphereSpecular {
+    /// `∫_cone f_spec cos θi dωi`, to be multiplied by the light's radiance (and visibility).
+    pub value: Vec3,
+    pub light: LightEllipse,
 }
 
 /// A sampled scattering event.
@@ -173,14 +186,24 @@ impl Bsdf {
         self.f_with(wo, wi, Some(y))
     }
 
+    /// f(ωo, ωi) without the specular lobe: what light sampling adds at a vertex whose specular
+    /// P-NDF takes a sphere light in closed form ([`Bsdf::sphere_specular`]).
+    pub fn f_without_specular(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        self.f_parts(wo, wi, None, false)
+    }
+
     fn f_with(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> Vec3 {
+        self.f_parts(wo, wi, y, true)
+    }
+
+    fn f_parts(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>, specular: bool) -> Vec3 {
         let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
         let (oo, oi) = Self::opaque_local(lo, li);
         let mut f = Vec3::ZERO;
         if let Some(d) = &self.diffuse {
             f += d.f(oo, oi);
         }
-        if let Some(s) = &self.specular {
+        if let Some(s) = self.specular.as_ref().filter(|_| specular) {
             f += s.f_with(oo, oi, y);
         }
         f *= 1.0 - self.transparency;
@@ -208,6 +231,57 @@ impl Bsdf {
             return None;
         }
         pndf.light_region(lo, lc, sin_max, centre)
+    }
+
+    /// The specular lobe's light from a sphere light in closed form (docs/glints.md, "Sphere
+    /// lights in closed form"): where the specular lobe is a footprint P-NDF and `wo` is in
+    /// front, `∫_cone f_spec(ωo, ωi) cos θi dωi` over the cone of half-angle `asin(sin_max)`
+    /// towards `centre` seen from `p`, per unit of the light's radiance. With
+    /// `dωi = 4 (ωo·h) dω_h` and `dω_h = ds / cos θh` the integrand
+    /// `F D G / (4 cos θo)` becomes `F G (ωo·h) / (cos θo cos θh) · D_P(s) ds`; the factor before
+    /// `D_P` varies slowly across a small light and is taken at the half vector of its centre,
+    /// and `∫ D_P ds` over the light's ellipse of projected normals is exact per term
+    /// ([`crate::ndf::Pndf::light_ellipse`]).
+    pub fn sphere_specular(&self, wo: Vec3, centre: Vec3, p: Vec3, sin_max: f32) -> Option<SphereSpecular> {
+        let s = self.specular.as_ref()?;
+        let Ndf::Pndf(pndf) = &s.ndf else { return None };
+        let wc = (centre - p).normalize_or_zero();
+        let (lo, lc) = (self.frame.to_local(wo), self.frame.to_local(wc));
+        if lo.z <= 0.0 || lc.z <= 0.0 || !lo.is_finite() || !lc.is_finite() {
+            return None;
+        }
+        let le = pndf.light_ellipse(lo, lc, sin_max, centre)?;
+        let k_at = |li: Vec3| -> Option<(f32, f32)> {
+            let h = (lo + li).normalize_or_zero();
+            let cos_d = lo.dot(h);
+            (h.z > 0.0 && cos_d > 0.0 && li.z > 0.0).then(|| (s.ndf.g(lo, li, h) * cos_d / (lo.z * h.z), cos_d))
+        };
+        // The factor before D_P must vary by at most FACTOR_SPREAD across the light (it does not
+        // near grazing, where masking falls steeply), or the light is sampled.
+        let (mut lo_k, mut hi_k) = (f32::INFINITY, 0.0f32);
+        for d in [Vec3::ZERO, le.t1, -le.t1, le.t2, -le.t2] {
+            let (k, _) = k_at((le.axis + d).normalize_or_zero())?;
+            lo_k = lo_k.min(k);
+            hi_k = hi_k.max(k);
+        }
+        if hi_k.is_nan() || hi_k > (1.0 + FACTOR_SPREAD) * lo_k {
+            return None;
+        }
+        // F G (ωo·h) / (cos θo cos θh) at each term's direction of the cone. Schlick's
+        // F = F0 + (1 − F0)(1 − ωo·h)⁵ is affine in its last factor, so two weighted sums give
+        // every channel.
+        let [k, k5] = pndf.weighted_light_mass(&le, &mut |li| k_at(li).map_or([0.0; 2], |(k, c)| [k, k * (1.0 - c).powi(5)]));
+        let value = (1.0 - self.transparency) * (s.f0 * k + (Vec3::ONE - s.f0) * k5);
+        (value.is_finite() && value != Vec3::ZERO).then_some(SphereSpecular { value, light: le })
+    }
+
+    /// A direction towards the light of `sphere` for its shadow ray, drawn where the P-NDF
+    /// reflects it ([`crate::ndf::Pndf::sample_light_ellipse`]); world space.
+    pub fn sample_sphere_specular(&self, sphere: &SphereSpecular, u: [f32; 3]) -> Option<Vec3> {
+        let Some(Ndf::Pndf(p)) = self.specular.as_ref().map(|s| &s.ndf) else { return None };
+        let li = p.sample_light_ellipse(&sphere.light, u)?;
+        let wi = self.frame.to_world(li).normalize_or_zero();
+        (wi != Vec3::ZERO).then_some(wi)
     }
 
     /// Draws ωi by reflecting `wo` about a microfacet normal drawn from the P-NDF's terms near

@@ -18,7 +18,7 @@ mod pndf;
 
 pub use beckmann::{Beckmann, erf};
 pub use classic::NormalMapped;
-pub use pndf::{FootprintGeometry, LightRegion, Pndf};
+pub use pndf::{FootprintGeometry, LightEllipse, LightRegion, Pndf};
 
 use glam::Vec3;
 

@@ -15,6 +15,7 @@ use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
 use glam::{Mat2, Vec2, Vec3};
+use pnd_query::ellipse::Ellipse;
 use pnd_query::{FootprintNdf, Query, QueryStats};
 
 use super::Beckmann;
@@ -44,6 +45,27 @@ pub struct LightRegion {
     /// in `s` per UV unit; zero without footprint geometry).
     pub gradient: [f32; 4],
 }
+
+/// A sphere light as a footprint P-NDF sees it ([`Pndf::light_ellipse`]): the directions of the
+/// cone towards it, `normalize(wc + tan α (v₁ t₁ + v₂ t₂))` for `|v| ≤ 1` (exactly the cone of
+/// half-angle α), reflect towards the eye about projected normals that fill, to first order,
+/// the ellipse `s = c + M v`; `mass` is the P-NDF's weight over it, `∫_ellipse D_P ds`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightEllipse {
+    pub ellipse: Ellipse,
+    pub mass: f32,
+    /// The half vector's gradient over the footprint towards the light's centre.
+    pub gradient: [f32; 4],
+    /// The cone: its axis `wc` and tangents `t₁`, `t₂` (local frame), scaled by `tan α`.
+    pub axis: Vec3,
+    pub t1: Vec3,
+    pub t2: Vec3,
+}
+
+/// How far (as a fraction of the ellipse's minor semi-axis) the exact half vectors of a sphere
+/// light's cone may lie from the fitted ellipse ([`Pndf::light_ellipse`]) for the closed form to
+/// be used.
+pub const ELLIPSE_FIT: f32 = 0.05;
 
 /// A footprint P-NDF in the local frame.
 ///
@@ -205,6 +227,71 @@ impl Pndf {
         (z > 0.0 && z.is_finite()).then_some(LightRegion { c, r, z, gradient: g })
     }
 
+    /// The sphere light seen from `wo` across the cone of half-angle `asin(sin_max)` around the
+    /// unit direction `wc` (local frame, towards the light's centre `centre`) as an ellipse of
+    /// projected normals, and the P-NDF's mass over it (docs/glints.md, "Sphere lights in closed
+    /// form"). The ellipse is fitted through the exact half vectors of the four cone directions
+    /// `v = ±e₁, ±e₂` (centre: their mean, axes: their half-differences), so its centre carries
+    /// the map's second-order bend. `None` when the cone reaches the horizon or nothing lies in
+    /// the ellipse.
+    pub fn light_ellipse(&self, wo: Vec3, wc: Vec3, sin_max: f32, centre: Vec3) -> Option<LightEllipse> {
+        if !(0.0..0.99).contains(&sin_max) || wo.z <= 0.0 {
+            return None;
+        }
+        let tan_a = sin_max / (1.0 - sin_max * sin_max).sqrt();
+        let (t1, t2) = wc.any_orthonormal_pair();
+        let (t1, t2) = (t1 * tan_a, t2 * tan_a);
+        let s_at = |d: Vec3| -> Option<Vec2> {
+            let wi = (wc + d).normalize_or_zero();
+            let h = (wo + wi).normalize_or_zero();
+            (wi.z > 0.0 && h.z > 0.0).then(|| self.s_of(h))
+        };
+        let (a0, a1, b0, b1) = (s_at(t1)?, s_at(-t1)?, s_at(t2)?, s_at(-t2)?);
+        let c = 0.25 * (a0 + a1 + b0 + b1);
+        let (ca, cb) = (0.5 * (a0 - a1), 0.5 * (b0 - b1));
+        let ellipse = Ellipse { c, m: [ca.x, cb.x, ca.y, cb.y] };
+        // The map from the cone to s bends more as the view or the light nears grazing: the
+        // exact half vectors of the four diagonal directions must lie within ELLIPSE_FIT of the
+        // ellipse's minor semi-axis from where the ellipse puts them, or the light is sampled.
+        let minor = {
+            let f = ca.length_squared() + cb.length_squared();
+            let det = (ca.x * cb.y - ca.y * cb.x).abs();
+            det / (0.5 * (f + (f * f - 4.0 * det * det).max(0.0).sqrt())).sqrt()
+        };
+        let r = core::f32::consts::FRAC_1_SQRT_2;
+        for v in [Vec2::new(r, r), Vec2::new(-r, r), Vec2::new(-r, -r), Vec2::new(r, -r)] {
+            if (s_at(v.x * t1 + v.y * t2)? - ellipse.point(v)).length() > ELLIPSE_FIT * minor {
+                return None;
+            }
+        }
+        let g = self.geometry.and_then(|g| g.gradient(centre)).unwrap_or([0.0; 4]);
+        let g = if self.flip_y { [g[0], g[1], -g[2], -g[3]] } else { g };
+        let mass = self.ndf.mass_in(g, &ellipse);
+        (mass > 0.0 && mass.is_finite()).then_some(LightEllipse { ellipse, mass, gradient: g, axis: wc, t1, t2 })
+    }
+
+    /// `Σ_i m_i k(ωi_i)` (for two factors at once): each term's share `m_i` of the light's mass weighed by `k` at the cone
+    /// direction `ωi_i` where that term's share lies (its mean's point of the ellipse), for the
+    /// factors of the reflected light that vary across a light.
+    pub fn weighted_light_mass(&self, le: &LightEllipse, k: &mut dyn FnMut(Vec3) -> [f32; 2]) -> [f32; 2] {
+        let mut sum = [0.0f32; 2];
+        self.ndf.visit_mass_in(le.gradient, &le.ellipse, &mut |v, m| {
+            let wi = (le.axis + v.x * le.t1 + v.y * le.t2).normalize_or_zero();
+            let [a, b] = k(wi);
+            sum[0] += m * a;
+            sum[1] += m * b;
+        });
+        sum
+    }
+
+    /// A direction of the cone of `le` (local frame), drawn from the P-NDF's share of the
+    /// ellipse ([`FootprintNdf::sample_in`]): where to look for the light's visibility.
+    pub fn sample_light_ellipse(&self, le: &LightEllipse, u: [f32; 3]) -> Option<Vec3> {
+        let v = self.ndf.sample_in(le.gradient, &le.ellipse, u)?;
+        let wi = (le.axis + v.x * le.t1 + v.y * le.t2).normalize_or_zero();
+        (wi != Vec3::ZERO && wi.is_finite()).then_some(wi)
+    }
+
     /// Draws `h` from the P-NDF restricted to the terms near `region`, the last region this P-NDF
     /// made (its density inside the region is `D_P / z`, [`FootprintNdf::sample_among`]), with
     /// its solid-angle density `pdf_s · cos θh`.
@@ -296,5 +383,94 @@ mod tests {
                 assert!((fresh.pdf(Vec3::Z, h) - pdf).abs() <= 1e-3 * pdf, "sample {k}");
             }
         }
+    }
+
+    /// On a baked 64² scratched map at σr 0.01, seen over a 6-texel footprint: a sphere light's
+    /// closed-form specular light (`Bsdf::sphere_specular`, the P-NDF's mass over the light's
+    /// ellipse of half vectors times the factor at its centre) against a 240² quadrature of
+    /// `f_spec cos θi` over the light's cone, at normal and oblique views and cone half-angles
+    /// from 0.02 to asin(MAX_CLOSED_FORM_SIN): within 2% wherever the light carries 1% or more
+    /// of the strongest case's value (and within 0.002 of it elsewhere), and declined (left to
+    /// sampling) only where the view or the light is beyond 53°.
+    #[test]
+    fn sphere_light_closed_form_matches_quadrature_over_the_cone() {
+        use crate::bsdf::{Bsdf, MicrofacetReflection};
+        use crate::geometry::Frame;
+        use crate::ndf::Ndf;
+        let map = NormalMap::from_fn(64, 64, |c, r| {
+            // Grooves along y every 7 texels, and a diagonal set every 11.
+            let a = if c % 7 == 0 { 0.35 } else { 0.0 };
+            let b = if (c + r) % 11 == 0 { -0.25 } else { 0.0 };
+            [a + 0.7 * b, 0.7 * b, 1.0]
+        });
+        let baked = bake(&map, "t", 0, &BakeParams { sigma_r: 0.01, ..BakeParams::default() }, &NoProgress).unwrap();
+        let view = MixtureView::from_parts(&baked.metadata, &baked.elements, &baked.nodes).unwrap();
+        let fp = Footprint::isotropic_texels(Vec2::new(0.37, 0.61), 6.0, 64, 64);
+        let q = view.query(&fp, &QueryOptions::default()).unwrap();
+        let frame = Frame::from_normal(Vec3::Z);
+        let bsdf = |p: Pndf| Bsdf {
+            frame,
+            diffuse: None,
+            specular: Some(MicrofacetReflection { ndf: Ndf::Pndf(p), f0: Vec3::splat(0.9) }),
+            dielectric: None,
+            transparency: 0.0,
+        };
+        let b = bsdf(Pndf::new(&q, false, Beckmann::new(0.2)));
+        let sin_max_limit = crate::integrator::MAX_CLOSED_FORM_SIN;
+        let mut cases = Vec::new();
+        for (theta_o, phi_o) in [(0.0f32, 0.0f32), (0.6, 0.4), (1.1, 2.0)] {
+            let wo = Vec3::new(theta_o.sin() * phi_o.cos(), theta_o.sin() * phi_o.sin(), theta_o.cos());
+            // Lights near the mirror direction of the mean normal and of the grooves' normals.
+            for tilt in [Vec2::ZERO, Vec2::new(0.3, 0.0), Vec2::new(-0.15, -0.12), Vec2::new(0.05, 0.2)] {
+                let n = Vec3::new(tilt.x, tilt.y, 1.0).normalize();
+                let wc = (2.0 * wo.dot(n) * n - wo).normalize();
+                if wc.z <= 0.05 {
+                    continue;
+                }
+                for sin_max in [0.02f32, 0.05, sin_max_limit] {
+                    let centre = wc * 10.0;
+                    let got = b.sphere_specular(wo, centre, Vec3::ZERO, sin_max).map(|s| s.value.x as f64);
+                    let tan_a = (sin_max / (1.0 - sin_max * sin_max).sqrt()) as f64;
+                    let (t1, t2) = wc.any_orthonormal_pair();
+                    let n_q = 240;
+                    let mut want = 0.0f64;
+                    for i in 0..n_q {
+                        for j in 0..n_q {
+                            let v =
+                                Vec2::new((i as f32 + 0.5) / n_q as f32 * 2.0 - 1.0, (j as f32 + 0.5) / n_q as f32 * 2.0 - 1.0);
+                            if v.length_squared() > 1.0 {
+                                continue;
+                            }
+                            let d = wc + tan_a as f32 * (v.x * t1 + v.y * t2);
+                            let wi = d.normalize();
+                            // dω = tan²α / (1 + tan²α |v|²)^{3/2} dv (the gnomonic map).
+                            let l2 = (d.length_squared()) as f64;
+                            let dw = tan_a * tan_a / l2.powf(1.5) * (2.0 / n_q as f64).powi(2);
+                            want += b.f(wo, wi).x as f64 * wi.z.max(0.0) as f64 * dw;
+                        }
+                    }
+                    cases.push((theta_o, tilt, sin_max, got, want, wo.z.min(wc.z) < 0.6));
+                }
+            }
+        }
+        let top = cases.iter().map(|c| c.4).fold(0.0, f64::max);
+        assert!(top > 0.0);
+        let (mut checked, mut declined) = (0, 0);
+        for (theta_o, tilt, sin_max, got, want, grazing) in &cases {
+            let Some(got) = got else {
+                // The closed form declines only where the map or the factor bends: the view or
+                // the light beyond 53° (cos < 0.6), with the wider cones.
+                assert!(*grazing && *sin_max > 0.02, "θo {theta_o}, tilt {tilt}, sin α {sin_max}: no closed form");
+                declined += 1;
+                continue;
+            };
+            if *want >= 0.01 * top {
+                assert!((got - want).abs() <= 0.02 * want, "θo {theta_o}, tilt {tilt}, sin α {sin_max}: {got} vs {want}");
+                checked += 1;
+            } else {
+                assert!((got - want).abs() <= 0.002 * top, "θo {theta_o}, tilt {tilt}, sin α {sin_max}: {got} vs {want}");
+            }
+        }
+        assert!(checked >= 10 && declined <= 6, "{checked} lit cases checked, {declined} declined");
     }
 }
