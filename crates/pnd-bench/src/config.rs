@@ -67,6 +67,8 @@ pub struct Config {
     pub glint_classic_spps: Vec<u32>,
     pub glint_ref_spp: u32,
     pub glint_tail_spp: u32,
+    /// Only the glint scenes of these names (`--scenes`); all when `None`.
+    pub glint_scenes: Option<Vec<String>>,
     pub seed: u64,
 }
 
@@ -107,6 +109,7 @@ impl Config {
             glint_classic_spps: vec![4, 16, 64, 256, 1024],
             glint_ref_spp: 8192,
             glint_tail_spp: 16,
+            glint_scenes: None,
             seed: 7,
         }
     }
@@ -161,6 +164,7 @@ impl Config {
             glint_classic_spps: vec![2, 8],
             glint_ref_spp: 32,
             glint_tail_spp: 2,
+            glint_scenes: None,
             ..Config::full()
         }
     }

@@ -31,6 +31,8 @@ pub enum BenchError {
     ChildOutput(#[source] serde_json::Error),
     #[error("the sampler keeps failing: no s inside the unit disk")]
     SamplerFails,
+    #[error("--scenes: no glint scene {name:?} (known: {known})")]
+    UnknownScene { name: String, known: String },
     #[error("unknown mesh {name:?} (expected one of {known})")]
     UnknownMesh { name: String, known: String },
     #[error(transparent)]

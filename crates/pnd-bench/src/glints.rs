@@ -273,7 +273,7 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<GlintResults, Benc
     opts.dir = dir.path().join("cache");
     let mut out = GlintResults::default();
     let (w, h) = cfg.glint_image_size;
-    for c in cases(cfg) {
+    for c in cases(cfg).into_iter().filter(|c| cfg.glint_scenes.as_ref().is_none_or(|n| n.contains(&c.name()))) {
         let path = scenes::write(&dir.path().join(c.name()), &c.quad)?;
         let scene = render::ase::load(&path)?;
         let base = RenderSettings {

@@ -37,6 +37,14 @@ struct Cli {
     /// Override the image size of the image group (WIDTHxHEIGHT, e.g. 128x96).
     #[arg(long, global = true, value_name = "WxH", value_parser = parse_size)]
     image_size: Option<(u32, u32)>,
+    /// Glint group: only these scenes (comma separated names such as `scratches-32tpp-r0.2`, as
+    /// glints_summary.csv lists them); an unknown name is an error.
+    #[arg(long, global = true, value_delimiter = ',', value_name = "NAMES")]
+    scenes: Option<Vec<String>>,
+    /// Glint group: samples per pixel of the classic reference (rendered as two halves), e.g. to
+    /// bring its own noise below an error that the default cannot resolve.
+    #[arg(long, global = true, value_parser = clap::value_parser!(u32).range(2..=1_048_576))]
+    ref_spp: Option<u32>,
 }
 
 /// `WIDTHxHEIGHT` with both sides positive.
@@ -152,6 +160,16 @@ fn run(cli: &Cli) -> Result<(), BenchError> {
     cfg.image_png_dir.clone_from(&cli.png);
     if let Some(s) = cli.image_size {
         cfg.image_size = s;
+    }
+    if let Some(n) = cli.ref_spp {
+        cfg.glint_ref_spp = n;
+    }
+    if let Some(names) = &cli.scenes {
+        let known: Vec<String> = pnd_bench::glints::cases(&cfg).iter().map(|c| c.name()).collect();
+        if let Some(bad) = names.iter().find(|n| !known.contains(n)) {
+            return Err(BenchError::UnknownScene { name: bad.clone(), known: known.join(", ") });
+        }
+        cfg.glint_scenes = Some(names.clone());
     }
     let groups = match cli.command {
         Cmd::Queries => vec![Group::Queries],
