@@ -45,9 +45,9 @@ impl Ellipse {
 const CLIP: f32 = 6.0;
 
 /// Boundary points per unit of whitened boundary length (at least [`MIN_POINTS`], at most
-/// [`MAX_POINTS`]): two per standard deviation where the boundary passes the mean (as accurate as a 600²
-/// quadrature at 1.5).
-const POINTS_PER_UNIT: f32 = 2.0;
+/// [`MAX_POINTS`]): 1.5 per standard deviation where the boundary passes the mean, as accurate as a
+/// 600² quadrature (the test's differences are the same from 1.5 to 8).
+const POINTS_PER_UNIT: f32 = 1.5;
 const MIN_POINTS: usize = 16;
 const MAX_POINTS: usize = 512;
 
@@ -112,6 +112,9 @@ pub fn gaussian_mass(mean: Vec2, cov: [f32; 3], e: &Ellipse, trunc: f32) -> f32 
     let (sd, cd) = step.sin_cos();
     // (cos ψ, sin ψ) by rotation, re-anchored every 32 steps against drift.
     let (mut cs, mut sn) = (1.0f32, 0.0f32);
+    // Beyond the truncation radius F is the constant K: no exponential there.
+    let t2 = trunc * trunc;
+    let k = if trunc.is_finite() { radial(t2, trunc) } else { 1.0 };
     let mut acc = 0.0f32;
     for i in 0..n {
         if i % 32 == 0 {
@@ -120,11 +123,16 @@ pub fn gaussian_mass(mean: Vec2, cov: [f32; 3], e: &Ellipse, trunc: f32) -> f32 
         let z = zc + Vec2::new(m[0] * cs + m[1] * sn, m[2] * cs + m[3] * sn);
         let zp = Vec2::new(m[1] * cs - m[0] * sn, m[3] * cs - m[2] * sn);
         let r2 = z.length_squared();
-        let h = if r2 > 1e-12 { radial(r2, trunc) / r2 } else { 0.5 };
+        let h = if r2 >= t2 {
+            k / r2
+        } else if r2 > 1e-12 {
+            radial(r2, trunc) / r2
+        } else {
+            0.5
+        };
         acc += h * (z.x * zp.y - z.y * zp.x);
         (cs, sn) = (cs * cd - sn * sd, sn * cd + cs * sd);
     }
-    let k = if trunc.is_finite() { radial(trunc * trunc, trunc) } else { 1.0 };
     (acc.abs() * step / (core::f32::consts::TAU * k)).clamp(0.0, 1.0)
 }
 
