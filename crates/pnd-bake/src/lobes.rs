@@ -224,43 +224,93 @@ pub(crate) fn to_element(m: &Moments, origin: [f64; 2], min_var: f64) -> Element
     )
 }
 
-/// 16 fixed standard-normal points: a Fibonacci lattice through Box–Muller.
-fn normal_points() -> &'static [[f64; 2]; 16] {
-    static P: std::sync::OnceLock<[[f64; 2]; 16]> = std::sync::OnceLock::new();
+/// 16 fixed standard-normal points `z` (a Fibonacci lattice through Box–Muller) as `x`, `y`
+/// arrays, with `e^{−|z|²/2}`: the density of the lobe a point was drawn from, up to its
+/// normalisation.
+struct NormalPoints {
+    x: [f32; 16],
+    y: [f32; 16],
+    own: [f32; 16],
+}
+
+fn normal_points() -> &'static NormalPoints {
+    static P: std::sync::OnceLock<NormalPoints> = std::sync::OnceLock::new();
     P.get_or_init(|| {
-        let mut p = [[0.0; 2]; 16];
-        for (i, q) in p.iter_mut().enumerate() {
+        let mut p = NormalPoints { x: [0.0; 16], y: [0.0; 16], own: [0.0; 16] };
+        for i in 0..16 {
             let u1 = (i as f64 + 0.5) / 16.0;
             let u2 = (i as f64 * 0.618_033_988_749_895).fract();
-            let r = (-2.0 * (1.0 - u1).ln()).sqrt();
+            let r2 = -2.0 * (1.0 - u1).ln();
             let t = std::f64::consts::TAU * u2;
-            *q = [r * t.cos(), r * t.sin()];
+            (p.x[i], p.y[i], p.own[i]) = ((r2.sqrt() * t.cos()) as f32, (r2.sqrt() * t.sin()) as f32, (-0.5 * r2).exp() as f32);
         }
         p
     })
 }
 
+/// `e^{−q/2}` for `q ≥ 0` in f32 (0 beyond `q = 64`, like [`Lobe2::at`]), branch-free so that
+/// loops over it vectorise four wide (the libm call of `f64::exp` does not, and was a third of
+/// a bake's instructions). The usual reduction `−q/2 = k ln 2 + r`, `|r| ≤ ln2 / 2`, with `k`
+/// rounded by the 1.5·2²³ trick and `2^k` built from its bits, and `e^r` by its degree-6
+/// Taylor polynomial (relative error below `(ln2/2)^7 / 7! ≈ 1.2e-7`, f32's own precision and
+/// far below the noise of the 16-point estimate it serves).
+#[inline(always)]
+fn exp_neg_half(q: f32) -> f32 {
+    const MAGIC: f32 = 12_582_912.0;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let x = -0.5 * q.min(64.0);
+    let t = x * std::f32::consts::LOG2_E + MAGIC;
+    let k = t - MAGIC;
+    let r = x - k * LN2_HI - k * LN2_LO;
+    let mut p = 1.0 / 720.0;
+    for c in [120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
+        p = p * r + 1.0 / c;
+    }
+    let scale = f32::from_bits(((t.to_bits() as i32 - MAGIC.to_bits() as i32 + 127) as u32) << 23);
+    if q > 64.0 { 0.0 } else { p * scale }
+}
+
 /// `∫|w_a N_a + w_b N_b − (w_a + w_b) N_m| ds` over the s-marginals of `a`, `b` and their merge
-/// `m`, as `2 E_f[(1 − g/f)⁺]` with 16 fixed points per component.
+/// `m`, as `2 E_f[(1 − g/f)⁺]` with 16 fixed points per component. A point `μ_a + L_a z` drawn
+/// from `a` has `a`'s density `w_a e^{−|z|²/2} / (2π √det Σ_a)` exactly, so only the other
+/// component's and the merge's densities are evaluated: 48 exponentials, in f32 arrays so that
+/// the loops vectorise. Each point is formed as its offset from the evaluated lobe's mean (the
+/// means' difference in f64, then `L z` in f32), so f32 loses nothing at any σr.
 fn merge_l1(a: &Moments, b: &Moments) -> f64 {
+    const N: usize = 16;
     let (wm, mm, cm) = merged_s(a, b);
     let (ma, ca) = ([a.mean[2], a.mean[3]], s_marginal(a));
     let (mb, cb) = ([b.mean[2], b.mean[3]], s_marginal(b));
     let (Some(la), Some(lb), Some(lm)) = (Lobe2::new(a.w, ma, ca), Lobe2::new(b.w, mb, cb), Lobe2::new(wm, mm, cm)) else {
         return 0.0;
     };
-    let mut err = 0.0;
-    for (w, mu, c) in [(a.w, ma, ca), (b.w, mb, cb)] {
-        let l = sqrt2(c);
-        let mut acc = 0.0;
-        for z in normal_points() {
-            let x = [mu[0] + l[0][0] * z[0] + l[0][1] * z[1], mu[1] + l[1][0] * z[0] + l[1][1] * z[1]];
-            let f = la.at(x) + lb.at(x);
-            if f > 0.0 {
-                acc += (1.0 - lm.at(x) / f).max(0.0);
-            }
+    let p = normal_points();
+    // The unnormalised density `e^{−q/2}` of `lobe` at the points `mu + L z`.
+    let density = |lobe: &Lobe2, mu: [f64; 2], l: &M2| {
+        let d = [(mu[0] - lobe.mean[0]) as f32, (mu[1] - lobe.mean[1]) as f32];
+        let l = l.map(|r| r.map(|v| v as f32));
+        let inv = lobe.inv.map(|v| v as f32);
+        let mut out = [0.0f32; N];
+        for i in 0..N {
+            let dx = d[0] + l[0][0] * p.x[i] + l[0][1] * p.y[i];
+            let dy = d[1] + l[1][0] * p.x[i] + l[1][1] * p.y[i];
+            out[i] = exp_neg_half(inv[0] * dx * dx + 2.0 * inv[1] * dx * dy + inv[2] * dy * dy);
         }
-        err += 2.0 * w * acc / 16.0;
+        out
+    };
+    let mut err = 0.0;
+    for (w, mu, c, own, other) in [(a.w, ma, ca, &la, &lb), (b.w, mb, cb, &lb, &la)] {
+        let l = sqrt2(c);
+        let (e_other, e_merged) = (density(other, mu, &l), density(&lm, mu, &l));
+        let (n_own, n_other, n_merged) = (own.norm as f32, other.norm as f32, lm.norm as f32);
+        // The terms first (a loop without a carried sum vectorises), then their sum in order.
+        let mut terms = [0.0f32; N];
+        for i in 0..N {
+            let f = n_own * p.own[i] + n_other * e_other[i];
+            terms[i] = if f > 0.0 { (1.0 - n_merged * e_merged[i] / f).max(0.0) } else { 0.0 };
+        }
+        err += 2.0 * w * terms.iter().sum::<f32>() as f64 / N as f64;
     }
     err
 }
@@ -276,29 +326,44 @@ pub struct LobeRule {
     pub min_var: f64,
 }
 
-/// Reduces one cell's lobes (module docs), appends the cell's elements to `out` in a
-/// deterministic order and returns the L1 error spent, relative to the cell's weight.
-fn reduce_cell(mut ms: Vec<Moments>, rule: &LobeRule, origin: [f64; 2], out: &mut Vec<Element>) -> f64 {
+/// Working arrays of [`reduce_cell`], reused from cell to cell (a row's cells share one).
+#[derive(Default)]
+struct Scratch {
+    logdet: Vec<f64>,
+    alive: Vec<bool>,
+    cost: Vec<f64>,
+}
+
+/// Reduces one cell's lobes `ms` (module docs; `ms` is left in an unspecified state) and
+/// appends the cell's elements to `out` in a deterministic order.
+fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut Vec<Element>, scratch: &mut Scratch) {
     let wcell: f64 = ms.iter().map(|m| m.w).sum();
-    let mut logdet: Vec<f64> = ms.iter().map(|m| det2(s_marginal(m)).max(1e-300).ln()).collect();
     let n = ms.len();
-    let mut alive = vec![true; n];
-    let mut cost = vec![f64::INFINITY; n * n];
+    let Scratch { logdet, alive, cost } = scratch;
+    logdet.clear();
+    logdet.extend(ms.iter().map(|m| det2(s_marginal(m)).max(1e-300).ln()));
+    alive.clear();
+    alive.resize(n, true);
+    cost.clear();
+    cost.resize(n * n, f64::INFINITY);
     let pair = |ms: &[Moments], logdet: &[f64], i: usize, j: usize| {
         let (w, _, c) = merged_s(&ms[i], &ms[j]);
         0.5 * (w * det2(c).max(1e-300).ln() - ms[i].w * logdet[i] - ms[j].w * logdet[j])
     };
     for i in 0..n {
         for j in i + 1..n {
-            cost[i * n + j] = pair(&ms, &logdet, i, j);
+            cost[i * n + j] = pair(ms, logdet, i, j);
         }
     }
     let (mut count, mut spent) = (n, 0.0);
     while count > 1 {
         let (mut bi, mut bj, mut bc) = (0, 0, f64::INFINITY);
-        for i in (0..n).filter(|&i| alive[i]) {
-            for j in (i + 1..n).filter(|&j| alive[j]) {
-                if cost[i * n + j] < bc {
+        for i in 0..n {
+            if !alive[i] {
+                continue;
+            }
+            for j in i + 1..n {
+                if alive[j] && cost[i * n + j] < bc {
                     (bi, bj, bc) = (i, j, cost[i * n + j]);
                 }
             }
@@ -314,6 +379,9 @@ fn reduce_cell(mut ms: Vec<Moments>, rule: &LobeRule, origin: [f64; 2], out: &mu
             0.0
         } else if bc > 2.0 * pw && count <= rule.kmax {
             2.0 * ms[bi].w.min(ms[bj].w)
+        } else if count <= rule.kmax && spent > rule.eps * wcell {
+            // The budget is spent already: no error (≥ 0) lets this merge through.
+            break;
         } else {
             merge_l1(&ms[bi], &ms[bj])
         };
@@ -325,15 +393,16 @@ fn reduce_cell(mut ms: Vec<Moments>, rule: &LobeRule, origin: [f64; 2], out: &mu
         logdet[bi] = det2(s_marginal(&ms[bi])).max(1e-300).ln();
         alive[bj] = false;
         count -= 1;
-        for k in (0..n).filter(|&k| alive[k] && k != bi) {
-            let (a, b) = if k < bi { (k, bi) } else { (bi, k) };
-            cost[a * n + b] = pair(&ms, &logdet, a, b);
+        for k in 0..n {
+            if alive[k] && k != bi {
+                let (a, b) = if k < bi { (k, bi) } else { (bi, k) };
+                cost[a * n + b] = pair(ms, logdet, a, b);
+            }
         }
     }
-    for (m, _) in ms.iter().zip(&alive).filter(|(_, a)| **a) {
+    for (m, _) in ms.iter().zip(alive.iter()).filter(|(_, a)| **a) {
         out.push(to_element(m, origin, rule.min_var));
     }
-    if wcell > 0.0 { spent / wcell } else { 0.0 }
 }
 
 /// Builds level k+1 as multi-lobe cells from level k (`cols × rows` cells, both ≥ 2). Rows are
@@ -346,7 +415,7 @@ pub fn build_coarser_lobes(fine: FineCells<'_>, cols: u32, rows: u32, rule: &Lob
         .map(|bj| {
             let mut els = Vec::with_capacity(cc as usize * 2);
             let mut counts = Vec::with_capacity(cc as usize);
-            let mut ms = Vec::new();
+            let (mut ms, mut scratch) = (Vec::new(), Scratch::default());
             for bi in 0..cc {
                 ms.clear();
                 let first = fine.cell((2 * bj) as usize * cols as usize + (2 * bi) as usize)[0];
@@ -357,7 +426,7 @@ pub fn build_coarser_lobes(fine: FineCells<'_>, cols: u32, rows: u32, rule: &Lob
                     }
                 }
                 let before = els.len();
-                reduce_cell(std::mem::take(&mut ms), rule, origin, &mut els);
+                reduce_cell(&mut ms, rule, origin, &mut els, &mut scratch);
                 counts.push((els.len() - before) as u32);
             }
             (els, counts)
@@ -407,12 +476,18 @@ impl Lobe2 {
         })
     }
 
+    /// The squared Mahalanobis distance of `(x, y)` from the mean.
+    #[inline(always)]
+    fn q(&self, x: f64, y: f64) -> f64 {
+        let (dx, dy) = (x - self.mean[0], y - self.mean[1]);
+        self.inv[0] * dx * dx + 2.0 * self.inv[1] * dx * dy + self.inv[2] * dy * dy
+    }
+
     /// The weighted density at `x`; 0 beyond 8 standard deviations (where it is below 1e-14 of
     /// the peak).
     #[inline(always)]
     fn at(&self, x: [f64; 2]) -> f64 {
-        let (dx, dy) = (x[0] - self.mean[0], x[1] - self.mean[1]);
-        let q = self.inv[0] * dx * dx + 2.0 * self.inv[1] * dx * dy + self.inv[2] * dy * dy;
+        let q = self.q(x[0], x[1]);
         if q > 64.0 { 0.0 } else { self.norm * (-0.5 * q).exp() }
     }
 }
@@ -494,23 +569,82 @@ mod tests {
     }
 
     #[test]
+    fn the_polynomial_exp_is_within_f32_precision_of_libm_and_zero_beyond_eight_sigma() {
+        for i in 0..=6400 {
+            let q = i as f32 * 0.01;
+            let exact = (-0.5 * q as f64).exp();
+            let rel = (exp_neg_half(q) as f64 - exact).abs() / exact;
+            assert!(rel < 4e-7, "q {q}: {} against {exact} (relative {rel:e})", exp_neg_half(q));
+        }
+        assert_eq!(exp_neg_half(64.001), 0.0);
+        assert_eq!(exp_neg_half(f32::INFINITY), 0.0);
+    }
+
+    /// `merge_l1` as first written: every density in f64 through `Lobe2::at` (libm `exp`).
+    fn merge_l1_f64(a: &Moments, b: &Moments) -> f64 {
+        let (wm, mm, cm) = merged_s(a, b);
+        let (ma, ca) = ([a.mean[2], a.mean[3]], s_marginal(a));
+        let (mb, cb) = ([b.mean[2], b.mean[3]], s_marginal(b));
+        let (la, lb, lm) = (Lobe2::new(a.w, ma, ca).unwrap(), Lobe2::new(b.w, mb, cb).unwrap(), Lobe2::new(wm, mm, cm).unwrap());
+        let p = normal_points();
+        let mut err = 0.0;
+        for (w, mu, c) in [(a.w, ma, ca), (b.w, mb, cb)] {
+            let l = sqrt2(c);
+            let mut acc = 0.0;
+            for i in 0..16 {
+                let z = [p.x[i] as f64, p.y[i] as f64];
+                let x = [mu[0] + l[0][0] * z[0] + l[0][1] * z[1], mu[1] + l[1][0] * z[0] + l[1][1] * z[1]];
+                let f = la.at(x) + lb.at(x);
+                if f > 0.0 {
+                    acc += (1.0 - lm.at(x) / f).max(0.0);
+                }
+            }
+            err += 2.0 * w * acc / 16.0;
+        }
+        err
+    }
+
+    #[test]
+    fn the_f32_merge_error_matches_the_f64_evaluation_from_near_to_disjoint_pairs_and_at_tiny_sigma_r() {
+        let mut stream = pnd_testkit::Uniforms::new(7);
+        for sigma_r in [0.02f32, 0.005, 1e-5] {
+            let origin = [0.5, 0.5];
+            for _ in 0..200 {
+                let mut r = || stream.next() as f64;
+                let s0 = [0.4 * r() as f32 - 0.2, 0.4 * r() as f32 - 0.2];
+                let gap = 10.0 * sigma_r * r() as f32;
+                let (ua, ub) = ([0.5 + 0.01 * r() as f32, 0.5], [0.5, 0.5 + 0.01 * r() as f32]);
+                let j = [r() as f32 - 0.5, 0.0, 0.0, r() as f32 - 0.5];
+                let a = moments(&Element::curved(ua, s0, j, [0.01, 0.01], sigma_r, 0.2 + r() as f32), origin);
+                let b = moments(
+                    &Element::curved(ub, [s0[0] + gap, s0[1] - gap], [0.0; 4], [0.01, 0.01], sigma_r, 0.2 + r() as f32),
+                    origin,
+                );
+                let (fast, exact) = (merge_l1(&a, &b), merge_l1_f64(&a, &b));
+                let w = a.w + b.w;
+                assert!((fast - exact).abs() <= 1e-5 * w, "σr {sigma_r}, gap {gap}: {fast} against {exact} (pair weight {w})");
+            }
+        }
+    }
+
+    #[test]
     fn a_groove_keeps_its_two_walls_and_a_flat_cell_merges_to_one_lobe() {
         let rule = LobeRule { kmax: 8, eps: 0.03, min_var: 2.0 * 0.005f64.powi(2) };
         let origin = [0.48, 0.48];
-        let walls: Vec<Moments> = [[0.48, 0.48], [0.52, 0.48], [0.48, 0.52], [0.52, 0.52]]
+        let mut walls: Vec<Moments> = [[0.48, 0.48], [0.52, 0.48], [0.48, 0.52], [0.52, 0.52]]
             .iter()
             .enumerate()
             .map(|(i, &u)| moments(&curved(u, [if i % 2 == 0 { 0.2 } else { -0.2 }, 0.0], [0.0; 4], 0.25), origin))
             .collect();
         let mut out = Vec::new();
-        reduce_cell(walls, &rule, origin, &mut out);
+        reduce_cell(&mut walls, &rule, origin, &mut out, &mut Scratch::default());
         assert_eq!(out.len(), 2, "{out:?}");
-        let flat: Vec<Moments> = [[0.48, 0.48], [0.52, 0.48], [0.48, 0.52], [0.52, 0.52]]
+        let mut flat: Vec<Moments> = [[0.48, 0.48], [0.52, 0.48], [0.48, 0.52], [0.52, 0.52]]
             .iter()
             .map(|&u| moments(&curved(u, [0.1, 0.0], [0.0; 4], 0.25), origin))
             .collect();
         out.clear();
-        reduce_cell(flat, &rule, origin, &mut out);
+        reduce_cell(&mut flat, &rule, origin, &mut out, &mut Scratch::default());
         assert_eq!(out.len(), 1, "{out:?}");
         let w: f64 = out.iter().map(|e| e.weight()).sum();
         assert!((w - 1.0).abs() < 1e-5);
