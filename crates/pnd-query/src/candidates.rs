@@ -89,8 +89,10 @@ const MIN_INDEXED_TERMS: usize = 256;
 
 /// Evaluations of a list before its s-index is built: building it costs about as much as a
 /// dozen scans of the list (measured on the glint demo, where lists are evaluated about ten
-/// times each and indexing them made the render 20% slower).
-const LAZY_INDEX_EVALS: u32 = 16;
+/// times each and indexing them made the render 20% slower). At 16 the README's glint scene
+/// still built an index for most pixel lists at its 8 spp; 64 cuts that render's instructions
+/// by 7% (callgrind, 64×48 pixels, one thread: 24.63 G → 22.88 G Ir, the same PNG).
+const LAZY_INDEX_EVALS: u32 = 64;
 
 /// Points at which [`SIndex::build`] probes how much of a list an evaluation would read.
 const PROBES: usize = 4;
@@ -258,9 +260,14 @@ pub struct FootprintNdf {
     /// Evaluations so far; the s-index is built at the [`LAZY_INDEX_EVALS`]-th.
     evals: Cell<u32>,
     index: OnceCell<SIndex>,
-    /// The last [`FootprintNdf::mass_in`]: its inputs, terms, their shares and total.
-    ellipse: RefCell<EllipseMemo>,
+    /// The last few [`FootprintNdf::mass_in`]s: their inputs, terms, shares and totals, and the
+    /// slot the next new one takes.
+    ellipses: RefCell<[EllipseMemo; ELLIPSE_MEMOS]>,
+    next_memo: Cell<usize>,
 }
+
+/// Light ellipses a list remembers ([`FootprintNdf::mass_in`]).
+const ELLIPSE_MEMOS: usize = 4;
 
 #[derive(Clone, Debug, Default)]
 struct EllipseMemo {
@@ -303,7 +310,8 @@ impl FootprintNdf {
             mean_normal: Vec2::ZERO,
             evals: Cell::new(0),
             index: OnceCell::new(),
-            ellipse: RefCell::new(EllipseMemo::default()),
+            ellipses: RefCell::new(Default::default()),
+            next_memo: Cell::new(0),
         }
     }
 
@@ -533,16 +541,26 @@ impl FootprintNdf {
     /// terms whose truncation boxes meet the box around `e`, each truncated conditional
     /// integrated over `e` by [`gaussian_mass`]. The terms and their shares are kept for
     /// [`FootprintNdf::sample_in`], and a repeated call with the same `h` and `e` (the camera
-    /// samples of one pixel, shaded at its centre) returns them without recomputing.
+    /// samples of one pixel, shaded at its centre, for each of a few lights) returns them
+    /// without recomputing.
     pub fn mass_in(&self, h: [f32; 4], e: &Ellipse) -> f32 {
+        self.memo_slot(h, e).map_or(0.0, |k| self.ellipses.borrow()[k].total)
+    }
+
+    /// The memo slot holding `mass_in(h, e)`'s terms, filled now if none does (round robin over
+    /// [`ELLIPSE_MEMOS`] slots, so a vertex lit by a few lights keeps each light's); `None` for
+    /// input that is not finite.
+    fn memo_slot(&self, h: [f32; 4], e: &Ellipse) -> Option<usize> {
         if !(h.iter().all(|x| x.is_finite()) && e.c.is_finite() && e.m.iter().all(|x| x.is_finite())) {
-            return 0.0;
+            return None;
         }
-        let mut memo = self.ellipse.borrow_mut();
-        if memo.key == Some((h, *e)) {
-            return memo.total;
+        let mut memos = self.ellipses.borrow_mut();
+        if let Some(k) = memos.iter().position(|m| m.key == Some((h, *e))) {
+            return Some(k);
         }
-        let EllipseMemo { key, near, masses, at, total } = &mut *memo;
+        let k = self.next_memo.get() % ELLIPSE_MEMOS;
+        self.next_memo.set(k + 1);
+        let EllipseMemo { key, near, masses, at, total } = &mut memos[k];
         let half = e.half_extent();
         self.near_terms(e.c, half.x.max(half.y), h, near);
         masses.clear();
@@ -559,15 +577,16 @@ impl FootprintNdf {
             *total += m;
         }
         *key = Some((h, *e));
-        *total
+        Some(k)
     }
 
     /// [`FootprintNdf::mass_in`] term by term: `visit(v, m)` for each term's share `m` of the
     /// mass over `e` and the point of `e` nearest its mean (ellipse coordinates `v`), for a
     /// caller that weighs each share by a factor varying across the ellipse.
     pub fn visit_mass_in(&self, h: [f32; 4], e: &Ellipse, visit: &mut dyn FnMut(Vec2, f32)) {
-        if self.mass_in(h, e) > 0.0 {
-            let memo = self.ellipse.borrow();
+        if let Some(k) = self.memo_slot(h, e) {
+            let memos = self.ellipses.borrow();
+            let memo = &memos[k];
             for (&v, &m) in memo.at.iter().zip(&memo.masses) {
                 if m > 0.0 {
                     visit(v, m);
@@ -583,8 +602,10 @@ impl FootprintNdf {
     /// boundary point in the direction of the last draw. It places a shadow ray, so the
     /// restricted density need not be exact where a term meets the boundary.
     pub fn sample_in(&self, h: [f32; 4], e: &Ellipse, u: [f32; 3]) -> Option<Vec2> {
-        let total = self.mass_in(h, e);
-        let memo = self.ellipse.borrow();
+        let k = self.memo_slot(h, e)?;
+        let memos = self.ellipses.borrow();
+        let memo = &memos[k];
+        let total = memo.total;
         if !(total > 0.0 && total.is_finite()) || memo.near.is_empty() {
             return None;
         }
@@ -671,7 +692,9 @@ impl<'v, 'a> Query<'v, 'a> {
         });
         out.evals.set(0);
         out.index = OnceCell::new();
-        out.ellipse.get_mut().key = None;
+        for m in out.ellipses.get_mut() {
+            m.key = None;
+        }
         out.z = z;
         out.mean_normal = if z > 0.0 {
             let s = Vec2::new(m[0] / z, m[1] / z);
