@@ -69,6 +69,8 @@ pub struct Config {
     pub glint_tail_spp: u32,
     /// Only the glint scenes of these names (`--scenes`); all when `None`.
     pub glint_scenes: Option<Vec<String>>,
+    /// The glint group's element step (`--step`); the renderer's default when `None`.
+    pub glint_step: Option<f32>,
     pub seed: u64,
 }
 
@@ -110,6 +112,7 @@ impl Config {
             glint_ref_spp: 8192,
             glint_tail_spp: 16,
             glint_scenes: None,
+            glint_step: None,
             seed: 7,
         }
     }
@@ -165,6 +168,7 @@ impl Config {
             glint_ref_spp: 32,
             glint_tail_spp: 2,
             glint_scenes: None,
+            glint_step: None,
             ..Config::full()
         }
     }

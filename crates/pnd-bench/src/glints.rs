@@ -271,6 +271,9 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<GlintResults, Benc
     let dir = tempfile::tempdir().map_err(BenchError::TempDir)?;
     let mut opts = CacheOptions::for_scene(&cfg.scene);
     opts.dir = dir.path().join("cache");
+    if let Some(step) = cfg.glint_step {
+        opts.step = step;
+    }
     let mut out = GlintResults::default();
     let (w, h) = cfg.glint_image_size;
     for c in cases(cfg).into_iter().filter(|c| cfg.glint_scenes.as_ref().is_none_or(|n| n.contains(&c.name()))) {

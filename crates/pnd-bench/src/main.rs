@@ -45,6 +45,18 @@ struct Cli {
     /// bring its own noise below an error that the default cannot resolve.
     #[arg(long, global = true, value_parser = clap::value_parser!(u32).range(2..=1_048_576))]
     ref_spp: Option<u32>,
+    /// Glint group: bake the mixtures at this element step in texels instead of the renderer's
+    /// default (0.5), e.g. 0.25 to see what the element model's resolution changes.
+    #[arg(long, global = true, value_parser = parse_step)]
+    step: Option<f32>,
+}
+
+/// An element step in (0, 4] texels.
+fn parse_step(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v > 0.0 && v <= 4.0 => Ok(v),
+        _ => Err(format!("expected a step in texels in (0, 4], got {s:?}")),
+    }
 }
 
 /// `WIDTHxHEIGHT` with both sides positive.
@@ -164,6 +176,7 @@ fn run(cli: &Cli) -> Result<(), BenchError> {
     if let Some(n) = cli.ref_spp {
         cfg.glint_ref_spp = n;
     }
+    cfg.glint_step = cli.step;
     if let Some(names) = &cli.scenes {
         let known: Vec<String> = pnd_bench::glints::cases(&cfg).iter().map(|c| c.name()).collect();
         if let Some(bad) = names.iter().find(|n| !known.contains(n)) {
