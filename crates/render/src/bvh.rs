@@ -219,7 +219,9 @@ impl Accel {
     /// The surface interaction at `hit` (pbrt-v4 `Triangle::InteractionFromIntersection`):
     /// ∂p/∂u, ∂p/∂v from the UV parameterisation (pbrt's default (0,0), (1,0), (1,1) when the
     /// triangle has no UVs or a degenerate one), shading normal interpolated from the corner
-    /// normals, geometric normal turned to its side, and the ray-differential footprint.
+    /// normals, geometric normal turned to its side, and the ray-differential footprint. Without
+    /// differentials on the ray, ∂n/∂u, ∂n/∂v and the footprint are left zero (nothing reads them
+    /// then).
     pub fn interaction(&self, meshes: &[Mesh], ray: &Ray, hit: &Hit) -> SurfaceInteraction {
         let (mi, ti) = self.refs[hit.prim as usize];
         let mesh = &meshes[mi as usize];
@@ -254,7 +256,8 @@ impl Accel {
             Some(n) if n.iter().all(|v| v.is_finite()) => {
                 let ns = (n[0] * b[0] + n[1] * b[1] + n[2] * b[2]).normalize_or(ng);
                 let (dn1, dn2) = (n[0] - n[2], n[1] - n[2]);
-                if det.abs() < 1e-12 {
+                // ∂n/∂u and ∂n/∂v are read only through the ray's differentials.
+                if det.abs() < 1e-12 || ray.differentials.is_none() {
                     (ns, Vec3::ZERO, Vec3::ZERO)
                 } else {
                     let inv = 1.0 / det;
@@ -288,7 +291,9 @@ impl Accel {
             mesh: mi,
             triangle: ti,
         };
-        si.compute_differentials(ray);
+        if ray.differentials.is_some() {
+            si.compute_differentials(ray);
+        }
         si
     }
 }

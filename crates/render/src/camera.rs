@@ -172,10 +172,19 @@ impl PinholeCamera {
     /// The camera ray through `film` with differentials for one-pixel offsets in x and y
     /// (pbrt-v4 `PerspectiveCamera::GenerateRayDifferential`).
     pub fn generate_ray(&self, film: Vec2) -> Ray {
+        self.generate_ray_with(film, true)
+    }
+
+    /// The camera ray through `film`, with its differentials only when `differentials` is set
+    /// (its direction is the same either way): rays whose paths meet no material that reads the
+    /// footprint need none (the two extra directions, and their updates at every hit and bounce,
+    /// were 15% of the time of a diffuse scene).
+    #[inline]
+    pub fn generate_ray_with(&self, film: Vec2, differentials: bool) -> Ray {
         Ray {
             origin: self.position,
             direction: self.direction(film),
-            differentials: Some(Differentials {
+            differentials: differentials.then(|| Differentials {
                 rx_origin: self.position,
                 rx_direction: self.direction(film + Vec2::X),
                 ry_origin: self.position,

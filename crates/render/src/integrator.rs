@@ -98,12 +98,24 @@ pub struct Integrator<'a> {
     ctx: ShadingContext,
     /// Some material has an opacity map: rays and shadow rays pass its cut-outs.
     cutouts: bool,
+    /// Camera rays carry ray differentials (and paths update them at every hit and bounce):
+    /// only when some material reads the footprint ([`MaterialTable::reads_footprints`]).
+    differentials: bool,
 }
 
 impl<'a> Integrator<'a> {
     pub fn new(scene: &'a FrameScene, materials: &'a MaterialTable, settings: &'a RenderSettings) -> Self {
         let cutouts = materials.has_cutouts();
-        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior }, cutouts }
+        let differentials = materials.reads_footprints(settings);
+        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior }, cutouts, differentials }
+    }
+
+    /// This integrator with camera rays that carry differentials (`true`) or not, whatever the
+    /// materials read. A material that does not read the footprint sees the same interaction
+    /// either way, so on such a scene both give the same image bits (a test holds it to that).
+    pub fn with_differentials(mut self, differentials: bool) -> Self {
+        self.differentials = differentials;
+        self
     }
 
     /// The first surface along `ray` that is not cut out, its distance from `ray.origin`, and
@@ -359,7 +371,7 @@ impl<'a> Integrator<'a> {
             let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, samples.total);
             let off = s.filter.offset(u);
             let mut stream = SampleStream::for_pixel(s.pattern, s.seed, self.scene.frame, (x, y), i, samples.total);
-            let ray = self.scene.camera.generate_ray(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off);
+            let ray = self.scene.camera.generate_ray_with(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off, self.differentials);
             let mut li = self.li(ray, off, (x, y), &mut stream, c, i < samples.first);
             if i < samples.first {
                 continue;

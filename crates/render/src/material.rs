@@ -84,6 +84,13 @@ impl SurfaceMaterial {
         matches!(self, SurfaceMaterial::Microstructure { .. }) && settings.glints.ndf == crate::settings::NdfMethod::Pndf
     }
 
+    /// Whether this material reads the ray-differential footprint of its hits
+    /// ([`SurfaceInteraction::has_differentials`] and what comes with it): a microstructure
+    /// material under the P-NDF method. No other material looks at it.
+    pub fn reads_footprint(&self, settings: &RenderSettings) -> bool {
+        matches!(self, SurfaceMaterial::Microstructure { .. }) && settings.glints.ndf == crate::settings::NdfMethod::Pndf
+    }
+
     /// The BSDF at `si` and, when the material's cosine terms use another normal than the BSDF's
     /// own (a microstructure's mixture normal), that normal. `film_offset` is the camera
     /// sample's offset from its pixel centre at the camera vertex, `None` after a bounce.
@@ -157,6 +164,12 @@ impl MaterialTable {
     #[inline]
     pub fn get(&self, index: u32) -> &SurfaceMaterial {
         self.materials.get(index as usize).unwrap_or(&self.default)
+    }
+
+    /// Whether any material reads ray-differential footprints
+    /// ([`SurfaceMaterial::reads_footprint`]): without one, rays need no differentials.
+    pub fn reads_footprints(&self, settings: &RenderSettings) -> bool {
+        self.materials.iter().chain([&self.default]).any(|m| m.reads_footprint(settings))
     }
 
     /// Whether any material has cut-outs (an opacity map).

@@ -144,6 +144,30 @@ fn images_are_bit_identical_for_one_and_two_threads() {
     assert!(a.mean().max_element() > 0.0, "the test scene must not be black");
 }
 
+/// Ray differentials are traced only where a material reads the footprint (a microstructure
+/// material under the P-NDF method). On a scene without one, forcing them on (camera rays with
+/// differentials, footprints at every hit, new differentials at every bounce) must change no
+/// bit: diffuse, glossy and glass lobes, several bounces.
+#[test]
+fn differentials_change_no_bit_where_no_material_reads_them() {
+    let mut scene = cornell_like_scene();
+    scene.materials.push(Material { name: "glass".into(), transparency: 0.9, shine: 0.8, ..Material::default() });
+    scene.meshes.push(uv_sphere(Vec3::new(1.6, -0.8, 0.6), 0.6, 10, 20, 2));
+    let settings = RenderSettings { width: 48, height: 32, spp: 4, max_depth: 6, ..Default::default() };
+    let prepared = PreparedScene::new(&scene, 0, &settings, &CacheOptions::for_scene(&scene.source)).unwrap();
+    assert!(!prepared.materials.reads_footprints(&settings));
+    let fs = prepared.pose(0, &settings);
+    let render_with = |differentials: bool| {
+        render::integrator::Integrator::new(&fs, &prepared.materials, &settings).with_differentials(differentials).render(&|_| {})
+    };
+    let (a, sa) = render_with(false);
+    let (b, sb) = render_with(true);
+    assert_eq!(sa, sb);
+    let bits = |f: &Film| f.pixels.iter().flat_map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+    assert_eq!(bits(&a), bits(&b));
+    assert!(a.mean().max_element() > 0.0, "the test scene must not be black");
+}
+
 /// Adversarial set-ups (grazing camera, a light inside an object, degenerate triangles and UVs,
 /// a mirror-like surface) over several seeds produce only finite pixels and no non-finite
 /// sample.
