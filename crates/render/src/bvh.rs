@@ -19,6 +19,23 @@ pub struct Hit {
     pub b2: f32,
 }
 
+/// Calls the const-generic method `$recv.$f::<KX, KY, KZ>(args…)` for the axis permutation
+/// `$k` of a [`WatertightRay`]: one of the six (`kz` the dominant axis, `kx`, `ky` the other two
+/// in either order). Matching once per ray lets the whole traversal, with the triangle test
+/// inlined, be compiled for each permutation.
+macro_rules! by_permutation {
+    ($k:expr, $recv:ident . $f:ident ( $($arg:expr),* $(,)? )) => {
+        match $k {
+            [1, 2, 0] => $recv.$f::<1, 2, 0>($($arg),*),
+            [2, 1, 0] => $recv.$f::<2, 1, 0>($($arg),*),
+            [2, 0, 1] => $recv.$f::<2, 0, 1>($($arg),*),
+            [0, 2, 1] => $recv.$f::<0, 2, 1>($($arg),*),
+            [0, 1, 2] => $recv.$f::<0, 1, 2>($($arg),*),
+            _ => $recv.$f::<1, 0, 2>($($arg),*),
+        }
+    };
+}
+
 /// Per-ray constants of the watertight test (Woop, Benthin, Wald 2013, "Watertight
 /// Ray/Triangle Intersection", JCGT 2(1), Fig. 1): the axis permutation making `kz` the
 /// dominant direction axis, and the shear taking the direction to +z.
@@ -53,17 +70,33 @@ impl WatertightRay {
     /// makes shared edges watertight.
     #[inline]
     pub fn intersect(&self, v0: Vec3, v1: Vec3, v2: Vec3, tmin: f32, tmax: f32) -> Option<(f32, [f32; 3])> {
-        let [kx, ky, kz] = self.k;
+        by_permutation!(self.k, self.intersect_k(v0, v1, v2, tmin, tmax))
+    }
+
+    /// [`WatertightRay::intersect`] for the axis permutation `[KX, KY, KZ]` (which must be
+    /// `self.k`) known at compile time: the nine permuted component reads are then plain field
+    /// reads instead of runtime `Vec3` indexing (a third of the test's instructions), with the
+    /// same arithmetic in the same order, hence the same bits.
+    #[inline(always)]
+    fn intersect_k<const KX: usize, const KY: usize, const KZ: usize>(
+        &self,
+        v0: Vec3,
+        v1: Vec3,
+        v2: Vec3,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<(f32, [f32; 3])> {
+        debug_assert_eq!(self.k, [KX, KY, KZ]);
         let (sx, sy, sz) = (self.shear.x, self.shear.y, self.shear.z);
         let a = v0 - self.origin;
         let b = v1 - self.origin;
         let c = v2 - self.origin;
-        let ax = a[kx] - sx * a[kz];
-        let ay = a[ky] - sy * a[kz];
-        let bx = b[kx] - sx * b[kz];
-        let by = b[ky] - sy * b[kz];
-        let cx = c[kx] - sx * c[kz];
-        let cy = c[ky] - sy * c[kz];
+        let ax = a[KX] - sx * a[KZ];
+        let ay = a[KY] - sy * a[KZ];
+        let bx = b[KX] - sx * b[KZ];
+        let by = b[KY] - sy * b[KZ];
+        let cx = c[KX] - sx * c[KZ];
+        let cy = c[KY] - sy * c[KZ];
         let mut u = cx * by - cy * bx;
         let mut v = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
@@ -80,7 +113,7 @@ impl WatertightRay {
         if det == 0.0 {
             return None;
         }
-        let t_scaled = u * sz * a[kz] + v * sz * b[kz] + w * sz * c[kz];
+        let t_scaled = u * sz * a[KZ] + v * sz * b[KZ] + w * sz * c[KZ];
         let t = t_scaled / det;
         if !(t > tmin && t < tmax) {
             return None;
@@ -189,12 +222,23 @@ impl Accel {
     pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
         let bvh = self.bvh.as_ref()?;
         let wt = WatertightRay::new(ray.origin, ray.direction);
+        by_permutation!(wt.k, self.intersect_k(bvh, &wt, ray, tmax))
+    }
+
+    #[inline(always)]
+    fn intersect_k<const KX: usize, const KY: usize, const KZ: usize>(
+        &self,
+        bvh: &CwBvh,
+        wt: &WatertightRay,
+        ray: &Ray,
+        tmax: f32,
+    ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let obvhs_ray = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
         let mut hit = RayHit::none();
         bvh.ray_traverse(obvhs_ray, &mut hit, |r, id| {
             let [v0, v1, v2] = self.tris[id];
-            match wt.intersect(v0, v1, v2, 0.0, r.tmax) {
+            match wt.intersect_k::<KX, KY, KZ>(v0, v1, v2, 0.0, r.tmax) {
                 Some((t, b)) => {
                     best = Some(Hit { t, prim: id as u32, b1: b[1], b2: b[2] });
                     t
@@ -209,10 +253,21 @@ impl Accel {
     pub fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         let Some(bvh) = self.bvh.as_ref() else { return false };
         let wt = WatertightRay::new(ray.origin, ray.direction);
+        by_permutation!(wt.k, self.occluded_k(bvh, &wt, ray, tmax))
+    }
+
+    #[inline(always)]
+    fn occluded_k<const KX: usize, const KY: usize, const KZ: usize>(
+        &self,
+        bvh: &CwBvh,
+        wt: &WatertightRay,
+        ray: &Ray,
+        tmax: f32,
+    ) -> bool {
         let obvhs_ray = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
         !bvh.ray_traverse_miss(obvhs_ray, |r, id| {
             let [v0, v1, v2] = self.tris[id];
-            wt.intersect(v0, v1, v2, 0.0, r.tmax).map_or(f32::INFINITY, |(t, _)| t)
+            wt.intersect_k::<KX, KY, KZ>(v0, v1, v2, 0.0, r.tmax).map_or(f32::INFINITY, |(t, _)| t)
         })
     }
 
@@ -318,6 +373,68 @@ mod tests {
         }
         let a = Accel::build(&[quad(1e15)]);
         assert_eq!((a.triangle_count(), a.left_out()), (2, 0));
+    }
+
+    /// The test as it was written before the permutation became a compile-time parameter:
+    /// runtime-indexed component reads, otherwise the same arithmetic.
+    fn reference_intersect(wt: &WatertightRay, v0: Vec3, v1: Vec3, v2: Vec3, tmax: f32) -> Option<(f32, [f32; 3])> {
+        let [kx, ky, kz] = wt.k;
+        let (sx, sy, sz) = (wt.shear.x, wt.shear.y, wt.shear.z);
+        let (a, b, c) = (v0 - wt.origin, v1 - wt.origin, v2 - wt.origin);
+        let (ax, ay) = (a[kx] - sx * a[kz], a[ky] - sy * a[kz]);
+        let (bx, by) = (b[kx] - sx * b[kz], b[ky] - sy * b[kz]);
+        let (cx, cy) = (c[kx] - sx * c[kz], c[ky] - sy * c[kz]);
+        let (mut u, mut v, mut w) = (cx * by - cy * bx, ax * cy - ay * cx, bx * ay - by * ax);
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            let e = |px: f32, py: f32, qx: f32, qy: f32| (px as f64 * qy as f64 - py as f64 * qx as f64) as f32;
+            (u, v, w) = (e(cx, cy, bx, by), e(ax, ay, cx, cy), e(bx, by, ax, ay));
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let t = (u * sz * a[kz] + v * sz * b[kz] + w * sz * c[kz]) / det;
+        if !(t > 0.0 && t < tmax) {
+            return None;
+        }
+        let inv = 1.0 / det;
+        Some((t, [u * inv, v * inv, w * inv]))
+    }
+
+    /// The compile-time permutations give exactly the bits of the runtime-indexed test, for
+    /// rays of all six permutations aimed at random points, vertices and edge midpoints of
+    /// random triangles (hits, misses and the f64 fallback on edges).
+    #[test]
+    fn permuted_test_is_bit_identical_to_the_runtime_indexed_one() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let (mut seen, mut hits) = (std::collections::HashSet::new(), 0);
+        for i in 0..20_000 {
+            let v = [Vec3::new(rnd(), rnd(), rnd()), Vec3::new(rnd(), rnd(), rnd()), Vec3::new(rnd(), rnd(), rnd())];
+            let target = match i % 4 {
+                0 => v[i % 3],
+                1 => 0.5 * (v[0] + v[1]),
+                _ => v[0] + rnd().abs() * (v[1] - v[0]) + rnd().abs() * (v[2] - v[0]) * 0.5,
+            };
+            let origin = target + 3.0 * Vec3::new(rnd(), rnd(), rnd());
+            let wt = WatertightRay::new(origin, (target - origin).normalize());
+            seen.insert(wt.k);
+            let got = wt.intersect(v[0], v[1], v[2], 0.0, 10.0);
+            let want = reference_intersect(&wt, v[0], v[1], v[2], 10.0);
+            let bits = |r: Option<(f32, [f32; 3])>| r.map(|(t, b)| (t.to_bits(), b.map(f32::to_bits)));
+            assert_eq!(bits(got), bits(want), "ray {i}");
+            hits += got.is_some() as usize;
+        }
+        assert_eq!(seen.len(), 6, "all six permutations");
+        assert!(hits > 5_000, "{hits} hits");
     }
 
     #[test]
