@@ -288,11 +288,11 @@ impl<'a> Integrator<'a> {
                     // Light from a point (of a sphere, a point or spot light): a footprint P-NDF
                     // follows the half vector over its footprint towards that point
                     // (docs/glints.md).
-                    let f = if ls.dist.is_finite() {
-                        bsdf.f_from_point(wo, ls.wi, si.p + ls.wi * ls.dist)
-                    } else {
-                        bsdf.f(wo, ls.wi)
-                    };
+                    // The BSDF's density is needed for the MIS weight of this sample alone; when it
+                    // is, value and density are evaluated together (one D(h) per lobe).
+                    let y = ls.dist.is_finite().then(|| si.p + ls.wi * ls.dist);
+                    let mis_pdf = region.is_none() && sphere.is_none() && strategy == Strategy::Mis && !ls.delta;
+                    let (f, pdf) = if mis_pdf { bsdf.f_pdf(wo, ls.wi, y) } else { (bsdf.f_with(wo, ls.wi, y), 0.0) };
                     let f = f * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
                     if f != Vec3::ZERO && ls.pdf > 0.0 {
                         let o = offset_origin(si.p, si.n_geometric, ls.wi);
@@ -301,7 +301,7 @@ impl<'a> Integrator<'a> {
                             let w = match (&region, sphere) {
                                 (Some(rg), _) => power_heuristic(ls.pdf, bsdf.pdf_toward(wo, ls.wi, rg)),
                                 (None, Some(_)) => 1.0,
-                                _ if strategy == Strategy::Mis && !ls.delta => power_heuristic(sel * ls.pdf, bsdf.pdf(wo, ls.wi)),
+                                _ if mis_pdf => power_heuristic(sel * ls.pdf, pdf),
                                 _ => 1.0,
                             };
                             l += beta * f * ls.radiance * (w * vis / (sel * ls.pdf));

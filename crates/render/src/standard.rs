@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 
-use crate::bsdf::{Bsdf, ShadingContext, SurfaceParams};
+use crate::bsdf::{Bsdf, Lobes, ShadingContext, SurfaceParams};
 use crate::geometry::{Frame, SurfaceInteraction};
 use crate::scene::{Material, TextureMap, UvTransform};
 use crate::texture::{Texture, TextureCache, TextureEncoding};
@@ -54,6 +54,11 @@ pub struct SceneMaterial {
     /// `*MAP_OPACITY`: the cut-out opacity (mean of RGB × alpha, stored values).
     pub opacity_map: Option<BoundTexture>,
     pub bump_map: Option<BoundTexture>,
+    /// The lobes of `params` when no map varies them over the surface (no diffuse, specular or
+    /// shine map), built once at load; `None` otherwise (built per hit from
+    /// [`SceneMaterial::params_at`]). Set by [`SceneMaterial::new`] and [`SceneMaterial::plain`]
+    /// from `params` and the maps as they are then.
+    lobes: Option<Lobes>,
 }
 
 impl SceneMaterial {
@@ -66,12 +71,30 @@ impl SceneMaterial {
             opacity_map: bind(&params.opacity_map, TextureEncoding::Linear),
             bump_map: bind(&params.bump_map, TextureEncoding::Linear),
             params,
+            lobes: None,
         }
+        .with_lobes()
     }
 
     /// A material without textures.
     pub fn plain(params: Material) -> Self {
-        SceneMaterial { params, diffuse_map: None, specular_map: None, shine_map: None, opacity_map: None, bump_map: None }
+        SceneMaterial {
+            params,
+            diffuse_map: None,
+            specular_map: None,
+            shine_map: None,
+            opacity_map: None,
+            bump_map: None,
+            lobes: None,
+        }
+        .with_lobes()
+    }
+
+    /// This material with its lobes built once when no map varies them.
+    fn with_lobes(mut self) -> Self {
+        let uniform = self.diffuse_map.is_none() && self.specular_map.is_none() && self.shine_map.is_none();
+        self.lobes = uniform.then(|| Lobes::new(&self.params_at(Vec2::ZERO)));
+        self
     }
 
     /// Diffuse reflectance at `uv`: 3ds Max blends the map over the colour by the map amount,
@@ -124,8 +147,18 @@ impl SceneMaterial {
     /// ([`SceneMaterial::diffuse_at`]), the bump map tilts the mean normal
     /// ([`SceneMaterial::shading_frame`]).
     pub fn bsdf(&self, si: &SurfaceInteraction, ctx: &ShadingContext) -> Bsdf {
-        let frame = self.shading_frame(si);
-        Bsdf::from_parameters(&self.params_at(si.uv), frame, ctx)
+        self.bsdf_in(self.shading_frame(si), si.uv, ctx)
+    }
+
+    /// The BSDF of this material's parameters at `uv` in `frame`: from the lobes built at load
+    /// when no map varies them, else from [`SceneMaterial::params_at`] (the same numbers either
+    /// way).
+    #[inline]
+    pub fn bsdf_in(&self, frame: Frame, uv: Vec2, ctx: &ShadingContext) -> Bsdf {
+        match &self.lobes {
+            Some(lobes) => Bsdf::from_lobes(lobes, frame, ctx),
+            None => Bsdf::from_parameters(&self.params_at(uv), frame, ctx),
+        }
     }
 
     /// The material's parameters at `uv`: its own, with the diffuse colour, specular colour and
@@ -170,6 +203,32 @@ impl SceneMaterial {
 mod tests {
     use super::*;
     use glam::Vec4;
+
+    /// The lobes built at load give the BSDF that building from the parameters at the hit gives
+    /// (diffuse, glossy, glass, black and non-finite parameters).
+    #[test]
+    fn lobes_built_at_load_equal_the_per_hit_bsdf() {
+        let si = SurfaceInteraction::on_plane(Vec2::new(0.3, 0.7), Vec3::X, Vec3::Y);
+        let ctx = ShadingContext { ior: 1.4 };
+        let materials = [
+            Material { diffuse: Vec3::new(0.5, 0.2, 0.1), ..Material::default() },
+            Material { specular: Vec3::ONE, shine: 0.6, shine_strength: 0.7, ..Material::default() },
+            Material { transparency: 0.8, shine: 0.9, diffuse: Vec3::splat(0.3), ..Material::default() },
+            Material { diffuse: Vec3::ZERO, specular: Vec3::ZERO, ..Material::default() },
+            Material {
+                diffuse: Vec3::NAN,
+                shine: f32::NAN,
+                specular: Vec3::splat(2.0),
+                shine_strength: 1.0,
+                ..Material::default()
+            },
+        ];
+        for m in materials {
+            let sm = SceneMaterial::plain(m.clone());
+            assert!(sm.lobes.is_some());
+            assert_eq!(sm.bsdf(&si, &ctx), Bsdf::from_parameters(&m, si.shading, &ctx), "{m:?}");
+        }
+    }
 
     #[test]
     fn bump_ramp_tilts_the_normal_against_the_height_gradient() {

@@ -5,7 +5,7 @@ use std::f32::consts::{FRAC_1_PI, PI};
 
 use glam::{Vec2, Vec3};
 
-use crate::ndf::Ndf;
+use crate::ndf::{Beckmann, Ndf};
 
 /// One sampled direction.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -159,6 +159,38 @@ impl MicrofacetReflection {
         schlick(self.f0, wo.dot(h)) * v
     }
 
+    /// `(f_with(wo, wi, y), pdf(wo, wi))` with one half vector and one D(h) (two for a P-NDF
+    /// lit from a point, whose value follows the half vector over the footprint but whose
+    /// density does not); the same bits as the two calls.
+    pub fn f_pdf(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> (Vec3, f32) {
+        if wo.z <= 0.0 || wi.z <= 0.0 {
+            return (Vec3::ZERO, 0.0);
+        }
+        let h = (wo + wi).normalize_or_zero();
+        if h == Vec3::ZERO {
+            return (Vec3::ZERO, 0.0);
+        }
+        let d = match y {
+            Some(y) => self.ndf.d_from_point(h, y),
+            None => self.ndf.d(h),
+        };
+        let cos = wo.dot(h);
+        let pdf = if cos <= 0.0 {
+            0.0
+        } else {
+            let d_pdf = match (y, &self.ndf) {
+                (Some(_), Ndf::Pndf(_)) => self.ndf.d(h),
+                _ => d,
+            };
+            let p = self.ndf.pdf_given_d(wo, h, d_pdf) / (4.0 * cos);
+            if p.is_finite() { p } else { 0.0 }
+        };
+        let g = self.ndf.g(wo, wi, h);
+        let v = d * g / (4.0 * wo.z * wi.z);
+        let f = if v.is_finite() { schlick(self.f0, cos) * v } else { Vec3::ZERO };
+        (f, pdf)
+    }
+
     pub fn sample_f(&self, wo: Vec3, u: [f32; 3]) -> Option<LobeSample> {
         if wo.z <= 0.0 {
             return None;
@@ -191,9 +223,9 @@ impl MicrofacetReflection {
 /// (eq. 21, with the 1/η'² radiance scaling of pbrt-v4's `DielectricBxDF`). `h` is sampled from
 /// the NDF; reflection is chosen with probability F, so pdf_r = F pdf_h / (4|ωo·h|) and
 /// pdf_t = (1 − F) pdf_h |ωi·h| / (ωi·h + (ωo·h)/η')² (eq. 17 Jacobian).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RoughDielectric {
-    pub ndf: Ndf,
+    pub ndf: Beckmann,
     /// Interior over exterior index of refraction (the shading normal points outside).
     pub eta: f32,
 }
@@ -238,6 +270,24 @@ impl RoughDielectric {
             (d * g * (1.0 - f) * (wi.dot(h) * wo.dot(h) / denom)).abs() / (etap * etap)
         };
         if v.is_finite() { Vec3::splat(v) } else { Vec3::ZERO }
+    }
+
+    /// `(f(wo, wi), pdf(wo, wi))` with one half vector, Fresnel term and D(h); the same bits as
+    /// the two calls.
+    pub fn f_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        let Some((h, etap, reflect)) = self.half(wo, wi) else { return (Vec3::ZERO, 0.0) };
+        let f = fr_dielectric(wo.dot(h), self.eta);
+        let d = self.ndf.d(h);
+        let g = self.ndf.g(wo, wi, h);
+        let pdf_h = self.ndf.pdf_given_d(wo, h, d);
+        let (v, p) = if reflect {
+            (d * g * f / (4.0 * wo.z * wi.z).abs(), f * pdf_h / (4.0 * wo.dot(h).abs()))
+        } else {
+            let denom = (wi.dot(h) + wo.dot(h) / etap).powi(2);
+            let v = (d * g * (1.0 - f) * (wi.dot(h) * wo.dot(h) / (denom * wi.z * wo.z))).abs() / (etap * etap);
+            (v, (1.0 - f) * pdf_h * wi.dot(h).abs() / denom)
+        };
+        (if v.is_finite() { Vec3::splat(v) } else { Vec3::ZERO }, if p.is_finite() { p } else { 0.0 })
     }
 
     pub fn sample_f(&self, wo: Vec3, uc: f32, u: [f32; 3]) -> Option<LobeSample> {

@@ -104,6 +104,40 @@ impl ToSurfaceParams for SurfaceParams {
     }
 }
 
+/// The lobes of a material, without a frame: [`SurfaceParams`] sanitised and turned into lobe
+/// parameters once ([`Lobes::new`]), so that a material whose parameters do not vary over its
+/// surface builds them at load and each hit only adds the frame ([`Bsdf::from_lobes`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lobes {
+    pub diffuse: Option<CoupledDiffuse>,
+    /// The specular lobe's Beckmann NDF and F0.
+    pub specular: Option<(Beckmann, Vec3)>,
+    /// Transparency in [0, 1] and the dielectric's Beckmann NDF when it is positive.
+    pub transparency: f32,
+    pub dielectric: Option<Beckmann>,
+}
+
+impl Lobes {
+    /// The lobes of `material` (see [`Bsdf::from_parameters`]): Rd = diffuse colour, F0 =
+    /// specular colour × shine strength, both clamped to [0, 1]; α = [`shine_to_alpha`] (its
+    /// `powf` only for a material that has a specular or dielectric lobe).
+    pub fn new(material: &SurfaceParams) -> Lobes {
+        let sanitize = |c: Vec3| if c.is_finite() { c.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ZERO };
+        let rd = sanitize(material.diffuse);
+        let f0 = sanitize(material.specular * material.shine_strength);
+        let t = if material.transparency.is_finite() { material.transparency.clamp(0.0, 1.0) } else { 0.0 };
+        let has_spec = f0.max_element() > 0.0;
+        let ndf = (has_spec || t > 0.0).then(|| Beckmann::new(shine_to_alpha(material.shine)));
+        let diffuse = (rd.max_element() > 0.0).then_some(CoupledDiffuse { rd, rs: f0, coupled: has_spec });
+        Lobes {
+            diffuse,
+            specular: ndf.filter(|_| has_spec).map(|b| (b, f0)),
+            transparency: t,
+            dielectric: ndf.filter(|_| t > 0.0),
+        }
+    }
+}
+
 /// A material's lobes in a shading frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bsdf {
@@ -125,18 +159,16 @@ impl Bsdf {
     ///   plain Lambert; this mix conserves energy (docs/rendering.md);
     /// - transparency t blends in a rough dielectric (index `ctx.ior`, same α) with weight t.
     pub fn from_parameters(material: &impl ToSurfaceParams, frame: Frame, ctx: &ShadingContext) -> Bsdf {
-        let material = material.surface_params();
-        let sanitize = |c: Vec3| if c.is_finite() { c.clamp(Vec3::ZERO, Vec3::ONE) } else { Vec3::ZERO };
-        let rd = sanitize(material.diffuse);
-        let f0 = sanitize(material.specular * material.shine_strength);
-        let t = if material.transparency.is_finite() { material.transparency.clamp(0.0, 1.0) } else { 0.0 };
-        let ndf = Ndf::Beckmann(Beckmann::new(shine_to_alpha(material.shine)));
-        let has_spec = f0.max_element() > 0.0;
-        let diffuse = (rd.max_element() > 0.0).then_some(CoupledDiffuse { rd, rs: f0, coupled: has_spec });
-        let specular = has_spec.then(|| MicrofacetReflection { ndf: ndf.clone(), f0 });
+        Self::from_lobes(&Lobes::new(&material.surface_params()), frame, ctx)
+    }
+
+    /// The BSDF of `lobes` ([`Lobes::new`]) in `frame`.
+    #[inline]
+    pub fn from_lobes(lobes: &Lobes, frame: Frame, ctx: &ShadingContext) -> Bsdf {
+        let specular = lobes.specular.map(|(b, f0)| MicrofacetReflection { ndf: Ndf::Beckmann(b), f0 });
         let ior = if ctx.ior.is_finite() && ctx.ior > 0.0 { ctx.ior } else { 1.5 };
-        let dielectric = (t > 0.0).then_some(RoughDielectric { ndf, eta: ior });
-        Bsdf { frame, diffuse, specular, dielectric, transparency: t }
+        let dielectric = lobes.dielectric.map(|ndf| RoughDielectric { ndf, eta: ior });
+        Bsdf { frame, diffuse: lobes.diffuse, specular, dielectric, transparency: lobes.transparency }
     }
 
     /// Whether any lobe can scatter light.
@@ -173,7 +205,8 @@ impl Bsdf {
         self.f_with(wo, wi, Some(y))
     }
 
-    fn f_with(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> Vec3 {
+    /// [`Bsdf::f_from_point`] for `Some(y)`, [`Bsdf::f`] for `None`.
+    pub fn f_with(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> Vec3 {
         let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
         let (oo, oi) = Self::opaque_local(lo, li);
         let mut f = Vec3::ZERO;
@@ -188,6 +221,32 @@ impl Bsdf {
             f += self.transparency * t.f(lo, li);
         }
         if f.is_finite() { f } else { Vec3::ZERO }
+    }
+
+    /// `(f(ωo, ωi), pdf(ωo, ωi))` together, as Mitsuba's `BSDF::eval_pdf`: one transform to the
+    /// local frame, one lobe-selection estimate and one D(h) per lobe instead of two; the same
+    /// bits as [`Bsdf::f`] (or [`Bsdf::f_from_point`] for `Some(y)`) and [`Bsdf::pdf`].
+    pub fn f_pdf(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> (Vec3, f32) {
+        let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
+        let (oo, oi) = Self::opaque_local(lo, li);
+        let p = self.lobe_probabilities(lo);
+        let (mut f, mut pdf) = (Vec3::ZERO, 0.0);
+        if let Some(d) = &self.diffuse {
+            f += d.f(oo, oi);
+            pdf += p[0] * d.pdf(oo, oi);
+        }
+        if let Some(s) = &self.specular {
+            let (fs, ps) = s.f_pdf(oo, oi, y);
+            f += fs;
+            pdf += p[1] * ps;
+        }
+        f *= 1.0 - self.transparency;
+        if let Some(t) = &self.dielectric {
+            let (ft, pt) = t.f_pdf(lo, li);
+            f += self.transparency * ft;
+            pdf += p[2] * pt;
+        }
+        (if f.is_finite() { f } else { Vec3::ZERO }, if pdf.is_finite() { pdf } else { 0.0 })
     }
 
     /// Whether [`Bsdf::toward_light`] applies at `wo`: the specular lobe is a footprint P-NDF
@@ -282,16 +341,71 @@ impl Bsdf {
         };
         let li = if kind == LobeKind::Transmission { sample.wi } else { sample.wi * flip };
         let wi = self.frame.to_world(li).normalize();
-        let f = self.f(wo, wi);
-        let pdf = self.pdf(wo, wi);
+        let (f, pdf) = self.f_pdf(wo, wi, None);
         if pdf.is_nan() || pdf <= 0.0 || !pdf.is_finite() || f == Vec3::ZERO || !f.is_finite() || !wi.is_finite() {
             return None;
         }
         let roughness = match kind {
             LobeKind::Diffuse => 1.0,
             LobeKind::Glossy => self.specular.as_ref().map_or(1.0, |s| s.ndf.roughness()),
-            LobeKind::Transmission => self.dielectric.as_ref().map_or(1.0, |s| s.ndf.roughness()),
+            LobeKind::Transmission => self.dielectric.as_ref().map_or(1.0, |s| s.ndf.alpha),
         };
         Some(BsdfSample { wi, f, pdf, eta: sample.eta, lobe: kind, roughness })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ndf::NormalMapped;
+    use glam::Vec2;
+
+    /// `f_pdf` gives exactly the bits of `f_with` and `pdf`, for diffuse, glossy (Beckmann and
+    /// normal-mapped), coupled and glass lobes, directions on both sides, from a point or not.
+    #[test]
+    fn f_pdf_is_bit_identical_to_f_and_pdf() {
+        let ctx = ShadingContext::default();
+        let frame = Frame::from_normal_tangent(Vec3::new(0.2, -0.1, 1.0).normalize(), Vec3::X);
+        let params = [
+            SurfaceParams { diffuse: Vec3::splat(0.5), specular: Vec3::ZERO, shine: 0.3, shine_strength: 0.0, transparency: 0.0 },
+            SurfaceParams {
+                diffuse: Vec3::new(0.4, 0.2, 0.1),
+                specular: Vec3::ONE,
+                shine: 0.6,
+                shine_strength: 0.5,
+                transparency: 0.0,
+            },
+            SurfaceParams { diffuse: Vec3::splat(0.1), specular: Vec3::ONE, shine: 0.8, shine_strength: 0.3, transparency: 0.7 },
+        ];
+        let mut bsdfs: Vec<Bsdf> = params.iter().map(|p| Bsdf::from_parameters(p, frame, &ctx)).collect();
+        let mut mapped = bsdfs[1].clone();
+        if let Some(s) = &mut mapped.specular {
+            s.ndf = Ndf::Classic(NormalMapped::new(Vec2::new(0.1, -0.2), 0.05, true, Beckmann::new(0.2)));
+        }
+        bsdfs.push(mapped);
+        let dir = |i: u32, k: u32| {
+            let (a, b) = ((i * 37 + k * 11) as f32 * 0.618, (i * 13 + k * 29) as f32 * 0.414);
+            let z = (a.fract() * 2.0 - 1.0).clamp(-0.999, 0.999);
+            let r = (1.0 - z * z).sqrt();
+            let phi = b.fract() * std::f32::consts::TAU;
+            Vec3::new(r * phi.cos(), r * phi.sin(), z)
+        };
+        let mut nonzero = 0;
+        for (n, b) in bsdfs.iter().enumerate() {
+            for i in 0..400 {
+                let (wo, wi) = (dir(i, 1), dir(i, 2));
+                for y in [None, Some(Vec3::new(1.0, 2.0, 3.0))] {
+                    let (f, pdf) = b.f_pdf(wo, wi, y);
+                    assert_eq!(
+                        f.to_array().map(f32::to_bits),
+                        b.f_with(wo, wi, y).to_array().map(f32::to_bits),
+                        "bsdf {n} pair {i}"
+                    );
+                    assert_eq!(pdf.to_bits(), b.pdf(wo, wi).to_bits(), "bsdf {n} pair {i}");
+                    nonzero += (pdf > 0.0) as usize;
+                }
+            }
+        }
+        assert!(nonzero > 1000, "{nonzero} pairs with a density");
     }
 }

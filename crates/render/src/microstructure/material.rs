@@ -149,7 +149,7 @@ impl Microstructure {
         let (method, shading_normal) = (glints.ndf, glints.shading_normal);
         let options = QueryOptions { level_bias: glints.level_bias, max_error: glints.max_error, ..QueryOptions::default() };
         let tf = self.texture_frame(si);
-        let mut bsdf = Bsdf::from_parameters(&material.params_at(si.uv), tf.frame, ctx);
+        let mut bsdf = material.bsdf_in(tf.frame, si.uv, ctx);
         let masking = Beckmann::new(self.alpha);
         let mut cos_normal = None;
         let flip = |s: Vec2| Vec3::new(s.x, if tf.flip_y { -s.y } else { s.y }, (1.0 - s.length_squared()).max(0.0).sqrt());

@@ -55,8 +55,14 @@ impl Beckmann {
         (pdf > 0.0 && pdf.is_finite()).then_some((h, pdf))
     }
 
-    pub fn pdf(&self, _wo: Vec3, h: Vec3) -> f32 {
-        self.d(h) * h.z.max(0.0)
+    pub fn pdf(&self, wo: Vec3, h: Vec3) -> f32 {
+        self.pdf_given_d(wo, h, self.d(h))
+    }
+
+    /// [`Beckmann::pdf`] given `d` = D(h) already evaluated: D(h) cosθh.
+    #[inline]
+    pub fn pdf_given_d(&self, _wo: Vec3, h: Vec3, d: f32) -> f32 {
+        d * h.z.max(0.0)
     }
 
     /// Smith Λ(ω) for the exact Beckmann form.

@@ -64,8 +64,14 @@ impl NormalMapped {
     }
 
     /// The density of [`NormalMapped::sample`] w.r.t. solid angle of `h`: `D(h) cos θh`.
-    pub fn pdf(&self, _wo: Vec3, h: Vec3) -> f32 {
-        self.d(h) * h.z.max(0.0)
+    pub fn pdf(&self, wo: Vec3, h: Vec3) -> f32 {
+        self.pdf_given_d(wo, h, self.d(h))
+    }
+
+    /// [`NormalMapped::pdf`] given `d` = D(h) already evaluated.
+    #[inline]
+    pub fn pdf_given_d(&self, _wo: Vec3, h: Vec3, d: f32) -> f32 {
+        d * h.z.max(0.0)
     }
 
     pub fn g1(&self, w: Vec3, h: Vec3) -> f32 {

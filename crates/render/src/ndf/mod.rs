@@ -77,6 +77,17 @@ impl Ndf {
         }
     }
 
+    /// [`Ndf::pdf`] given `d` = [`Ndf::d`]`(h)` already evaluated (one D per direction pair when
+    /// a BSDF wants both its value and its density).
+    #[inline]
+    pub fn pdf_given_d(&self, wo: Vec3, h: Vec3, d: f32) -> f32 {
+        match self {
+            Ndf::Beckmann(b) => b.pdf_given_d(wo, h, d),
+            Ndf::Pndf(p) => p.pdf_given_d(wo, h, d),
+            Ndf::Classic(c) => c.pdf_given_d(wo, h, d),
+        }
+    }
+
     /// Smith masking G1(w, h).
     #[inline]
     pub fn g1(&self, w: Vec3, h: Vec3) -> f32 {

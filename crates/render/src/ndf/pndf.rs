@@ -226,12 +226,17 @@ impl Pndf {
     }
 
     /// The density of [`Pndf::sample`]: `D_P(s)/Z · cos θh`.
-    pub fn pdf(&self, _wo: Vec3, h: Vec3) -> f32 {
+    pub fn pdf(&self, wo: Vec3, h: Vec3) -> f32 {
+        self.pdf_given_d(wo, h, self.d(h))
+    }
+
+    /// [`Pndf::pdf`] given `d` = [`Pndf::d`]`(h)` already evaluated.
+    pub fn pdf_given_d(&self, _wo: Vec3, h: Vec3, d: f32) -> f32 {
         let z = self.z();
         if z.is_nan() || z <= 0.0 {
             return 0.0;
         }
-        let p = self.d(h) / z * h.z.max(0.0);
+        let p = d / z * h.z.max(0.0);
         if p.is_finite() { p } else { 0.0 }
     }
 
