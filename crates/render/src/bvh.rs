@@ -4,8 +4,8 @@
 
 use std::time::Duration;
 
-use glam::{Vec2, Vec3, Vec3A};
-use obvhs::{Boundable, BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, cwbvh::builder::build_cwbvh, ray::RayHit};
+use glam::{UVec2, Vec2, Vec3, Vec3A};
+use obvhs::{Boundable, BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, cwbvh::builder::build_cwbvh};
 
 use crate::geometry::{Frame, Ray, SurfaceInteraction};
 use crate::scene::Mesh;
@@ -222,9 +222,27 @@ impl Accel {
     pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
         let bvh = self.bvh.as_ref()?;
         let wt = WatertightRay::new(ray.origin, ray.direction);
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_x86_64_v3() {
+            // SAFETY: the CPU has every feature `intersect_v3` is compiled for (checked above).
+            return unsafe { self.intersect_v3(bvh, &wt, ray, tmax) };
+        }
         by_permutation!(wt.k, self.intersect_k(bvh, &wt, ray, tmax))
     }
 
+    /// [`Accel::intersect`]'s traversal compiled for x86-64-v3 (AVX2, FMA, BMI, POPCNT, LZCNT).
+    ///
+    /// # Safety
+    /// The CPU must have those features ([`crate::cpu::has_x86_64_v3`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn intersect_v3(&self, bvh: &CwBvh, wt: &WatertightRay, ray: &Ray, tmax: f32) -> Option<Hit> {
+        by_permutation!(wt.k, self.intersect_k(bvh, wt, ray, tmax))
+    }
+
+    /// Closest-hit traversal with the triangle test of permutation `[KX, KY, KZ]`: obvhs's
+    /// `CwBvh::ray_traverse` written out with its `traverse!` macro (the same node order and
+    /// tests), so that it is inlined into its caller, [`Accel::intersect_v3`] included.
     #[inline(always)]
     fn intersect_k<const KX: usize, const KY: usize, const KZ: usize>(
         &self,
@@ -234,16 +252,16 @@ impl Accel {
         tmax: f32,
     ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        let obvhs_ray = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
-        let mut hit = RayHit::none();
-        bvh.ray_traverse(obvhs_ray, &mut hit, |r, id| {
+        let mut r = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
+        let mut state = bvh.new_traversal(r.direction);
+        let mut node;
+        obvhs::traverse!(bvh, node, state, node.intersect_ray(&r, state.oct_inv4), {
+            let id = state.primitive_id as usize;
             let [v0, v1, v2] = self.tris[id];
-            match wt.intersect_k::<KX, KY, KZ>(v0, v1, v2, 0.0, r.tmax) {
-                Some((t, b)) => {
-                    best = Some(Hit { t, prim: id as u32, b1: b[1], b2: b[2] });
-                    t
-                }
-                None => f32::INFINITY,
+            // A hit is closer than `r.tmax`, which then shrinks to it.
+            if let Some((t, b)) = wt.intersect_k::<KX, KY, KZ>(v0, v1, v2, 0.0, r.tmax) {
+                best = Some(Hit { t, prim: id as u32, b1: b[1], b2: b[2] });
+                r.tmax = t;
             }
         });
         best
@@ -253,9 +271,26 @@ impl Accel {
     pub fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         let Some(bvh) = self.bvh.as_ref() else { return false };
         let wt = WatertightRay::new(ray.origin, ray.direction);
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_x86_64_v3() {
+            // SAFETY: the CPU has every feature `occluded_v3` is compiled for (checked above).
+            return unsafe { self.occluded_v3(bvh, &wt, ray, tmax) };
+        }
         by_permutation!(wt.k, self.occluded_k(bvh, &wt, ray, tmax))
     }
 
+    /// [`Accel::occluded`]'s traversal compiled for x86-64-v3.
+    ///
+    /// # Safety
+    /// The CPU must have those features ([`crate::cpu::has_x86_64_v3`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn occluded_v3(&self, bvh: &CwBvh, wt: &WatertightRay, ray: &Ray, tmax: f32) -> bool {
+        by_permutation!(wt.k, self.occluded_k(bvh, wt, ray, tmax))
+    }
+
+    /// Any-hit traversal (obvhs's `CwBvh::ray_traverse_miss` written out, stopping at the first
+    /// hit) with the triangle test of permutation `[KX, KY, KZ]`.
     #[inline(always)]
     fn occluded_k<const KX: usize, const KY: usize, const KZ: usize>(
         &self,
@@ -264,11 +299,20 @@ impl Accel {
         ray: &Ray,
         tmax: f32,
     ) -> bool {
-        let obvhs_ray = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
-        !bvh.ray_traverse_miss(obvhs_ray, |r, id| {
-            let [v0, v1, v2] = self.tris[id];
-            wt.intersect_k::<KX, KY, KZ>(v0, v1, v2, 0.0, r.tmax).map_or(f32::INFINITY, |(t, _)| t)
-        })
+        let r = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.direction), 0.0, tmax);
+        let mut state = bvh.new_traversal(r.direction);
+        let mut node;
+        let mut occluded = false;
+        'outer: {
+            obvhs::traverse!(bvh, node, state, node.intersect_ray(&r, state.oct_inv4), {
+                let [v0, v1, v2] = self.tris[state.primitive_id as usize];
+                if wt.intersect_k::<KX, KY, KZ>(v0, v1, v2, 0.0, r.tmax).is_some() {
+                    occluded = true;
+                    break 'outer;
+                }
+            });
+        }
+        occluded
     }
 
     /// The surface interaction at `hit` (pbrt-v4 `Triangle::InteractionFromIntersection`):
@@ -277,6 +321,7 @@ impl Accel {
     /// normals, geometric normal turned to its side, and the ray-differential footprint. Without
     /// differentials on the ray, ∂n/∂u, ∂n/∂v and the footprint are left zero (nothing reads them
     /// then).
+    #[inline(always)]
     pub fn interaction(&self, meshes: &[Mesh], ray: &Ray, hit: &Hit) -> SurfaceInteraction {
         let (mi, ti) = self.refs[hit.prim as usize];
         let mesh = &meshes[mi as usize];
@@ -435,6 +480,35 @@ mod tests {
         }
         assert_eq!(seen.len(), 6, "all six permutations");
         assert!(hits > 5_000, "{hits} hits");
+    }
+
+    /// The public queries (the x86-64-v3 copies on a CPU that has its features) find the same
+    /// hits, bit for bit, as the baseline code path, on closest-hit and any-hit rays through a
+    /// sphere and a plane.
+    #[test]
+    fn dispatched_queries_equal_the_baseline_path() {
+        let meshes = [
+            crate::testing::uv_sphere(Vec3::new(0.0, 0.0, 1.0), 1.0, 24, 48, 0),
+            crate::testing::quad(Vec3::new(-3.0, -3.0, 0.0), Vec3::new(6.0, 0.0, 0.0), Vec3::new(0.0, 6.0, 0.0), 0),
+        ];
+        let accel = Accel::build(&meshes);
+        let bvh = accel.bvh.as_ref().unwrap();
+        let mut hits = 0;
+        for i in 0..4000 {
+            let (a, b) = ((i as f32 * 0.618_034).fract(), (i as f32 * 0.414_214).fract());
+            let origin = Vec3::new(4.0 * a - 2.0, -5.0 + 3.0 * b, 0.5 + 3.0 * a * b);
+            let target = Vec3::new(2.0 * b - 1.0, 2.0 * a - 1.0, 2.0 * (a + b) - 1.5);
+            let ray = Ray::new(origin, (target - origin).normalize());
+            let wt = WatertightRay::new(ray.origin, ray.direction);
+            let tmax = if i % 3 == 0 { 4.0 } else { f32::INFINITY };
+            let baseline = by_permutation!(wt.k, accel.intersect_k(bvh, &wt, &ray, tmax));
+            let got = accel.intersect(&ray, tmax);
+            let bits = |h: Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.b1.to_bits(), h.b2.to_bits()));
+            assert_eq!(bits(got), bits(baseline), "ray {i}");
+            assert_eq!(accel.occluded(&ray, tmax), by_permutation!(wt.k, accel.occluded_k(bvh, &wt, &ray, tmax)), "ray {i}");
+            hits += got.is_some() as usize;
+        }
+        assert!(hits > 1000, "{hits} hits");
     }
 
     #[test]

@@ -124,6 +124,7 @@ impl<'a> Integrator<'a> {
     /// goes on from it unchanged (same direction and differentials); after
     /// [`MAX_CUTOUT_PASSES`] cut-out surfaces it is blocked (as shadow rays are in
     /// [`Integrator::visibility`]).
+    #[inline(always)]
     fn closest_hit(&self, ray: &Ray, c: &mut Counters) -> Hit {
         let accel = &self.scene.accel;
         let mut r = *ray;
@@ -152,6 +153,7 @@ impl<'a> Integrator<'a> {
     /// The fraction of light that passes the segment from `o` along `w` of length `dist`: 0 if
     /// geometry or a light sphere other than `target` blocks it, else the product of (1 − opacity)
     /// over the cut-out surfaces it crosses (1 without any).
+    #[inline(always)]
     fn visibility(&self, o: Vec3, w: Vec3, dist: f32, target: usize, c: &mut Counters) -> f32 {
         c.rays += 1;
         let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
@@ -181,6 +183,7 @@ impl<'a> Integrator<'a> {
     /// `film_offset` pixels from its pixel's centre, in pixel `pixel`. With `camera_vertex_only`
     /// the path stops once the camera vertex's BSDF is built (what the pixel's scratch state
     /// remembers of a sample; see [`Integrator::render_pixel`]) and the radiance is zero.
+    #[inline(always)]
     fn li(
         &self,
         mut ray: Ray,
@@ -362,6 +365,26 @@ impl<'a> Integrator<'a> {
     /// leaves for the next; a range starting after sample 0 first replays the camera vertices of
     /// the samples before it, so that its samples see the state they see in a whole render.
     fn render_pixel(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_x86_64_v3() {
+            // SAFETY: the CPU has every feature `render_pixel_v3` is compiled for (checked above).
+            return unsafe { self.render_pixel_v3(x, y, samples, c) };
+        }
+        self.render_pixel_body(x, y, samples, c)
+    }
+
+    /// [`Integrator::render_pixel`] compiled for x86-64-v3, the path loop inlined into it.
+    ///
+    /// # Safety
+    /// The CPU must have those features ([`crate::cpu::has_x86_64_v3`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn render_pixel_v3(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
+        self.render_pixel_body(x, y, samples, c)
+    }
+
+    #[inline(always)]
+    fn render_pixel_body(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
         let s = self.settings;
         let mut sum = RgbSum::default();
         c.scratch.start_pixel();
@@ -455,5 +478,35 @@ impl<'a> Integrator<'a> {
             materials: materials.into_inner().unwrap_or_default(),
         };
         (out, stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::cornell_like_scene;
+
+    /// `render_pixel` (the x86-64-v3 copy of the path loop on a CPU that has its features) sums
+    /// the same bits as the baseline path loop, pixel by pixel.
+    #[test]
+    fn dispatched_path_loop_equals_the_baseline_path() {
+        let scene = cornell_like_scene();
+        let settings = RenderSettings { width: 24, height: 16, spp: 4, max_depth: 5, ..Default::default() };
+        let (materials, _) = MaterialTable::load(&scene);
+        let fs = FrameScene::new(&scene, 0, &settings);
+        let it = Integrator::new(&fs, &materials, &settings);
+        let counters = || Counters { rays: 0, nonfinite: 0, scratch: PixelScratch::default(), centre: None };
+        let (mut a, mut b) = (counters(), counters());
+        let mut lit = 0;
+        for y in 0..16 {
+            for x in 0..24 {
+                let dispatched = it.render_pixel(x, y, SampleRange::all(4), &mut a).mean(4);
+                let baseline = it.render_pixel_body(x, y, SampleRange::all(4), &mut b).mean(4);
+                assert_eq!(dispatched.to_array().map(f32::to_bits), baseline.to_array().map(f32::to_bits), "pixel {x},{y}");
+                lit += (dispatched.max_element() > 0.0) as usize;
+            }
+        }
+        assert_eq!(a.rays, b.rays);
+        assert!(lit > 100, "{lit} lit pixels");
     }
 }

@@ -70,6 +70,7 @@ impl SphereLight {
     /// `Sphere::Sample(ctx, u)` / `SampleUniformCone`): cosθmax = √(1 − r²/d²), density
     /// 1 / (2π (1 − cosθmax)). Points inside the sphere see only its inside, which does not
     /// emit: `None`.
+    #[inline(always)]
     pub fn sample(&self, p: Vec3, u: [f32; 2]) -> Option<LightSample> {
         let to_c = self.center - p;
         let d2 = to_c.length_squared();
@@ -493,6 +494,7 @@ impl Light {
     /// What a ray from `o` along the unit direction `w` finds of this light before `tmax`: the
     /// distance and the radiance arriving. Delta lights are never found; the environment is
     /// found by rays that escape (`tmax` infinite).
+    #[inline]
     pub fn eval(&self, o: Vec3, w: Vec3, tmax: f32) -> Option<(f32, Vec3)> {
         match self {
             Light::Sphere(s) => s.intersect(o, w).filter(|&t| t < tmax).map(|t| (t, s.radiance)),
@@ -599,6 +601,7 @@ impl LightSet {
     /// (infinite when it escapes): the closest sphere light, or for an escaping ray every
     /// environment (a camera ray sees the background instead, when one is set). Its `pdf` is
     /// computed from `o` itself, the origin the ray was traced from.
+    #[inline]
     pub fn emission(&self, o: Vec3, w: Vec3, t_surface: f32, camera_ray: bool) -> Option<Emission> {
         let mut closest: Option<(usize, f32, Vec3)> = None;
         for (i, l) in self.lights.iter().enumerate() {

@@ -75,6 +75,7 @@ fn hash_key(words: &[u64]) -> u64 {
 
 impl SampleStream {
     /// An independent stream (every draw uniform and independent).
+    #[inline]
     pub fn new(seed: u64, frame: u32, pixel: (u32, u32), sample: u32) -> Self {
         let h = hash_key(&[seed, frame as u64, pixel.0 as u64, pixel.1 as u64, sample as u64]);
         SampleStream { rng: Pcg32::seed_from_u64(h), strata: None }
@@ -83,6 +84,7 @@ impl SampleStream {
     /// The stream of sample `sample` of the `count` samples of `pixel` under `pattern`: the
     /// independent stream, stratified across the pixel's samples for
     /// [`PixelPattern::Stratified`].
+    #[inline]
     pub fn for_pixel(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u32), sample: u32, count: u32) -> Self {
         let mut s = Self::new(seed, frame, pixel, sample);
         if pattern == PixelPattern::Stratified && count > 1 {
@@ -93,6 +95,7 @@ impl SampleStream {
     }
 
     /// The next uniform number in [0, 1).
+    #[inline]
     pub fn next_1d(&mut self) -> f32 {
         let u = to_unit(self.rng.next_u32());
         match &mut self.strata {
@@ -105,6 +108,7 @@ impl SampleStream {
         }
     }
 
+    #[inline]
     pub fn next_2d(&mut self) -> [f32; 2] {
         let (jx, jy) = (to_unit(self.rng.next_u32()), to_unit(self.rng.next_u32()));
         match &mut self.strata {
@@ -155,6 +159,7 @@ pub fn ray_hash_uniform(origin: glam::Vec3, direction: glam::Vec3) -> f32 {
 
 /// The sub-pixel offset in [0, 1)² of sample `sample` of `count` at `pixel` (uses its own
 /// hash, independent of the sample's stream).
+#[inline]
 pub fn pixel_offset(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u32), sample: u32, count: u32) -> Vec2 {
     let h = hash_key(&[seed ^ 0x9e37_79b9_7f4a_7c15, frame as u64, pixel.0 as u64, pixel.1 as u64, sample as u64]);
     let mut rng = Pcg32::seed_from_u64(h);

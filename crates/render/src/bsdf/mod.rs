@@ -183,6 +183,7 @@ impl Bsdf {
 
     /// Lobe selection probabilities (diffuse, glossy, transmission) for `lo`: proportional to
     /// each lobe's estimated albedo at that angle.
+    #[inline]
     fn lobe_probabilities(&self, lo: Vec3) -> [f32; 3] {
         let cos = lo.z.abs();
         let w_opaque = 1.0 - self.transparency;
@@ -226,6 +227,7 @@ impl Bsdf {
     /// `(f(ωo, ωi), pdf(ωo, ωi))` together, as Mitsuba's `BSDF::eval_pdf`: one transform to the
     /// local frame, one lobe-selection estimate and one D(h) per lobe instead of two; the same
     /// bits as [`Bsdf::f`] (or [`Bsdf::f_from_point`] for `Some(y)`) and [`Bsdf::pdf`].
+    #[inline(always)]
     pub fn f_pdf(&self, wo: Vec3, wi: Vec3, y: Option<Vec3>) -> (Vec3, f32) {
         let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
         let (oo, oi) = Self::opaque_local(lo, li);
@@ -324,6 +326,7 @@ impl Bsdf {
 
     /// Samples ωi: `uc` picks the lobe (and, rescaled, the dielectric's reflect/refract
     /// choice), `u` drives the lobe (`u[2]` is for mixture NDFs).
+    #[inline(always)]
     pub fn sample_f(&self, wo: Vec3, uc: f32, u: [f32; 3]) -> Option<BsdfSample> {
         let lo = self.frame.to_local(wo);
         if lo.z == 0.0 || !lo.is_finite() {
