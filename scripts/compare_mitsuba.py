@@ -178,7 +178,7 @@ def render_pnd(exe, ase, work, seeds, spp):
         p = subprocess.run(cmd, check=True, capture_output=True, text=True)
         secs, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
-        m = re.search(r"frame \d+: .* in ([0-9.]+) s", p.stderr)
+        m = re.search(r"frame \d+: wrote .* in ([0-9.]+) s", p.stderr)
         out.append({"seed": seed, "seconds": secs, "cpu_seconds": cpu, "frame_seconds": float(m.group(1)) if m else None, "load": load,
                     "image": read_exr(exr), "command": " ".join(cmd)})
     return out

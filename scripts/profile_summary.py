@@ -25,9 +25,24 @@ import sys
 
 # (category, symbol substrings, source-file substring or None). First match wins.
 RULES = [
-    ("scene load (ASE parse, BVH build, mixture load)", ["render::ase::", "obvhs::ploc", "obvhs::bvh2", "bvh2_to_cwbvh",
+    ("scene load (ASE parse, BVH build, mixture load)", ["render::ase::", "ase_scene::", "obvhs::ploc", "obvhs::bvh2", "bvh2_to_cwbvh",
      "Accel::build", "padded_bounds", "dec2flt", "FromStr", "from_utf8", "rdst::", "core::slice::sort", "pnd_format::",
      "microstructure::prepare", "hash_long_internal", "fdeflate::decompress", "png::", "MixtureView>::open"], None),
+    # Since the hot path's inlining (Accel::intersect_v3 / occluded_v3 carry the traversal and the
+    # triangle test, Integrator::render_pixel_v3 / render_pixel_body the whole path loop), callgrind
+    # tells the parts apart by the source file of the inlined code; perf sees the symbols only.
+    ("triangle test (in the traversal callback)", ["Accel::intersect", "Accel::occluded"], "render/src/bvh.rs"),
+    ("BVH traversal (obvhs CwBvh, ray setup)", ["Accel::intersect", "Accel::occluded"], "obvhs"),
+    ("hit -> SurfaceInteraction (+ pixel footprint)", ["render_pixel"], "render/src/bvh.rs"),
+    ("BSDF evaluation / sampling", ["render_pixel"], "render/src/bsdf/"),
+    ("BSDF evaluation / sampling", ["render_pixel"], "render/src/ndf/"),
+    ("BSDF construction (material -> Bsdf, clones)", ["render_pixel"], "render/src/standard.rs"),
+    ("BSDF construction (material -> Bsdf, clones)", ["render_pixel"], "render/src/material.rs"),
+    ("light sampling and light hits", ["render_pixel"], "render/src/light.rs"),
+    ("sample streams, pixel pattern, camera rays", ["render_pixel"], "render/src/sampler.rs"),
+    ("sample streams, pixel pattern, camera rays", ["render_pixel"], "render/src/camera.rs"),
+    ("sample streams, pixel pattern, camera rays", ["render_pixel"], "rand_pcg"),
+    ("sample streams, pixel pattern, camera rays", ["render_pixel"], "xxhash"),
     ("triangle test (in the traversal callback)", ["CwBvh::ray_traverse"], "render/src/bvh.rs"),
     ("triangle test (in the traversal callback)", ["WatertightRay::intersect"], None),
     ("BVH traversal (obvhs CwBvh, ray setup)", ["CwBvh::ray_traverse", "Accel::intersect", "Accel::occluded"], None),
