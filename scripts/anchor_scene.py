@@ -11,7 +11,7 @@ Scene (3ds Max convention: right-handed, z up, units arbitrary):
     of radius --light-radius 0.2, radiance I / (pi r^2));
   * a camera at (0, -7, 3.5) looking at (0, 0, 0.75), z up, horizontal field of view 45 degrees.
 
-Render settings of the anchor (docs/perf-notes.md; independent samples, box pixel filter, as
+Render settings of the anchor (docs/results.md §9; independent samples, box pixel filter, as
 Mitsuba's `independent` sampler and `box` rfilter in scripts/compare_mitsuba.py):
   render anchor.ase -o anchor.png --width 320 --height 240 --spp 64 --max-depth 4 \
       --sampler uniform --filter box --light-radius 0.2 --threads 2
