@@ -104,12 +104,24 @@ pub struct Integrator<'a> {
     ctx: ShadingContext,
     /// Some material has an opacity map: rays and shadow rays pass its cut-outs.
     cutouts: bool,
+    /// Camera rays carry ray differentials (and paths update them at every hit and bounce):
+    /// only when some material reads the footprint ([`MaterialTable::reads_footprints`]).
+    differentials: bool,
 }
 
 impl<'a> Integrator<'a> {
     pub fn new(scene: &'a FrameScene, materials: &'a MaterialTable, settings: &'a RenderSettings) -> Self {
         let cutouts = materials.has_cutouts();
-        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior }, cutouts }
+        let differentials = materials.reads_footprints(settings);
+        Integrator { scene, materials, settings, ctx: ShadingContext { ior: settings.ior }, cutouts, differentials }
+    }
+
+    /// This integrator with camera rays that carry differentials (`true`) or not, whatever the
+    /// materials read. A material that does not read the footprint sees the same interaction
+    /// either way, so on such a scene both give the same image bits (a test holds it to that).
+    pub fn with_differentials(mut self, differentials: bool) -> Self {
+        self.differentials = differentials;
+        self
     }
 
     /// The first surface along `ray` that is not cut out, its distance from `ray.origin`, and
@@ -118,6 +130,7 @@ impl<'a> Integrator<'a> {
     /// goes on from it unchanged (same direction and differentials); after
     /// [`MAX_CUTOUT_PASSES`] cut-out surfaces it is blocked (as shadow rays are in
     /// [`Integrator::visibility`]).
+    #[inline(always)]
     fn closest_hit(&self, ray: &Ray, c: &mut Counters) -> Hit {
         let accel = &self.scene.accel;
         let mut r = *ray;
@@ -146,6 +159,7 @@ impl<'a> Integrator<'a> {
     /// The fraction of light that passes the segment from `o` along `w` of length `dist`: 0 if
     /// geometry or a light sphere other than `target` blocks it, else the product of (1 − opacity)
     /// over the cut-out surfaces it crosses (1 without any).
+    #[inline(always)]
     fn visibility(&self, o: Vec3, w: Vec3, dist: f32, target: usize, c: &mut Counters) -> f32 {
         c.rays += 1;
         let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
@@ -175,6 +189,7 @@ impl<'a> Integrator<'a> {
     /// `film_offset` pixels from its pixel's centre, in pixel `pixel`. With `camera_vertex_only`
     /// the path stops once the camera vertex's BSDF is built (what the pixel's scratch state
     /// remembers of a sample; see [`Integrator::render_pixel`]) and the radiance is zero.
+    #[inline(always)]
     fn li(
         &self,
         mut ray: Ray,
@@ -294,12 +309,17 @@ impl<'a> Integrator<'a> {
                     // Light from a point (of a sphere, a point or spot light): a footprint P-NDF
                     // follows the half vector over its footprint towards that point
                     // (docs/glints.md).
-                    let f = if closed.is_some() {
-                        bsdf.f_without_specular(wo, ls.wi)
-                    } else if ls.dist.is_finite() {
-                        bsdf.f_from_point(wo, ls.wi, si.p + ls.wi * ls.dist)
+                    // The BSDF's density is needed for the MIS weight of this sample alone; when it
+                    // is, value and density are evaluated together (one D(h) per lobe). Where the
+                    // specular light comes in closed form, the light sample adds the other lobes.
+                    let y = ls.dist.is_finite().then(|| si.p + ls.wi * ls.dist);
+                    let mis_pdf = region.is_none() && sphere.is_none() && strategy == Strategy::Mis && !ls.delta;
+                    let (f, pdf) = if closed.is_some() {
+                        (bsdf.f_without_specular(wo, ls.wi), 0.0)
+                    } else if mis_pdf {
+                        bsdf.f_pdf(wo, ls.wi, y)
                     } else {
-                        bsdf.f(wo, ls.wi)
+                        (bsdf.f_with(wo, ls.wi, y), 0.0)
                     };
                     let f = f * cosine_weight(bsdf.frame.n, cos_normal, wo, ls.wi);
                     if f != Vec3::ZERO && ls.pdf > 0.0 {
@@ -309,7 +329,7 @@ impl<'a> Integrator<'a> {
                             let w = match (&region, sphere) {
                                 (Some(rg), _) => power_heuristic(ls.pdf, bsdf.pdf_toward(wo, ls.wi, rg)),
                                 (None, Some(_)) => 1.0,
-                                _ if strategy == Strategy::Mis && !ls.delta => power_heuristic(sel * ls.pdf, bsdf.pdf(wo, ls.wi)),
+                                _ if mis_pdf => power_heuristic(sel * ls.pdf, pdf),
                                 _ => 1.0,
                             };
                             l += beta * f * ls.radiance * (w * vis / (sel * ls.pdf));
@@ -385,6 +405,26 @@ impl<'a> Integrator<'a> {
     /// leaves for the next; a range starting after sample 0 first replays the camera vertices of
     /// the samples before it, so that its samples see the state they see in a whole render.
     fn render_pixel(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_x86_64_v3() {
+            // SAFETY: the CPU has every feature `render_pixel_v3` is compiled for (checked above).
+            return unsafe { self.render_pixel_v3(x, y, samples, c) };
+        }
+        self.render_pixel_body(x, y, samples, c)
+    }
+
+    /// [`Integrator::render_pixel`] compiled for x86-64-v3, the path loop inlined into it.
+    ///
+    /// # Safety
+    /// The CPU must have those features ([`crate::cpu::has_x86_64_v3`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn render_pixel_v3(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
+        self.render_pixel_body(x, y, samples, c)
+    }
+
+    #[inline(always)]
+    fn render_pixel_body(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
         let s = self.settings;
         let mut sum = RgbSum::default();
         c.scratch.start_pixel();
@@ -394,7 +434,7 @@ impl<'a> Integrator<'a> {
             let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, samples.total);
             let off = s.filter.offset(u);
             let mut stream = SampleStream::for_pixel(s.pattern, s.seed, self.scene.frame, (x, y), i, samples.total);
-            let ray = self.scene.camera.generate_ray(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off);
+            let ray = self.scene.camera.generate_ray_with(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off, self.differentials);
             let mut li = self.li(ray, off, (x, y), &mut stream, c, i < samples.first);
             if i < samples.first {
                 continue;
@@ -478,5 +518,35 @@ impl<'a> Integrator<'a> {
             materials: materials.into_inner().unwrap_or_default(),
         };
         (out, stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::cornell_like_scene;
+
+    /// `render_pixel` (the x86-64-v3 copy of the path loop on a CPU that has its features) sums
+    /// the same bits as the baseline path loop, pixel by pixel.
+    #[test]
+    fn dispatched_path_loop_equals_the_baseline_path() {
+        let scene = cornell_like_scene();
+        let settings = RenderSettings { width: 24, height: 16, spp: 4, max_depth: 5, ..Default::default() };
+        let (materials, _) = MaterialTable::load(&scene);
+        let fs = FrameScene::new(&scene, 0, &settings);
+        let it = Integrator::new(&fs, &materials, &settings);
+        let counters = || Counters { rays: 0, nonfinite: 0, scratch: PixelScratch::default(), centre: None };
+        let (mut a, mut b) = (counters(), counters());
+        let mut lit = 0;
+        for y in 0..16 {
+            for x in 0..24 {
+                let dispatched = it.render_pixel(x, y, SampleRange::all(4), &mut a).mean(4);
+                let baseline = it.render_pixel_body(x, y, SampleRange::all(4), &mut b).mean(4);
+                assert_eq!(dispatched.to_array().map(f32::to_bits), baseline.to_array().map(f32::to_bits), "pixel {x},{y}");
+                lit += (dispatched.max_element() > 0.0) as usize;
+            }
+        }
+        assert_eq!(a.rays, b.rays);
+        assert!(lit > 100, "{lit} lit pixels");
     }
 }
