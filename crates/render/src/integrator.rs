@@ -22,6 +22,7 @@ use crate::frame::FrameScene;
 use crate::geometry::{Ray, SurfaceInteraction, offset_origin, power_heuristic};
 use crate::light::Light;
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
+use crate::ndf::MAX_CLOSED_FORM_SIN;
 use crate::sampler::{SampleStream, pixel_offset, ray_hash_uniform};
 
 use crate::settings::{RenderSettings, Strategy};
@@ -70,12 +71,6 @@ pub struct RenderStats {
 /// normal `n`; with a separate cosine normal `m` (a microstructure's mixture normal) the
 /// BSDF's cosines |ωo·n||ωi·n| in its denominator are exchanged for |ωo·m||ωi·m|, giving
 /// |ωo·n||ωi·n|/|ωo·m|. When ωo is (nearly) tangent to `m` the BSDF's own normal is used.
-/// The largest `sin α` (light radius over distance) of a sphere light whose specular light a
-/// footprint P-NDF takes in closed form ([`Bsdf::sphere_specular`]): the light's half vectors
-/// are an ellipse of projected normals to first order, and the factor before `D_P` is taken at
-/// the light's centre, both of which lose accuracy as the cone widens (docs/glints.md).
-pub const MAX_CLOSED_FORM_SIN: f32 = 0.15;
-
 fn cosine_weight(n: Vec3, m: Option<Vec3>, wo: Vec3, wi: Vec3) -> f32 {
     let own = wi.dot(n).abs();
     match m {

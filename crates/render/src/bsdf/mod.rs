@@ -485,4 +485,93 @@ mod tests {
         }
         assert!(nonzero > 1000, "{nonzero} pairs with a density");
     }
+
+    /// On a baked 64² scratched map at σr 0.01, seen over a 6-texel footprint: a sphere light's
+    /// closed-form specular light (`Bsdf::sphere_specular`, the P-NDF's mass over the light's
+    /// ellipse of half vectors times the factor at its centre) against a 240² quadrature of
+    /// `f_spec cos θi` over the light's cone, at normal and oblique views and cone half-angles
+    /// from 0.02 to asin(MAX_CLOSED_FORM_SIN): within 2% wherever the light carries 1% or more
+    /// of the strongest case's value (and within 0.002 of it elsewhere), and declined (left to
+    /// sampling) only where the view or the light is beyond 53°.
+    #[test]
+    fn sphere_light_closed_form_matches_quadrature_over_the_cone() {
+        use crate::ndf::{Beckmann, MAX_CLOSED_FORM_SIN, Pndf};
+        use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
+        use pnd_query::{Footprint, MixtureView, QueryOptions};
+        let map = NormalMap::from_fn(64, 64, |c, r| {
+            // Grooves along y every 7 texels, and a diagonal set every 11.
+            let a = if c % 7 == 0 { 0.35 } else { 0.0 };
+            let b = if (c + r) % 11 == 0 { -0.25 } else { 0.0 };
+            [a + 0.7 * b, 0.7 * b, 1.0]
+        });
+        let baked = bake(&map, "t", 0, &BakeParams { sigma_r: 0.01, ..BakeParams::default() }, &NoProgress).unwrap();
+        let view = MixtureView::from_parts(&baked.metadata, &baked.elements, &baked.nodes).unwrap();
+        let fp = Footprint::isotropic_texels(Vec2::new(0.37, 0.61), 6.0, 64, 64);
+        let q = view.query(&fp, &QueryOptions::default()).unwrap();
+        let frame = Frame::from_normal(Vec3::Z);
+        let bsdf = |p: Pndf| Bsdf {
+            frame,
+            diffuse: None,
+            specular: Some(MicrofacetReflection { ndf: Ndf::Pndf(p), f0: Vec3::splat(0.9) }),
+            dielectric: None,
+            transparency: 0.0,
+        };
+        let b = bsdf(Pndf::new(&q, false, Beckmann::new(0.2)));
+        let sin_max_limit = MAX_CLOSED_FORM_SIN;
+        let mut cases = Vec::new();
+        for (theta_o, phi_o) in [(0.0f32, 0.0f32), (0.6, 0.4), (1.1, 2.0)] {
+            let wo = Vec3::new(theta_o.sin() * phi_o.cos(), theta_o.sin() * phi_o.sin(), theta_o.cos());
+            // Lights near the mirror direction of the mean normal and of the grooves' normals.
+            for tilt in [Vec2::ZERO, Vec2::new(0.3, 0.0), Vec2::new(-0.15, -0.12), Vec2::new(0.05, 0.2)] {
+                let n = Vec3::new(tilt.x, tilt.y, 1.0).normalize();
+                let wc = (2.0 * wo.dot(n) * n - wo).normalize();
+                if wc.z <= 0.05 {
+                    continue;
+                }
+                for sin_max in [0.02f32, 0.05, sin_max_limit] {
+                    let centre = wc * 10.0;
+                    let got = b.sphere_specular(wo, centre, Vec3::ZERO, sin_max).map(|s| s.value.x as f64);
+                    let tan_a = (sin_max / (1.0 - sin_max * sin_max).sqrt()) as f64;
+                    let (t1, t2) = wc.any_orthonormal_pair();
+                    let n_q = 240;
+                    let mut want = 0.0f64;
+                    for i in 0..n_q {
+                        for j in 0..n_q {
+                            let v =
+                                Vec2::new((i as f32 + 0.5) / n_q as f32 * 2.0 - 1.0, (j as f32 + 0.5) / n_q as f32 * 2.0 - 1.0);
+                            if v.length_squared() > 1.0 {
+                                continue;
+                            }
+                            let d = wc + tan_a as f32 * (v.x * t1 + v.y * t2);
+                            let wi = d.normalize();
+                            // dω = tan²α / (1 + tan²α |v|²)^{3/2} dv (the gnomonic map).
+                            let l2 = (d.length_squared()) as f64;
+                            let dw = tan_a * tan_a / l2.powf(1.5) * (2.0 / n_q as f64).powi(2);
+                            want += b.f(wo, wi).x as f64 * wi.z.max(0.0) as f64 * dw;
+                        }
+                    }
+                    cases.push((theta_o, tilt, sin_max, got, want, wo.z.min(wc.z) < 0.6));
+                }
+            }
+        }
+        let top = cases.iter().map(|c| c.4).fold(0.0, f64::max);
+        assert!(top > 0.0);
+        let (mut checked, mut declined) = (0, 0);
+        for (theta_o, tilt, sin_max, got, want, grazing) in &cases {
+            let Some(got) = got else {
+                // The closed form declines only where the map or the factor bends: the view or
+                // the light beyond 53° (cos < 0.6), with the wider cones.
+                assert!(*grazing && *sin_max > 0.02, "θo {theta_o}, tilt {tilt}, sin α {sin_max}: no closed form");
+                declined += 1;
+                continue;
+            };
+            if *want >= 0.01 * top {
+                assert!((got - want).abs() <= 0.02 * want, "θo {theta_o}, tilt {tilt}, sin α {sin_max}: {got} vs {want}");
+                checked += 1;
+            } else {
+                assert!((got - want).abs() <= 0.002 * top, "θo {theta_o}, tilt {tilt}, sin α {sin_max}: {got} vs {want}");
+            }
+        }
+        assert!(checked >= 10 && declined <= 6, "{checked} lit cases checked, {declined} declined");
+    }
 }
