@@ -283,13 +283,16 @@ impl<'a> Integrator<'a> {
                         Light::Sphere(sp) if toward => Some(sp),
                         _ => None,
                     };
-                    // A small sphere light's specular light in closed form: the P-NDF's mass over
-                    // the light's ellipse of half vectors, with one shadow ray where the P-NDF
-                    // reflects it; light sampling then adds only the other lobes. Larger lights
-                    // (and a light the closed form cannot take) are sampled twice: a point of the
+                    // A small sphere light's specular light at a camera vertex in closed form: the
+                    // P-NDF's mass over the light's ellipse of half vectors, with one shadow ray
+                    // where the P-NDF reflects it; light sampling then adds only the other lobes.
+                    // The pixel's camera samples share that vertex, so the mass is computed once
+                    // per pixel and light. Indirect vertices (each its own, where one evaluation
+                    // of the closed form costs more than the sampled estimate), larger lights and
+                    // a light the closed form cannot take are sampled twice: a point of the
                     // light, and a microfacet normal drawn from the P-NDF's terms that can
                     // reflect it, by MIS (docs/glints.md).
-                    let closed = sphere.filter(|_| self.settings.glints.sphere_closed_form).and_then(|sp| {
+                    let closed = sphere.filter(|_| self.settings.glints.sphere_closed_form && depth == 1).and_then(|sp| {
                         let d = (sp.center - si.p).length();
                         (d > 0.0 && sp.radius <= MAX_CLOSED_FORM_SIN * d)
                             .then(|| bsdf.sphere_specular(wo, sp.center, si.p, sp.radius / d))
