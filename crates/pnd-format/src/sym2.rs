@@ -131,6 +131,19 @@ impl<T: Real> Sym2<T> {
         self.yy * x * x - T::TWO * self.xy * x * y + self.xx * y * y
     }
 
+    /// The lower Cholesky factor `(l00, l10, l11)` of `M = L Lᵀ`, `L = [[l00, 0], [l10, l11]]`:
+    /// `l00 = √xx`, `l10 = xy / l00`, `l11 = √(yy − l10²)`, each square root of a negative (or
+    /// NaN) pivot taken as 0 and `l10 = 0` when `l00` is, so a semi-definite matrix gives a zero
+    /// column instead of NaN. `l10` is a true division in both precisions.
+    #[inline(always)]
+    pub fn cholesky(&self) -> (T, T, T) {
+        let pos = |x: T| if x > T::ZERO { x } else { T::ZERO };
+        let l00 = pos(self.xx).sqrt();
+        let l10 = if l00 > T::ZERO { self.xy / l00 } else { T::ZERO };
+        let l11 = pos(self.yy - l10 * l10).sqrt();
+        (l00, l10, l11)
+    }
+
     /// Eigenvalues `(λ_min, λ_max) = mean ∓ √(¼(xx − yy)² + xy²)`.
     #[inline(always)]
     pub fn eigenvalues(&self) -> (T, T) {

@@ -124,10 +124,7 @@ impl Posterior {
         let rho = (-2.0 * (1.0 - u1.clamp(0.0, 1.0) * KAPPA).ln()).max(0.0).sqrt().min(R_S);
         let (sn, cs) = (TWO_PI * u2).sin_cos();
         let (zx, zy) = (rho * cs, rho * sn);
-        let [cxx, cxy, cyy] = self.cov;
-        let l00 = cxx.max(0.0).sqrt();
-        let l10 = if l00 > 0.0 { cxy / l00 } else { 0.0 };
-        let l11 = (cyy - l10 * l10).max(0.0).sqrt();
+        let (l00, l10, l11) = Sym2::from_array(self.cov).cholesky();
         [self.mean[0] + l00 * zx, self.mean[1] + l10 * zx + l11 * zy]
     }
 }

@@ -3,9 +3,10 @@
 //! (docs/glints.md, "Sphere lights in closed form").
 //!
 //! The method is exact along rays from the Gaussian's mean (the 2D normal's radial integral has a
-//! closed form) and numerical only over the ray's angle; see [`gaussian_mass`].
+//! closed form) and numerical only around the ellipse's boundary; see [`gaussian_mass`].
 
 use glam::Vec2;
+use pnd_format::Sym2;
 
 /// An ellipse `{c + M v : |v| ≤ 1}` of the s-plane, `M` row-major.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,11 +31,6 @@ impl Ellipse {
         Some(Vec2::new(self.m[3] * d.x - self.m[1] * d.y, self.m[0] * d.y - self.m[2] * d.x) / det)
     }
 
-    /// Area `π |det M|`.
-    pub fn area(&self) -> f32 {
-        core::f32::consts::PI * (self.m[0] * self.m[3] - self.m[1] * self.m[2]).abs()
-    }
-
     /// Half-widths of the axis-aligned box around the ellipse: `√(M_k0² + M_k1²)`.
     pub fn half_extent(&self) -> Vec2 {
         Vec2::new(self.m[0].hypot(self.m[1]), self.m[2].hypot(self.m[3]))
@@ -51,7 +47,7 @@ const POINTS_PER_UNIT: f32 = 1.5;
 const MIN_POINTS: usize = 16;
 const MAX_POINTS: usize = 512;
 
-/// The standard normal's mass within radius `r` of the origin, truncated at `trunc`:
+/// The standard normal's mass within radius `r = √r2` of the origin, truncated at `trunc`:
 /// `1 − exp(−min(r, trunc)²/2)` (chi-square with 2 degrees of freedom).
 fn radial(r2: f32, trunc: f32) -> f32 {
     -(-0.5 * r2.min(trunc * trunc)).exp_m1()
@@ -74,17 +70,10 @@ fn radial(r2: f32, trunc: f32) -> f32 {
 /// periodic integrand is smooth in ψ and the trapezoid rule converges fast; its points are
 /// spaced by the boundary's whitened length ([`POINTS_PER_UNIT`]).
 pub fn gaussian_mass(mean: Vec2, cov: [f32; 3], e: &Ellipse, trunc: f32) -> f32 {
-    let [cxx, cxy, cyy] = cov;
-    if !(cxx > 0.0 && cxx.is_finite()) {
+    let (l00, l10, l11) = Sym2::from_array(cov).cholesky();
+    if !(l00 > 0.0 && l00.is_finite() && l11 > 0.0 && l11.is_finite()) {
         return 0.0;
     }
-    let l00 = cxx.sqrt();
-    let l10 = cxy / l00;
-    let l11s = cyy - l10 * l10;
-    if !(l11s > 0.0 && l11s.is_finite()) {
-        return 0.0;
-    }
-    let l11 = l11s.sqrt();
     // L⁻¹ = [[1/l00, 0], [−l10/(l00 l11), 1/l11]].
     let (i00, i10, i11) = (1.0 / l00, -l10 / (l00 * l11), 1.0 / l11);
     let d = e.c - mean;

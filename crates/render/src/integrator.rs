@@ -292,17 +292,23 @@ impl<'a> Integrator<'a> {
                     // a light the closed form cannot take are sampled twice: a point of the
                     // light, and a microfacet normal drawn from the P-NDF's terms that can
                     // reflect it, by MIS (docs/glints.md).
-                    let closed = sphere.filter(|_| self.settings.glints.sphere_closed_form && depth == 1).and_then(|sp| {
+                    // The light's angular radius `sin α` as seen from the vertex.
+                    let sin_max = sphere.and_then(|sp| {
                         let d = (sp.center - si.p).length();
-                        (d > 0.0 && sp.radius <= MAX_CLOSED_FORM_SIN * d)
-                            .then(|| bsdf.sphere_specular(wo, sp.center, si.p, sp.radius / d))
-                            .flatten()
+                        (d > 0.0).then(|| (sp.radius / d).min(1.0))
                     });
-                    let region = sphere.filter(|_| closed.is_none()).and_then(|sp| {
-                        let to_c = sp.center - si.p;
-                        let d = to_c.length();
-                        (d > 0.0).then(|| bsdf.toward_light(wo, sp.center, si.p, (sp.radius / d).min(1.0))).flatten()
-                    });
+                    let closed = match (sphere, sin_max) {
+                        (Some(sp), Some(s))
+                            if self.settings.glints.sphere_closed_form && depth == 1 && s <= MAX_CLOSED_FORM_SIN =>
+                        {
+                            bsdf.sphere_specular(wo, sp.center, si.p, s)
+                        }
+                        _ => None,
+                    };
+                    let region = match (sphere, sin_max) {
+                        (Some(sp), Some(s)) if closed.is_none() => bsdf.toward_light(wo, sp.center, si.p, s),
+                        _ => None,
+                    };
                     let sel = lights.selection_pdf(i);
                     // Light from a point (of a sphere, a point or spot light): a footprint P-NDF
                     // follows the half vector over its footprint towards that point
