@@ -38,7 +38,7 @@ Requirements: `pip install mitsuba numpy`; the llvm variant needs Debian's `libl
 (`apt-get install -y libllvm19`). Without mitsuba the script prints one line and exits 0. Never
 run in CI. Usage:
     python3 scripts/compare_mitsuba.py [--out DIR] [--render target/release/render] [--no-build]
-        [--variants scalar_rgb,llvm_ad_rgb] [--spp 64]
+        [--variants scalar_rgb,llvm_ad_rgb] [--spp 64] [--repeats 3] [--interleave]
 """
 
 import argparse
@@ -205,6 +205,9 @@ def main():
     ap.add_argument("--variants", default="scalar_rgb,llvm_ad_rgb")
     ap.add_argument("--spp", type=int, default=anchor_scene.SPP)
     ap.add_argument("--repeats", type=int, default=3, help="timed renders per renderer (seeds 0, 1, ...; at least 2)")
+    ap.add_argument("--interleave", action="store_true",
+                    help="render seed by seed, pnd then every variant, instead of all of pnd's renders first "
+                         "(on a shared machine the renderers then see the same load; Mitsuba loads its scene again each round, untimed)")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     if not args.no_build:
@@ -217,9 +220,12 @@ def main():
     print(f"# anchor scene {s['width']}x{s['height']}, {args.spp} spp, pnd max depth {s['max_depth']} "
           f"(Mitsuba max_depth {s['max_depth'] + 1}, rr_depth 3), {s['threads']} threads; mitsuba {mi.__version__}")
     print(f"# load average at start: {load_avg()}")
-    runs = {"pnd": render_pnd(args.render, ase, args.out, seeds, args.spp)}
-    for v in args.variants.split(","):
-        runs[v] = render_mitsuba(v, desc, args.out, args.spp, seeds)
+    variants = args.variants.split(",")
+    runs = {"pnd": []} | {v: [] for v in variants}
+    for round_seeds in ([[sd] for sd in seeds] if args.interleave else [seeds]):
+        runs["pnd"] += render_pnd(args.render, ase, args.out, round_seeds, args.spp)
+        for v in variants:
+            runs[v] += render_mitsuba(v, desc, args.out, args.spp, round_seeds)
     threads = s["threads"]
     print("renderer,seed,seconds,msamples_s,cpu_seconds,msamples_per_cpu_s_x_threads,note,load_avg")
     summary = {"samples": samples, "rows": [], "images": {}}

@@ -23,7 +23,7 @@ use crate::geometry::{Ray, SurfaceInteraction, offset_origin, power_heuristic};
 use crate::light::Light;
 use crate::material::{MaterialStats, MaterialTable, PixelScratch, SurfaceMaterial};
 use crate::ndf::MAX_CLOSED_FORM_SIN;
-use crate::sampler::{SampleStream, pixel_offset, ray_hash_uniform};
+use crate::sampler::{PixelSampler, SampleStream, ray_hash_uniform};
 
 use crate::settings::{RenderSettings, Strategy};
 use crate::sum::RgbSum;
@@ -434,10 +434,10 @@ impl<'a> Integrator<'a> {
         c.scratch.start_pixel();
         c.centre = None;
         let replay = if self.materials.microstructure().next().is_some() { 0..samples.first } else { 0..0 };
+        let sampler = PixelSampler::new(s.pattern, s.seed, self.scene.frame, (x, y), samples.total);
         for i in replay.chain(samples.indices()) {
-            let u = pixel_offset(s.pattern, s.seed, self.scene.frame, (x, y), i, samples.total);
-            let off = s.filter.offset(u);
-            let mut stream = SampleStream::for_pixel(s.pattern, s.seed, self.scene.frame, (x, y), i, samples.total);
+            let off = s.filter.offset(sampler.offset(i));
+            let mut stream = sampler.stream(i);
             let ray = self.scene.camera.generate_ray_with(Vec2::new(x as f32 + 0.5, y as f32 + 0.5) + off, self.differentials);
             let mut li = self.li(ray, off, (x, y), &mut stream, c, i < samples.first);
             if i < samples.first {

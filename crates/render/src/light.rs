@@ -434,6 +434,7 @@ impl Light {
     }
 
     /// Samples light arriving at `p` with the uniforms `u`.
+    #[inline(always)]
     pub fn sample(&self, p: Vec3, u: [f32; 2]) -> Option<LightSample> {
         let delta = |wi: Vec3, dist: f32, radiance: Vec3| {
             (radiance.max_element() > 0.0 && wi.is_finite()).then_some(LightSample { wi, dist, radiance, pdf: 1.0, delta: true })
@@ -494,7 +495,7 @@ impl Light {
     /// What a ray from `o` along the unit direction `w` finds of this light before `tmax`: the
     /// distance and the radiance arriving. Delta lights are never found; the environment is
     /// found by rays that escape (`tmax` infinite).
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, o: Vec3, w: Vec3, tmax: f32) -> Option<(f32, Vec3)> {
         match self {
             Light::Sphere(s) => s.intersect(o, w).filter(|&t| t < tmax).map(|t| (t, s.radiance)),
@@ -601,7 +602,7 @@ impl LightSet {
     /// (infinite when it escapes): the closest sphere light, or for an escaping ray every
     /// environment (a camera ray sees the background instead, when one is set). Its `pdf` is
     /// computed from `o` itself, the origin the ray was traced from.
-    #[inline]
+    #[inline(always)]
     pub fn emission(&self, o: Vec3, w: Vec3, t_surface: f32, camera_ray: bool) -> Option<Emission> {
         let mut closest: Option<(usize, f32, Vec3)> = None;
         for (i, l) in self.lights.iter().enumerate() {

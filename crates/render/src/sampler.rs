@@ -17,7 +17,7 @@
 //! smoothly on the light sample (a footprint P-NDF under an area light) converges fastest with.
 
 use glam::Vec2;
-use rand_core::{RngCore, SeedableRng};
+use rand_core::RngCore;
 use rand_pcg::Pcg32;
 
 /// How the samples of a pixel are spread.
@@ -50,6 +50,8 @@ struct Strata {
     key: u64,
     index: u32,
     count: u32,
+    /// The pixel's correlated multi-jittered grid for the 2D draws: `m × k` cells ([`cmj`]).
+    grid: (u32, u32),
     dim: u32,
 }
 
@@ -65,12 +67,35 @@ fn to_unit(bits: u32) -> f32 {
     (bits >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
-fn hash_key(words: &[u64]) -> u64 {
+/// xxh3 of the little-endian bytes of `N ≤ 6` words. Inlined with `N` known, xxh3's length
+/// dispatch folds away and the bytes stay in registers.
+#[inline(always)]
+fn hash_key<const N: usize>(words: &[u64; N]) -> u64 {
+    const { assert!(N <= 6) };
     let mut bytes = [0u8; 48];
-    for (i, w) in words.iter().enumerate().take(6) {
+    for (i, w) in words.iter().enumerate() {
         bytes[i * 8..i * 8 + 8].copy_from_slice(&w.to_le_bytes());
     }
-    xxhash_rust::xxh3::xxh3_64(&bytes[..words.len().min(6) * 8])
+    xxhash_rust::xxh3::xxh3_64(&bytes[..N * 8])
+}
+
+/// `Pcg32::seed_from_u64(state)`, computed without its byte buffer: rand_core 0.9's
+/// `SeedableRng::seed_from_u64` fills the 16-byte seed with four outputs of a PCG32 (the LCG
+/// step, then the XSH-RR output) stored little-endian, and rand_pcg's `from_seed` reads them
+/// back as (state, increment | 1), which is `Pcg32::new(state, increment >> 1)`. Writing four
+/// u32 and reading two u64 stalled store forwarding on every sample; the result is the same
+/// generator (a test compares the two).
+#[inline(always)]
+fn pcg32_seeded(mut state: u64) -> Pcg32 {
+    const MUL: u64 = 6364136223846793005;
+    const INC: u64 = 11634580027462260723;
+    let mut next = || {
+        state = state.wrapping_mul(MUL).wrapping_add(INC);
+        let xorshifted = (((state >> 18) ^ state) >> 27) as u32;
+        u64::from(xorshifted.rotate_right((state >> 59) as u32))
+    };
+    let (a, b, c, d) = (next(), next(), next(), next());
+    Pcg32::new(a | b << 32, (c | d << 32) >> 1)
 }
 
 impl SampleStream {
@@ -78,20 +103,7 @@ impl SampleStream {
     #[inline]
     pub fn new(seed: u64, frame: u32, pixel: (u32, u32), sample: u32) -> Self {
         let h = hash_key(&[seed, frame as u64, pixel.0 as u64, pixel.1 as u64, sample as u64]);
-        SampleStream { rng: Pcg32::seed_from_u64(h), strata: None }
-    }
-
-    /// The stream of sample `sample` of the `count` samples of `pixel` under `pattern`: the
-    /// independent stream, stratified across the pixel's samples for
-    /// [`PixelPattern::Stratified`].
-    #[inline]
-    pub fn for_pixel(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u32), sample: u32, count: u32) -> Self {
-        let mut s = Self::new(seed, frame, pixel, sample);
-        if pattern == PixelPattern::Stratified && count > 1 {
-            let key = hash_key(&[seed ^ 0x5bd1_e995, frame as u64, pixel.0 as u64, pixel.1 as u64]);
-            s.strata = Some(Strata { key, index: sample % count, count, dim: 0 });
-        }
-        s
+        SampleStream { rng: pcg32_seeded(h), strata: None }
     }
 
     /// The next uniform number in [0, 1).
@@ -114,7 +126,7 @@ impl SampleStream {
         match &mut self.strata {
             None => [jx, jy],
             Some(st) => {
-                let p = cmj(st.index, st.count, st.seed(), jx, jy);
+                let p = cmj(st.index, st.grid, st.seed(), jx, jy);
                 st.dim += 1;
                 p
             }
@@ -132,12 +144,10 @@ const ONE_MINUS_EPS: f32 = 1.0 - f32::EPSILON / 2.0;
 
 /// Point `s` of a correlated multi-jittered pattern of `n` points with permutation seed `p`
 /// and jitter `(jx, jy)` (Kensler 2013, Listing 6, with the aspect ratio 1): the points form an
-/// `m × k` jittered grid (`m = round(√n)`, `k = ⌈n/m⌉`) whose rows and columns are also
+/// `m × k` jittered grid ([`cmj_grid`]) whose rows and columns are also
 /// stratified into `m·k` strata (Latin hypercube when `n = m·k`), the cells visited in a random
 /// order.
-fn cmj(s: u32, n: u32, p: u32, jx: f32, jy: f32) -> [f32; 2] {
-    let m = ((n as f64).sqrt().round() as u32).max(1);
-    let k = n.div_ceil(m);
+fn cmj(s: u32, (m, k): (u32, u32), p: u32, jx: f32, jy: f32) -> [f32; 2] {
     // The n samples take n distinct cells of the m × k grid chosen by a permutation of all
     // m·k cells: when n < m·k the empty cells differ from pixel to pixel, so every point of the
     // square is equally likely (the last cells are not always the empty ones).
@@ -157,27 +167,78 @@ pub fn ray_hash_uniform(origin: glam::Vec3, direction: glam::Vec3) -> f32 {
     to_unit((h >> 32) as u32)
 }
 
-/// The sub-pixel offset in [0, 1)² of sample `sample` of `count` at `pixel` (uses its own
-/// hash, independent of the sample's stream).
-#[inline]
-pub fn pixel_offset(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u32), sample: u32, count: u32) -> Vec2 {
-    let h = hash_key(&[seed ^ 0x9e37_79b9_7f4a_7c15, frame as u64, pixel.0 as u64, pixel.1 as u64, sample as u64]);
-    let mut rng = Pcg32::seed_from_u64(h);
-    let jitter = Vec2::new(to_unit(rng.next_u32()), to_unit(rng.next_u32()));
-    match pattern {
-        PixelPattern::Uniform => jitter,
-        PixelPattern::Jitter | PixelPattern::Stratified => {
+/// The `m × k` grid of a correlated multi-jittered pattern of `n` points: `m = round(√n)`,
+/// `k = ⌈n/m⌉`.
+fn cmj_grid(n: u32) -> (u32, u32) {
+    let m = ((n as f64).sqrt().round() as u32).max(1);
+    (m, n.div_ceil(m))
+}
+
+/// What the `count` samples of one pixel share, hashed once per pixel rather than once per
+/// sample: the permutation seed of its sub-pixel strata and the key of its stratified
+/// dimensions.
+#[derive(Clone, Copy, Debug)]
+pub struct PixelSampler {
+    pattern: PixelPattern,
+    seed: u64,
+    frame: u32,
+    pixel: (u32, u32),
+    count: u32,
+    /// Side of the sub-pixel strata grid and the strata permutation seed (jitter, stratified).
+    side: u32,
+    cells_key: u32,
+    /// The stratified dimensions' key and 2D grid (stratified, more than one sample).
+    strata: Option<(u64, (u32, u32))>,
+}
+
+impl PixelSampler {
+    #[inline]
+    pub fn new(pattern: PixelPattern, seed: u64, frame: u32, pixel: (u32, u32), count: u32) -> Self {
+        let (mut side, mut cells_key, mut strata) = (1, 0, None);
+        if pattern != PixelPattern::Uniform {
             // At most 65535² strata, the most a u32 counts (65536² wraps to 0); larger counts
             // put several samples in a stratum.
-            let side = ((count as f64).sqrt().ceil() as u32).clamp(1, 65535);
-            let cells = side * side;
-            // Per-pixel permutation of the strata (Kensler 2013, "Correlated multi-jittered
-            // sampling", permute()), so that a non-square count still spreads over the pixel.
-            let pix = hash_key(&[seed, frame as u64, pixel.0 as u64, pixel.1 as u64]) as u32;
-            let cell = permute(sample % cells, cells, pix);
-            Vec2::new(((cell % side) as f32 + jitter.x) / side as f32, ((cell / side) as f32 + jitter.y) / side as f32)
-                .min(Vec2::splat(1.0 - f32::EPSILON))
+            side = ((count as f64).sqrt().ceil() as u32).clamp(1, 65535);
+            cells_key = hash_key(&[seed, frame as u64, pixel.0 as u64, pixel.1 as u64]) as u32;
         }
+        if pattern == PixelPattern::Stratified && count > 1 {
+            let key = hash_key(&[seed ^ 0x5bd1_e995, frame as u64, pixel.0 as u64, pixel.1 as u64]);
+            strata = Some((key, cmj_grid(count)));
+        }
+        PixelSampler { pattern, seed, frame, pixel, count, side, cells_key, strata }
+    }
+
+    /// The sub-pixel offset in [0, 1)² of sample `sample` (from its own hash, independent of the
+    /// sample's stream).
+    #[inline]
+    pub fn offset(&self, sample: u32) -> Vec2 {
+        let (seed, frame, pixel) = (self.seed, self.frame, self.pixel);
+        let h = hash_key(&[seed ^ 0x9e37_79b9_7f4a_7c15, frame as u64, pixel.0 as u64, pixel.1 as u64, sample as u64]);
+        let mut rng = pcg32_seeded(h);
+        let jitter = Vec2::new(to_unit(rng.next_u32()), to_unit(rng.next_u32()));
+        match self.pattern {
+            PixelPattern::Uniform => jitter,
+            PixelPattern::Jitter | PixelPattern::Stratified => {
+                let side = self.side;
+                let cells = side * side;
+                // Per-pixel permutation of the strata (Kensler 2013, "Correlated multi-jittered
+                // sampling", permute()), so that a non-square count still spreads over the pixel.
+                let cell = permute(sample % cells, cells, self.cells_key);
+                Vec2::new(((cell % side) as f32 + jitter.x) / side as f32, ((cell / side) as f32 + jitter.y) / side as f32)
+                    .min(Vec2::splat(1.0 - f32::EPSILON))
+            }
+        }
+    }
+
+    /// The random stream of sample `sample`: independent, stratified across the pixel's
+    /// samples for [`PixelPattern::Stratified`].
+    #[inline]
+    pub fn stream(&self, sample: u32) -> SampleStream {
+        let mut s = SampleStream::new(self.seed, self.frame, self.pixel, sample);
+        if let Some((key, grid)) = self.strata {
+            s.strata = Some(Strata { key, index: sample % self.count, count: self.count, grid, dim: 0 });
+        }
+        s
     }
 }
 
@@ -218,6 +279,7 @@ fn permute(mut i: u32, len: u32, p: u32) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand_core::SeedableRng;
 
     #[test]
     fn streams_depend_only_on_pixel_sample_and_dimension() {
@@ -242,7 +304,7 @@ mod tests {
         let n = 16;
         let mut seen = [false; 16];
         for s in 0..n {
-            let o = pixel_offset(PixelPattern::Jitter, 1, 0, (5, 9), s, n);
+            let o = PixelSampler::new(PixelPattern::Jitter, 1, 0, (5, 9), n).offset(s);
             assert!(o.x >= 0.0 && o.x < 1.0 && o.y >= 0.0 && o.y < 1.0);
             let cell = (o.y * 4.0) as usize * 4 + (o.x * 4.0) as usize;
             assert!(!seen[cell], "stratum {cell} hit twice");
@@ -256,7 +318,7 @@ mod tests {
             let mut d1 = vec![Vec::new(); 3];
             let mut d2 = Vec::new();
             for i in 0..n {
-                let mut st = SampleStream::for_pixel(PixelPattern::Stratified, 3, 1, (4, 2), i, n);
+                let mut st = PixelSampler::new(PixelPattern::Stratified, 3, 1, (4, 2), n).stream(i);
                 d1[0].push(st.next_1d());
                 d2.push(st.next_2d());
                 d1[1].push(st.next_1d());
@@ -275,7 +337,7 @@ mod tests {
             }
         }
         // The independent stream is what `new` gives.
-        let mut a = SampleStream::for_pixel(PixelPattern::Jitter, 3, 1, (4, 2), 5, 16);
+        let mut a = PixelSampler::new(PixelPattern::Jitter, 3, 1, (4, 2), 16).stream(5);
         let mut b = SampleStream::new(3, 1, (4, 2), 5);
         assert_eq!(a.next_3d(), b.next_3d());
     }
@@ -287,7 +349,7 @@ mod tests {
         let (mut sum, mut sq, mut n) = (0.0f64, 0.0f64, 0.0f64);
         for px in 0..4096u32 {
             for i in 0..8 {
-                let mut st = SampleStream::for_pixel(PixelPattern::Stratified, 9, 0, (px % 64, px / 64), i, 8);
+                let mut st = PixelSampler::new(PixelPattern::Stratified, 9, 0, (px % 64, px / 64), 8).stream(i);
                 let _ = st.next_2d();
                 let u = st.next_1d() as f64;
                 sum += u;
@@ -308,7 +370,7 @@ mod tests {
         let mut hist = [0u32; 9];
         for px in 0..4096u32 {
             for i in 0..8 {
-                let mut st = SampleStream::for_pixel(PixelPattern::Stratified, 5, 0, (px % 64, px / 64), i, 8);
+                let mut st = PixelSampler::new(PixelPattern::Stratified, 5, 0, (px % 64, px / 64), 8).stream(i);
                 let [x, y] = st.next_2d();
                 hist[(y * 3.0) as usize * 3 + (x * 3.0) as usize] += 1;
             }
@@ -326,11 +388,34 @@ mod tests {
         for count in [65535 * 65535, 4_294_836_226, u32::MAX] {
             for sample in [0, 1, count / 2, count - 1] {
                 for pattern in [PixelPattern::Jitter, PixelPattern::Stratified] {
-                    let o = pixel_offset(pattern, 3, 0, (0, 0), sample, count);
+                    let o = PixelSampler::new(pattern, 3, 0, (0, 0), count).offset(sample);
                     assert!(o.x >= 0.0 && o.x < 1.0 && o.y >= 0.0 && o.y < 1.0, "{pattern:?} {count} {sample}: {o}");
                 }
             }
         }
+    }
+
+    #[test]
+    fn pcg32_seeded_is_rand_cores_seed_from_u64() {
+        for i in 0..10_000u64 {
+            let h = hash_key(&[i, 7]);
+            for state in [i, h, u64::MAX - i] {
+                let (mut a, mut b) = (pcg32_seeded(state), Pcg32::seed_from_u64(state));
+                assert_eq!(a, b, "state {state:#x}");
+                assert_eq!([a.next_u32(), a.next_u32()], [b.next_u32(), b.next_u32()]);
+            }
+        }
+    }
+
+    #[test]
+    fn hash_key_is_xxh3_of_the_little_endian_words() {
+        let w = [0x0123_4567_89ab_cdefu64, 3, u64::MAX, 0, 1 << 63, 42];
+        let bytes: Vec<u8> = w.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let xxh3 = |n: usize| xxhash_rust::xxh3::xxh3_64(&bytes[..n * 8]);
+        assert_eq!(hash_key(&[w[0], w[1]]), xxh3(2));
+        assert_eq!(hash_key(&[w[0], w[1], w[2], w[3]]), xxh3(4));
+        assert_eq!(hash_key(&[w[0], w[1], w[2], w[3], w[4]]), xxh3(5));
+        assert_eq!(hash_key(&w), xxh3(6));
     }
 
     #[test]
