@@ -551,8 +551,10 @@ fn bake_inner(
             .collect();
         errs.sort_by(f64::total_cmp);
         let quantile = |p: f64| errs.get(((errs.len().max(1) - 1) as f64 * p).round() as usize).copied().unwrap_or(0.0);
+        // The chain bound exceeds 2 on levels that lose most of their shape (single-lobe
+        // levels of grooved maps); no relative L1 distance of two normalised mixtures does.
         let (e50, e95) = errors[j as usize];
-        errors.push((quantile(0.5) + e50, quantile(0.95) + e95));
+        errors.push(((quantile(0.5) + e50).min(2.0), (quantile(0.95) + e95).min(2.0)));
         progress.advance(1);
         progress.finish();
         stats.level_seconds += t.elapsed().as_secs_f64();

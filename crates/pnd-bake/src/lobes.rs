@@ -27,7 +27,7 @@
 //! the u–s cross-covariance within the lobe, which the footprints a coarse level serves (two
 //! cells or more) do not resolve.
 
-use pnd_format::Element;
+use pnd_format::{Element, exp_neg_half};
 use rayon::prelude::*;
 
 use crate::levels::{Fine, Moments, coarser_grid, moments, span};
@@ -246,29 +246,6 @@ fn normal_points() -> &'static NormalPoints {
         }
         p
     })
-}
-
-/// `e^{−q/2}` for `q ≥ 0` in f32 (0 beyond `q = 64`, like [`Lobe2::at`]), branch-free so that
-/// loops over it vectorise four wide (the libm call of `f64::exp` does not, and was a third of
-/// a bake's instructions). The usual reduction `−q/2 = k ln 2 + r`, `|r| ≤ ln2 / 2`, with `k`
-/// rounded by the 1.5·2²³ trick and `2^k` built from its bits, and `e^r` by its degree-6
-/// Taylor polynomial (relative error below `(ln2/2)^7 / 7! ≈ 1.2e-7`, f32's own precision and
-/// far below the noise of the 16-point estimate it serves).
-#[inline(always)]
-fn exp_neg_half(q: f32) -> f32 {
-    const MAGIC: f32 = 12_582_912.0;
-    const LN2_HI: f32 = 0.693_145_75;
-    const LN2_LO: f32 = 1.428_606_8e-6;
-    let x = -0.5 * q.min(64.0);
-    let t = x * std::f32::consts::LOG2_E + MAGIC;
-    let k = t - MAGIC;
-    let r = x - k * LN2_HI - k * LN2_LO;
-    let mut p = 1.0 / 720.0;
-    for c in [120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
-        p = p * r + 1.0 / c;
-    }
-    let scale = f32::from_bits(((t.to_bits() as i32 - MAGIC.to_bits() as i32 + 127) as u32) << 23);
-    if q > 64.0 { 0.0 } else { p * scale }
 }
 
 /// `∫|w_a N_a + w_b N_b − (w_a + w_b) N_m| ds` over the s-marginals of `a`, `b` and their merge
@@ -566,18 +543,6 @@ mod tests {
 
     fn curved(u: [f32; 2], s: [f32; 2], j: [f32; 4], w: f32) -> Element {
         Element::curved(u, s, j, [0.01, 0.01], 0.005, w)
-    }
-
-    #[test]
-    fn the_polynomial_exp_is_within_f32_precision_of_libm_and_zero_beyond_eight_sigma() {
-        for i in 0..=6400 {
-            let q = i as f32 * 0.01;
-            let exact = (-0.5 * q as f64).exp();
-            let rel = (exp_neg_half(q) as f64 - exact).abs() / exact;
-            assert!(rel < 4e-7, "q {q}: {} against {exact} (relative {rel:e})", exp_neg_half(q));
-        }
-        assert_eq!(exp_neg_half(64.001), 0.0);
-        assert_eq!(exp_neg_half(f32::INFINITY), 0.0);
     }
 
     /// `merge_l1` as first written: every density in f64 through `Lobe2::at` (libm `exp`).

@@ -75,6 +75,20 @@ fn the_written_file_passes_the_format_validator() {
 }
 
 #[test]
+fn single_lobe_levels_of_a_grooved_map_store_errors_within_the_l1_bound_and_pass_the_validator() {
+    // Single-lobe levels of scratches lose most of their shape: level 5's chained error (its
+    // own plus level 3's plus level 1's) summed to 2.39 before it was capped at 2.
+    let g = pnd_bake::generate::generate(pnd_bake::generate::Kind::Scratches, 256, 1);
+    let map = NormalMap::from_fn(256, 256, |c, r| g.normals[(r * 256 + c) as usize]);
+    let baked = bake_with(&map, &BakeParams { sigma_r: 0.02, max_lobes: 1, ..BakeParams::default() });
+    assert!(baked.metadata.levels.iter().any(|l| l.error_p95 == 2.0), "{:?}", baked.metadata.levels);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("m.pnd");
+    pnd_format::write_mixture(&path, &baked.metadata, &baked.elements, &baked.nodes, &WriteOptions::default()).expect("write");
+    pnd_format::Mixture::open(&path).expect("open");
+}
+
+#[test]
 fn one_and_two_threads_give_identical_mixtures() {
     let map = bumps(80, 72);
     let a = bake_with(&map, &BakeParams { threads: Some(1), ..BakeParams::default() });

@@ -71,6 +71,8 @@ pub struct Config {
     pub glint_scenes: Option<Vec<String>>,
     /// The glint group's element step (`--step`); the renderer's default when `None`.
     pub glint_step: Option<f32>,
+    /// The glint group's P-NDF level tolerance (`--max-error`); the renderer's default when `None`.
+    pub glint_max_error: Option<f32>,
     pub seed: u64,
 }
 
@@ -113,6 +115,7 @@ impl Config {
             glint_tail_spp: 16,
             glint_scenes: None,
             glint_step: None,
+            glint_max_error: None,
             seed: 7,
         }
     }
@@ -169,6 +172,7 @@ impl Config {
             glint_tail_spp: 2,
             glint_scenes: None,
             glint_step: None,
+            glint_max_error: None,
             ..Config::full()
         }
     }

@@ -187,7 +187,15 @@ fn run_case(
     let reference = average(&ref_a, &ref_b);
     let ref_mean = mean_luminance(&reference);
     let ref_noise = 0.5 * rmse(&ref_a, &ref_b) / ref_mean.max(1e-12);
-    log(&format!("glints: {name}: reference {} spp in {:.1} s, noise {ref_noise:.4}", 2 * half, ta + tb));
+    // The halves' means bound how well the reference itself knows the image mean.
+    let half_means = (mean_luminance(&ref_a) / ref_mean.max(1e-12), mean_luminance(&ref_b) / ref_mean.max(1e-12));
+    log(&format!(
+        "glints: {name}: reference {} spp in {:.1} s, noise {ref_noise:.4}, half means {:.4} and {:.4}",
+        2 * half,
+        ta + tb,
+        half_means.0,
+        half_means.1
+    ));
     let png_dir = cfg.image_png_dir.as_deref();
     write_png(png_dir, &format!("{name}-reference"), &reference, log)?;
     let mut rows = Vec::new();
@@ -279,7 +287,7 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<GlintResults, Benc
     for c in cases(cfg).into_iter().filter(|c| cfg.glint_scenes.as_ref().is_none_or(|n| n.contains(&c.name()))) {
         let path = scenes::write(&dir.path().join(c.name()), &c.quad)?;
         let scene = render::ase::load(&path)?;
-        let base = RenderSettings {
+        let mut base = RenderSettings {
             width: w,
             height: h,
             light_radius: Some(c.light_radius),
@@ -287,6 +295,9 @@ pub fn run(cfg: &Config, log: &mut dyn FnMut(&str)) -> Result<GlintResults, Benc
             filter: PixelFilter::Gaussian { sigma: render::cli::GAUSSIAN_FILTER_SIGMA },
             ..RenderSettings::default()
         };
+        if let Some(e) = cfg.glint_max_error {
+            base.glints.max_error = e;
+        }
         let mask = if c.light_radius > 0.0 { emitter_mask(&scene, w, h, c.light_radius) } else { vec![false; (w * h) as usize] };
         let case = Case { scene, opts: &opts, base, mask };
         let (rows, summary) = run_case(&c, &case, cfg, log)?;

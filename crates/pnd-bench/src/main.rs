@@ -49,6 +49,10 @@ struct Cli {
     /// default (0.5), e.g. 0.25 to see what the element model's resolution changes.
     #[arg(long, global = true, value_parser = parse_step)]
     step: Option<f32>,
+    /// Glint group: the P-NDF's level tolerance (relative L1, as `render --pndf-max-error`)
+    /// instead of the renderer's default, e.g. 0 to read level 0 only.
+    #[arg(long, global = true, value_name = "E", value_parser = render::cli::parse_max_error)]
+    max_error: Option<f32>,
 }
 
 /// An element step in (0, 4] texels.
@@ -177,6 +181,7 @@ fn run(cli: &Cli) -> Result<(), BenchError> {
         cfg.glint_ref_spp = n;
     }
     cfg.glint_step = cli.step;
+    cfg.glint_max_error = cli.max_error;
     if let Some(names) = &cli.scenes {
         let known: Vec<String> = pnd_bench::glints::cases(&cfg).iter().map(|c| c.name()).collect();
         if let Some(bad) = names.iter().find(|n| !known.contains(n)) {

@@ -29,6 +29,7 @@ pub mod atomic;
 mod compression;
 mod element;
 mod error;
+mod exp;
 pub mod header;
 mod metadata;
 mod node;
@@ -40,6 +41,7 @@ mod writer;
 
 pub use element::Element;
 pub use error::{FormatError, Result};
+pub use exp::exp_neg_half;
 pub use metadata::{
     BuilderInfo, GreenAxis, IndexRange, LevelInfo, Metadata, SourceInfo, UnknownWrapMode, WrapMode, level_spacing,
 };

@@ -23,7 +23,7 @@
 use std::cell::{Cell, OnceCell, RefCell};
 
 use glam::{Vec2, Vec3};
-use pnd_format::Sym2;
+use pnd_format::{Sym2, exp_neg_half};
 
 use crate::contribution::{KAPPA, Posterior, R_S, S_TEST, posterior};
 use crate::ellipse::{Ellipse, gaussian_mass};
@@ -42,6 +42,30 @@ struct Term {
     /// `W / (2π KAPPA √det Σ_s)`, zero when `Σ_s` is not positive definite (as
     /// [`Posterior::density`] reads zero there).
     norm: f32,
+}
+
+impl Term {
+    /// The mean moved by `H · shift` (the half vector's gradient over the footprint, as
+    /// [`FootprintNdf::eval_with_gradient`] reads it).
+    #[inline(always)]
+    fn moved_mean(&self, h: [f32; 4]) -> Vec2 {
+        Vec2::new(
+            self.mean[0] + h[0] * self.shift[0] + h[1] * self.shift[1],
+            self.mean[1] + h[2] * self.shift[0] + h[3] * self.shift[1],
+        )
+    }
+
+    /// Whether `s` lies inside the truncation radius of this term centred at `m`
+    /// (`q = (s − m)ᵀ Σ_s⁻¹ (s − m) ≤ S_TEST`, and the term not zero), and its value there,
+    /// `c exp(−½ q)` (0 outside).
+    #[inline(always)]
+    fn at(&self, s: Vec2, m: Vec2) -> (bool, f32) {
+        let dx = s.x - m.x;
+        let dy = s.y - m.y;
+        let q = self.inv[0] * dx * dx + 2.0 * self.inv[1] * dx * dy + self.inv[2] * dy * dy;
+        let inside = q <= S_TEST && self.norm > 0.0;
+        (inside, if inside { self.norm * exp_neg_half(q) } else { 0.0 })
+    }
 }
 
 /// What sampling needs beyond [`Term`]: the running sum of `W` up to and including this term,
@@ -278,6 +302,8 @@ struct EllipseMemo {
     /// coordinates: the mean itself when inside, else the boundary point towards it.
     at: Vec<Vec2>,
     total: f32,
+    /// The last [`FootprintNdf::weighted_mass_in`] over this ellipse: the caller's key and sums.
+    weighted: Option<([u32; 6], [f32; 2])>,
 }
 
 /// Two lists are equal when they hold the same terms (whether an index was built is not part of
@@ -372,7 +398,7 @@ impl FootprintNdf {
     /// the terms whose boxes meet the rectangle `s ± r` are all that can be non-zero; a term
     /// listed in several of the rectangle's cells is read in one of them only (the cell of the
     /// lower corner of its box's intersection with the rectangle).
-    fn sum_at(&self, s: Vec2, h: [f32; 4], seen: &mut dyn FnMut(bool)) -> f32 {
+    fn sum_at<F: FnMut(bool)>(&self, s: Vec2, h: [f32; 4], seen: &mut F) -> f32 {
         if !s.is_finite() || self.terms.is_empty() {
             return 0.0;
         }
@@ -387,18 +413,10 @@ impl FootprintNdf {
         let ms = ix.max_shift;
         let r = Vec2::new((h[0].abs() + h[1].abs()) * ms, (h[2].abs() + h[3].abs()) * ms);
         let moved = h != [0.0; 4];
-        let term = |t: &Term, seen: &mut dyn FnMut(bool)| -> f32 {
-            let (mx, my) = if moved {
-                (t.mean[0] + h[0] * t.shift[0] + h[1] * t.shift[1], t.mean[1] + h[2] * t.shift[0] + h[3] * t.shift[1])
-            } else {
-                (t.mean[0], t.mean[1])
-            };
-            let dx = s.x - mx;
-            let dy = s.y - my;
-            let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
-            let inside = q <= S_TEST && t.norm > 0.0;
+        let term = |t: &Term, seen: &mut F| -> f32 {
+            let (inside, v) = t.at(s, if moved { t.moved_mean(h) } else { Vec2::from(t.mean) });
             seen(inside);
-            if inside { t.norm * (-0.5 * q).exp() } else { 0.0 }
+            v
         };
         if !r.is_finite() || !ix.built {
             return self.sum_all(s, h, seen);
@@ -436,27 +454,20 @@ impl FootprintNdf {
     }
 
     /// Every term, in list order (when the reach of `s` is not finite).
-    fn sum_all(&self, s: Vec2, h: [f32; 4], seen: &mut dyn FnMut(bool)) -> f32 {
+    fn sum_all<F: FnMut(bool)>(&self, s: Vec2, h: [f32; 4], seen: &mut F) -> f32 {
         let mut sum = 0.0f32;
         for t in &self.terms {
-            let dx = s.x - (t.mean[0] + h[0] * t.shift[0] + h[1] * t.shift[1]);
-            let dy = s.y - (t.mean[1] + h[2] * t.shift[0] + h[3] * t.shift[1]);
-            let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
-            let inside = q <= S_TEST && t.norm > 0.0;
+            let (inside, v) = t.at(s, t.moved_mean(h));
             seen(inside);
-            if inside {
-                sum += t.norm * (-0.5 * q).exp();
-            }
+            sum += v;
         }
         sum
     }
 
-    /// Term `i`'s mean moved by `H · shift_i` (the half vector's gradient over the footprint,
-    /// as [`FootprintNdf::eval_with_gradient`] reads it).
+    /// Term `i`'s mean moved by `H · shift_i` ([`Term::moved_mean`]).
     #[inline]
     fn moved_mean(&self, i: usize, h: [f32; 4]) -> Vec2 {
-        let t = &self.terms[i];
-        Vec2::new(t.mean[0] + h[0] * t.shift[0] + h[1] * t.shift[1], t.mean[1] + h[2] * t.shift[0] + h[3] * t.shift[1])
+        self.terms[i].moved_mean(h)
     }
 
     /// Whether term `i` (its mean moved by `H · shift_i`) has a truncation box that meets the
@@ -525,13 +536,7 @@ impl FootprintNdf {
         let mut sum = 0.0f32;
         for &i in near {
             let t = &self.terms[i as usize];
-            let m = self.moved_mean(i as usize, h);
-            let dx = s.x - m.x;
-            let dy = s.y - m.y;
-            let q = t.inv[0] * dx * dx + 2.0 * t.inv[1] * dx * dy + t.inv[2] * dy * dy;
-            if q <= S_TEST {
-                sum += t.norm * (-0.5 * q).exp();
-            }
+            sum += t.at(s, t.moved_mean(h)).1;
         }
         sum / z_near
     }
@@ -560,7 +565,8 @@ impl FootprintNdf {
         }
         let k = self.next_memo.get() % ELLIPSE_MEMOS;
         self.next_memo.set(k + 1);
-        let EllipseMemo { key, near, masses, at, total } = &mut memos[k];
+        let EllipseMemo { key, near, masses, at, total, weighted } = &mut memos[k];
+        *weighted = None;
         let half = e.half_extent();
         self.near_terms(e.c, half.x.max(half.y), h, near);
         masses.clear();
@@ -580,19 +586,32 @@ impl FootprintNdf {
         Some(k)
     }
 
-    /// [`FootprintNdf::mass_in`] term by term: `visit(v, m)` for each term's share `m` of the
-    /// mass over `e` and the point of `e` nearest its mean (ellipse coordinates `v`), for a
-    /// caller that weighs each share by a factor varying across the ellipse.
-    pub fn visit_mass_in(&self, h: [f32; 4], e: &Ellipse, visit: &mut dyn FnMut(Vec2, f32)) {
-        if let Some(k) = self.memo_slot(h, e) {
-            let memos = self.ellipses.borrow();
-            let memo = &memos[k];
-            for (&v, &m) in memo.at.iter().zip(&memo.masses) {
-                if m > 0.0 {
-                    visit(v, m);
-                }
+    /// [`FootprintNdf::mass_in`] term by term, weighed: `Σ_i m_i k(v_i)` over each term's share
+    /// `m_i` of the mass over `e` and the point of `e` nearest its mean (ellipse coordinates
+    /// `v_i`), for a caller whose factor varies across the ellipse; two factors at once,
+    /// remembered with the ellipse: a repeated call with the same `h`, `e` and `key` (the
+    /// camera samples of one pixel, shaded at its centre, which weigh the shares by the same
+    /// factor) returns the sums without calling `k`. `key` must determine `k` (the caller's
+    /// directions, as bits).
+    pub fn weighted_mass_in(&self, h: [f32; 4], e: &Ellipse, key: [u32; 6], k: &mut dyn FnMut(Vec2) -> [f32; 2]) -> [f32; 2] {
+        let Some(slot) = self.memo_slot(h, e) else { return [0.0; 2] };
+        let mut memos = self.ellipses.borrow_mut();
+        let memo = &mut memos[slot];
+        if let Some((kk, sums)) = memo.weighted
+            && kk == key
+        {
+            return sums;
+        }
+        let mut sums = [0.0f32; 2];
+        for (&v, &m) in memo.at.iter().zip(&memo.masses) {
+            if m > 0.0 {
+                let [a, b] = k(v);
+                sums[0] += m * a;
+                sums[1] += m * b;
             }
         }
+        memo.weighted = Some((key, sums));
+        sums
     }
 
     /// A point of the ellipse `e` drawn from the P-NDF restricted to it, as the ellipse's

@@ -16,12 +16,17 @@
 //! point (`M → Σh`, `Σ_u → 0`). Only `Pu`, `M` and `Σ_s` are inverted, each bounded below by an
 //! element or roughness covariance, so f32 suffices.
 
-use pnd_format::{Element, Sym2};
+use pnd_format::{Element, Sym2, exp_neg_half};
 
 /// Mahalanobis radius (in `M`) beyond which an element's footprint weight is dropped:
 /// the u-pruning of evaluation *and* sampling. A 2D Gaussian keeps `1 − e^{−R²/2}` = 98.89% of its
-/// mass within R = 3 (the 3-sigma rule).
+/// mass within R = 3 (the 3-sigma rule); the kept weights are renormalised by `KAPPA_U`.
 pub const R_U: f32 = 3.0;
+/// Mass of a 2D standard Gaussian within radius `R_U`: `1 − e^{−R_U²/2}`. The kept elements'
+/// weights `W` are divided by it, so that the footprint is the Gaussian truncated at `R_U` and
+/// renormalised, as the s-conditional is by `KAPPA`: over a dense set of elements the weights
+/// sum to 1, not to 0.9889 (without it every P-NDF read 1.1% low; pnd-bench's far plates).
+pub const KAPPA_U: f32 = 0.988_891;
 /// Mahalanobis radius (in `Σ_s`) at which each element's conditional in `s` is truncated. The
 /// truncated Gaussian is renormalised by `KAPPA`, so pruning in `s` is exact, not approximate.
 pub const R_S: f32 = 4.0;
@@ -79,7 +84,7 @@ pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
         if q.is_nan() || q > R_U * R_U {
             return None;
         }
-        let weight = w * (-0.5 * q).exp() * im.sqrt() / TWO_PI;
+        let weight = w * exp_neg_half(q) * im.sqrt() / (TWO_PI * KAPPA_U);
         // K = Σh M⁻¹; mean shift K e = Σh g; Σ_u = Σh − K Σh.
         let n = m.inverse();
         let (nxx, nxy, nyy) = (n.xx, n.xy, n.yy);
@@ -114,7 +119,7 @@ impl Posterior {
         if q.is_nan() || q > S_TEST || det.is_nan() || det <= 0.0 {
             return 0.0;
         }
-        self.weight * (-0.5 * q).exp() / (TWO_PI * KAPPA * det.sqrt())
+        self.weight * exp_neg_half(q) / (TWO_PI * KAPPA * det.sqrt())
     }
 
     /// Draws from the truncated conditional with two uniforms: radius from the truncated

@@ -31,10 +31,24 @@ impl Ellipse {
         Some(Vec2::new(self.m[3] * d.x - self.m[1] * d.y, self.m[0] * d.y - self.m[2] * d.x) / det)
     }
 
+    /// The semi-axes `(minor, major)`: the singular values of `M` ([`singular_values`]).
+    pub fn semi_axes(&self) -> (f32, f32) {
+        singular_values(self.m)
+    }
+
     /// Half-widths of the axis-aligned box around the ellipse: `√(M_k0² + M_k1²)`.
     pub fn half_extent(&self) -> Vec2 {
         Vec2::new(self.m[0].hypot(self.m[1]), self.m[2].hypot(self.m[3]))
     }
+}
+
+/// The singular values `(σ_min, σ_max)` of the row-major 2×2 matrix `m`: with `f = ‖m‖_F²` and
+/// `d = |det m|`, `σ_max² = ½ (f + √(f² − 4d²))` and `σ_min = d / σ_max` (0 for a zero matrix).
+pub fn singular_values(m: [f32; 4]) -> (f32, f32) {
+    let f = m.iter().map(|x| x * x).sum::<f32>();
+    let det = (m[0] * m[3] - m[1] * m[2]).abs();
+    let smax = (0.5 * (f + (f * f - 4.0 * det * det).max(0.0).sqrt())).sqrt();
+    (if smax > 0.0 { det / smax } else { 0.0 }, smax)
 }
 
 /// Beyond this radius the standard normal keeps 1.5·10⁻⁸ of its mass.
@@ -85,14 +99,12 @@ pub fn gaussian_mass(mean: Vec2, cov: [f32; 3], e: &Ellipse, trunc: f32) -> f32 
     }
     // The ellipse's points lie within σ_max(M') of z_c: nothing when all of them are beyond
     // the truncation (or beyond CLIP).
-    let f = m.iter().map(|x| x * x).sum::<f32>();
-    let smax = (0.5 * (f + (f * f - 4.0 * det_m * det_m).max(0.0).sqrt())).sqrt();
+    let (smin, smax) = singular_values(m);
     let dist = zc.length();
     if dist - smax >= trunc.min(CLIP) {
         return 0.0;
     }
     // The whole truncation disc (or the CLIP disc) inside: everything.
-    let smin = det_m.abs() / smax;
     if smin >= dist + trunc.min(CLIP) {
         return 1.0;
     }

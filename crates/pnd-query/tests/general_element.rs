@@ -1,11 +1,13 @@
 //! The closed-form footprint integral of one general element (non-diagonal Pu, full J, τ)
-//! against dense quadrature of ∫ Gp(u) G(u, s) du.
+//! against dense quadrature of ∫ Gp(u) G(u, s) du. The query renormalises its s-truncation by
+//! `KAPPA` and its u-truncation by `KAPPA_U` (the footprint is the Gaussian truncated at `R_U`
+//! and renormalised); one element's value is the untruncated integral over both.
 
 mod common;
 
 use glam::Vec2;
 use pnd_format::{Element, Node, WrapMode};
-use pnd_query::contribution::KAPPA;
+use pnd_query::contribution::{KAPPA, KAPPA_U};
 use pnd_query::{Footprint, LevelChoice, LevelRef, MixtureView, QueryOptions};
 
 const W: u32 = 100;
@@ -70,7 +72,7 @@ fn general_element_footprint_integral_matches_quadrature() {
     ] {
         let q = v.query(&fp, &opts).expect("query");
         for s in [[0.1, -0.05], [0.14, 0.0], [0.06, -0.1], [0.12, -0.02]] {
-            let got = q.eval(Vec2::new(s[0], s[1])) as f64 * KAPPA as f64;
+            let got = q.eval(Vec2::new(s[0], s[1])) as f64 * (KAPPA * KAPPA_U) as f64;
             let want = quadrature(&e[0], &fp, s.map(|x| x as f64));
             assert!((got - want).abs() <= 2e-3 * want.max(1e-3), "s {s:?}: closed form {got}, quadrature {want}");
         }
@@ -84,7 +86,7 @@ fn point_footprint_reduces_to_the_element_density() {
     let fp = Footprint { center: Vec2::new(0.503, 0.498), cov: [1e-14, 0.0, 1e-14] };
     let q = v.query(&fp, &QueryOptions::default()).expect("query");
     for s in [[0.1f32, -0.05], [0.12, -0.03]] {
-        let got = q.eval(Vec2::new(s[0], s[1])) as f64 * KAPPA as f64;
+        let got = q.eval(Vec2::new(s[0], s[1])) as f64 * (KAPPA * KAPPA_U) as f64;
         let want = density(&e[0], [0.503, 0.498], s.map(|x| x as f64));
         assert!((got - want).abs() <= 2e-3 * want, "s {s:?}: {got} vs {want}");
     }
@@ -101,8 +103,8 @@ fn element_total_weight_is_w_times_footprint_gaussian() {
     let c = fp.cov.map(|x| x as f64);
     let m = [c[0] + p[2] / det, c[1] - p[1] / det, c[2] + p[0] / det];
     let want = e[0].weight() * gauss2([0.505, 0.49], [0.5, 0.5], m);
-    let z = q.total_weight() as f64;
+    let z = q.total_weight() as f64 * KAPPA_U as f64;
     assert!((z - want).abs() < 1e-4 * want, "{z} vs {want}");
-    let integral = common::integrate([0.1, -0.05], 0.35, 500, |s| q.eval(Vec2::new(s[0], s[1])));
+    let integral = KAPPA_U as f64 * common::integrate([0.1, -0.05], 0.35, 500, |s| q.eval(Vec2::new(s[0], s[1])));
     assert!((integral - want).abs() < 5e-3 * want, "∫D = {integral}, Z = {want}");
 }

@@ -26,8 +26,11 @@ fn pndf_integrates_to_one_from_quarter_texel_to_256_texels_including_edges() {
                 let list = q.footprint_ndf();
                 for (name, d) in [("tree", &q as &dyn FootprintPndf), ("list", &list)] {
                     let integral = integral(d, 0.45, 100);
+                    // 1 − e^{−R_U²/2} = 1.1% of the weight lies beyond the u-pruning radius:
+                    // without its renormalisation (KAPPA_U) this reads 0.990. Below a texel the
+                    // lattice's own ripple (σh = 0.42 h: ±5% for a point) dominates.
                     assert!(
-                        (integral - 1.0).abs() < 0.02,
+                        (integral - 1.0).abs() < if sigma >= 1.0 { 0.004 } else { 0.02 },
                         "{name}: σ = {sigma} texels on {}² at {c:?}: ∫D = {integral}",
                         lat.width
                     );

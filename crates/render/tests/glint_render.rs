@@ -214,6 +214,52 @@ fn pndf_and_classic_converge_to_the_same_image() {
     assert!(rmse <= allowed, "per-pixel differences exceed the noise and model bias: RMSE {rmse} > {allowed}");
 }
 
+/// The image mean of `est` and the variance of that mean (independent pixels).
+fn image_mean(est: &(Vec<Vec3>, Vec<f32>)) -> (f64, f64) {
+    let n = est.0.len() as f64;
+    let m = est.0.iter().map(|&c| luminance(c) as f64).sum::<f64>() / n;
+    let v = est.1.iter().map(|&v| v as f64).sum::<f64>() / (n * n);
+    (m, v)
+}
+
+#[test]
+fn on_a_flat_map_pndf_and_classic_have_the_same_energy_under_point_and_sphere_lights() {
+    // Every normal up: both methods are one Gaussian of σr around the macro normal, so no model
+    // difference remains and the P-NDF machinery (footprint, truncation, the half vector's
+    // gradient, the sphere light's closed form) must give classic's image mean. The u-pruning
+    // without its renormalisation made this 1.1% dark.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flat_micro.png");
+    let n = 128;
+    let flat = pnd_bake::generate::Generated { size: n, normals: vec![[0.0, 0.0, 1.0]; (n * n) as usize] };
+    to_rgb16(&flat).save(&path).expect("write flat map");
+    let scene = glint_scene(&path);
+    for radius in [0.0f32, 0.15] {
+        let est = |ndf, spp, runs: u64| {
+            let films: Vec<Film> = (0..runs)
+                .map(|seed| {
+                    let s = RenderSettings { max_depth: 1, light_radius: Some(radius), ..settings(ndf, spp, 2000 + seed) };
+                    render_frame(&scene, 0, &s, &cache(dir.path())).expect("render").0
+                })
+                .collect();
+            image_mean(&pixel_mean_and_variance(&films))
+        };
+        let (mc, vc) = est(NdfMethod::Classic, 256, 4);
+        let (mp, vp) = est(NdfMethod::Pndf, 4, 2);
+        assert!(mc > 1e-3, "the flat plate must reflect the light ({mc})");
+        // Four standard errors of the difference, and 0.3% for the footprint's Gaussian against
+        // the pixel filter's samples (measured on far plates: 0.04–0.11%).
+        let allowed = 4.0 * (vc + vp).sqrt() + 0.003 * mc;
+        eprintln!(
+            "light radius {radius}: classic mean {mc:.5} (σ {:.5}), pndf {mp:.5} (σ {:.5}), ratio {:.4}",
+            vc.sqrt(),
+            vp.sqrt(),
+            mp / mc
+        );
+        assert!((mp - mc).abs() <= allowed, "light radius {radius}: pndf mean {mp} against classic {mc} (allowed {allowed})");
+    }
+}
+
 #[test]
 fn doubling_the_normal_map_resolution_renders_the_same_image() {
     let dir = tempfile::tempdir().unwrap();

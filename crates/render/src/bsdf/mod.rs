@@ -12,7 +12,7 @@ pub use lobes::{
     schlick,
 };
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::geometry::Frame;
 use crate::metrics::luminance;
@@ -320,8 +320,8 @@ impl Bsdf {
         // The factor before D_P must vary by at most FACTOR_SPREAD across the light (it does not
         // near grazing, where masking falls steeply), or the light is sampled.
         let (mut lo_k, mut hi_k) = (f32::INFINITY, 0.0f32);
-        for d in [Vec3::ZERO, le.t1, -le.t1, le.t2, -le.t2] {
-            let (k, _) = k_at((le.axis + d).normalize_or_zero())?;
+        for v in [Vec2::ZERO, Vec2::X, -Vec2::X, Vec2::Y, -Vec2::Y] {
+            let (k, _) = k_at(le.direction(v))?;
             lo_k = lo_k.min(k);
             hi_k = hi_k.max(k);
         }
@@ -331,7 +331,7 @@ impl Bsdf {
         // F G (ωo·h) / (cos θo cos θh) at each term's direction of the cone. Schlick's
         // F = F0 + (1 − F0)(1 − ωo·h)⁵ is affine in its last factor, so two weighted sums give
         // every channel.
-        let [k, k5] = pndf.weighted_light_mass(&le, &mut |li| k_at(li).map_or([0.0; 2], |(k, c)| [k, k * (1.0 - c).powi(5)]));
+        let [k, k5] = pndf.weighted_light_mass(&le, lo, &mut |li| k_at(li).map_or([0.0; 2], |(k, c)| [k, k * (1.0 - c).powi(5)]));
         let value = (1.0 - self.transparency) * (s.f0 * k + (Vec3::ONE - s.f0) * k5);
         (value.is_finite() && value != Vec3::ZERO).then_some(SphereSpecular { value, light: le })
     }

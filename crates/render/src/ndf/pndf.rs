@@ -62,6 +62,13 @@ pub struct LightEllipse {
     pub t2: Vec3,
 }
 
+impl LightEllipse {
+    /// The cone's direction at ellipse coordinates `v` (local frame, unit), `|v| ≤ 1` inside.
+    pub fn direction(&self, v: Vec2) -> Vec3 {
+        (self.axis + v.x * self.t1 + v.y * self.t2).normalize_or_zero()
+    }
+}
+
 /// The largest `sin α` (light radius over distance) of a sphere light whose specular light a
 /// footprint P-NDF takes in closed form (`Bsdf::sphere_specular`): the light's half vectors
 /// are an ellipse of projected normals to first order, and the factor before `D_P` is taken at
@@ -259,11 +266,7 @@ impl Pndf {
         // The map from the cone to s bends more as the view or the light nears grazing: the
         // exact half vectors of the four diagonal directions must lie within ELLIPSE_FIT of the
         // ellipse's minor semi-axis from where the ellipse puts them, or the light is sampled.
-        let minor = {
-            let f = ca.length_squared() + cb.length_squared();
-            let det = (ca.x * cb.y - ca.y * cb.x).abs();
-            det / (0.5 * (f + (f * f - 4.0 * det * det).max(0.0).sqrt())).sqrt()
-        };
+        let minor = ellipse.semi_axes().0;
         let r = core::f32::consts::FRAC_1_SQRT_2;
         for v in [Vec2::new(r, r), Vec2::new(-r, r), Vec2::new(-r, -r), Vec2::new(r, -r)] {
             if (s_at(v.x * t1 + v.y * t2)? - ellipse.point(v)).length() > ELLIPSE_FIT * minor {
@@ -279,22 +282,19 @@ impl Pndf {
     /// `Σ_i m_i k(ωi_i)` (for two factors at once): each term's share `m_i` of the light's mass weighed by `k` at the cone
     /// direction `ωi_i` where that term's share lies (its mean's point of the ellipse), for the
     /// factors of the reflected light that vary across a light.
-    pub fn weighted_light_mass(&self, le: &LightEllipse, k: &mut dyn FnMut(Vec3) -> [f32; 2]) -> [f32; 2] {
-        let mut sum = [0.0f32; 2];
-        self.ndf.visit_mass_in(le.gradient, &le.ellipse, &mut |v, m| {
-            let wi = (le.axis + v.x * le.t1 + v.y * le.t2).normalize_or_zero();
-            let [a, b] = k(wi);
-            sum[0] += m * a;
-            sum[1] += m * b;
-        });
-        sum
+    ///
+    /// The sums are remembered with the light's ellipse for `wo` (local frame): the camera
+    /// samples of a pixel, shaded at its centre, share them (`k` must depend on nothing but `wo`
+    /// and the cone direction, and the material, which owns the list).
+    pub fn weighted_light_mass(&self, le: &LightEllipse, wo: Vec3, k: &mut dyn FnMut(Vec3) -> [f32; 2]) -> [f32; 2] {
+        let key = [wo.x, wo.y, wo.z, le.axis.x, le.axis.y, le.axis.z].map(f32::to_bits);
+        self.ndf.weighted_mass_in(le.gradient, &le.ellipse, key, &mut |v| k(le.direction(v)))
     }
 
     /// A direction of the cone of `le` (local frame), drawn from the P-NDF's share of the
     /// ellipse ([`FootprintNdf::sample_in`]): where to look for the light's visibility.
     pub fn sample_light_ellipse(&self, le: &LightEllipse, u: [f32; 3]) -> Option<Vec3> {
-        let v = self.ndf.sample_in(le.gradient, &le.ellipse, u)?;
-        let wi = (le.axis + v.x * le.t1 + v.y * le.t2).normalize_or_zero();
+        let wi = le.direction(self.ndf.sample_in(le.gradient, &le.ellipse, u)?);
         (wi != Vec3::ZERO && wi.is_finite()).then_some(wi)
     }
 
