@@ -665,6 +665,13 @@ impl FootprintNdf {
     /// (`u1`), then `s` from its truncated conditional (`u2`, `u3`, as [`Posterior::sample`]).
     /// Returns `(s, pdf(s))`, or `None` when the set is empty or `s` falls outside the unit disk.
     pub fn sample(&self, u1: f32, u2: f32, u3: f32) -> Option<(Vec2, f32)> {
+        let s = self.sample_s(u1, u2, u3)?;
+        Some((s, self.eval(s) / self.z))
+    }
+
+    /// The `s` of [`FootprintNdf::sample`] without its density (which reads the list once more:
+    /// a caller that evaluates `D_P` at the sample anyway, as a BSDF does, saves that read).
+    pub fn sample_s(&self, u1: f32, u2: f32, u3: f32) -> Option<Vec2> {
         if self.z.is_nan() || self.z <= 0.0 {
             return None;
         }
@@ -675,10 +682,7 @@ impl FootprintNdf {
         let post = Posterior { weight: 0.0, mean: t.mean, shift: [0.0; 2], cov: self.picks[i].cov };
         let s = post.sample(u2, u3);
         let s = Vec2::new(s[0], s[1]);
-        if s.is_nan() || s.length_squared() >= 1.0 {
-            return None;
-        }
-        Some((s, self.eval(s) / self.z))
+        (!s.is_nan() && s.length_squared() < 1.0).then_some(s)
     }
 }
 
@@ -790,6 +794,27 @@ mod tests {
             }
             assert!(n < 10 || nonzero > 200, "n {n}: only {nonzero} points where the list is non-zero");
         }
+    }
+
+    /// The BSDF's sampler without the density (`sample_s`) draws exactly the `s` of `sample`,
+    /// and declines exactly where it does, so a renderer using it renders the same image; the
+    /// density `sample` reports is `eval / Z` (to rounding: the s-index sums in another order).
+    #[test]
+    fn sample_s_draws_the_same_s_as_sample_and_sample_reports_eval_over_z() {
+        let l = list(300, 5);
+        let mut u = uniforms(77);
+        let mut drawn = 0;
+        for _ in 0..5000 {
+            let (a, b, c) = (u(), u(), u());
+            let full = l.sample(a, b, c);
+            assert_eq!(l.sample_s(a, b, c), full.map(|(s, _)| s));
+            if let Some((s, pdf)) = full {
+                drawn += 1;
+                let want = l.eval(s) / l.total_weight();
+                assert!((pdf - want).abs() <= 1e-6 * want, "pdf {pdf}, eval/Z {want}");
+            }
+        }
+        assert!(drawn > 4000, "only {drawn} of 5000 draws landed");
     }
 
     #[test]

@@ -195,7 +195,7 @@ impl MicrofacetReflection {
         if wo.z <= 0.0 {
             return None;
         }
-        let (h, _) = self.ndf.sample(wo, u)?;
+        let h = self.ndf.sample_normal(wo, u)?;
         if wo.dot(h) <= 0.0 {
             return None;
         }

@@ -67,6 +67,16 @@ impl Ndf {
         }
     }
 
+    /// The normal of [`Ndf::sample`] alone, for callers that evaluate the density where the
+    /// normal reflects to (a BSDF sample): the P-NDF then reads its list once instead of twice.
+    #[inline]
+    pub fn sample_normal(&self, wo: Vec3, u: [f32; 3]) -> Option<Vec3> {
+        match self {
+            Ndf::Pndf(p) => p.sample_normal(u),
+            _ => self.sample(wo, u).map(|(h, _)| h),
+        }
+    }
+
     /// The density of [`Ndf::sample`] at `h` given `wo`.
     #[inline]
     pub fn pdf(&self, wo: Vec3, h: Vec3) -> f32 {

@@ -216,6 +216,15 @@ impl Pndf {
         (pdf > 0.0 && pdf.is_finite() && h.is_finite()).then_some((h, pdf))
     }
 
+    /// The normal of [`Pndf::sample`] without its density: for a BSDF, which evaluates `D` and
+    /// the density at the direction it reflects to anyway (one read of the list instead of two).
+    pub fn sample_normal(&self, u: [f32; 3]) -> Option<Vec3> {
+        let s = self.ndf.sample_s(u[2], u[0], u[1])?;
+        let z = (1.0 - s.length_squared()).max(0.0).sqrt();
+        let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
+        (z > 0.0 && h.is_finite()).then_some(h)
+    }
+
     /// The square of projected normals `c ± r` that holds the half vectors of every direction
     /// within the angle `asin(sin_max)` of the unit direction `wc` (local frame, towards a
     /// light's centre) seen from `wo`, with the weight of the terms near it
