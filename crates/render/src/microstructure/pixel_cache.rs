@@ -6,6 +6,8 @@ use glam::Vec2;
 use pnd_format::Sym2;
 use pnd_query::{Footprint, FootprintNdf};
 
+use crate::ndf::recycle;
+
 /// Relative tolerance of [`PixelNdfCache`]: a camera vertex reuses the pixel's candidate list
 /// when its footprint centre is within this Mahalanobis distance of the stored one (in the stored
 /// footprint's covariance) and every covariance entry within this fraction of the stored trace. The
@@ -28,7 +30,9 @@ pub struct PixelNdfCache {
 impl PixelNdfCache {
     /// Forgets the stored list (the next pixel starts afresh); the counts are kept.
     pub fn clear(&mut self) {
-        self.entry = None;
+        if let Some((_, _, ndf)) = self.entry.take() {
+            recycle(ndf);
+        }
     }
 
     /// The stored list when `material` and `fp` match it within [`PIXEL_REUSE_TOLERANCE`] (the
@@ -56,7 +60,9 @@ impl PixelNdfCache {
 
     pub(crate) fn store(&mut self, material: u32, fp: Footprint, ndf: Rc<FootprintNdf>) {
         self.gathered += 1;
-        self.entry = Some((material, fp, ndf));
+        if let Some((_, _, old)) = self.entry.replace((material, fp, ndf)) {
+            recycle(old);
+        }
     }
 }
 
@@ -142,6 +148,8 @@ impl IndirectNdfCache {
     pub(crate) fn store(&mut self, key: IndirectKey, ndf: Rc<FootprintNdf>) {
         self.gathered += 1;
         let slot = key.slot();
-        self.slots[slot] = Some((key, ndf));
+        if let Some((_, old)) = self.slots[slot].replace((key, ndf)) {
+            recycle(old);
+        }
     }
 }

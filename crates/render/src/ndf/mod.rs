@@ -18,7 +18,7 @@ mod pndf;
 
 pub use beckmann::{Beckmann, erf};
 pub use classic::NormalMapped;
-pub use pndf::{FootprintGeometry, LightEllipse, LightRegion, MAX_CLOSED_FORM_SIN, Pndf};
+pub use pndf::{FootprintGeometry, LightEllipse, LightRegion, MAX_CLOSED_FORM_SIN, Pndf, recycle};
 
 use glam::Vec3;
 

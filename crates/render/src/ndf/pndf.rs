@@ -355,14 +355,21 @@ impl Drop for Pndf {
     /// Returns the candidate buffer to this thread's pool when no other P-NDF shares it.
     fn drop(&mut self) {
         let Ok(empty) = EMPTY.try_with(Rc::clone) else { return };
-        let Ok(ndf) = Rc::try_unwrap(std::mem::replace(&mut self.ndf, empty)) else { return };
-        let _ = POOL.try_with(|p| {
-            let mut p = p.borrow_mut();
-            if p.len() < POOL_SIZE {
-                p.push(ndf);
-            }
-        });
+        recycle(std::mem::replace(&mut self.ndf, empty));
     }
+}
+
+/// Drops a candidate list, returning its buffers to this thread's pool (for the next
+/// [`Pndf::new`]) when this was its last holder: the caches that keep a pixel's or an indirect
+/// footprint's list call it when they let one go.
+pub fn recycle(ndf: Rc<FootprintNdf>) {
+    let Ok(ndf) = Rc::try_unwrap(ndf) else { return };
+    let _ = POOL.try_with(|p| {
+        let mut p = p.borrow_mut();
+        if p.len() < POOL_SIZE {
+            p.push(ndf);
+        }
+    });
 }
 
 #[cfg(test)]
