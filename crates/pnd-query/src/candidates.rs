@@ -715,6 +715,7 @@ impl<'v, 'a> Query<'v, 'a> {
         });
         out.evals.set(0);
         out.index = OnceCell::new();
+        out.next_memo.set(0);
         for m in out.ellipses.get_mut() {
             m.key = None;
         }

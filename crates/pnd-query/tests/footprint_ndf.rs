@@ -142,3 +142,48 @@ fn mass_over_an_ellipse_is_the_integral_of_the_eval_and_sample_in_stays_inside()
     }
     assert!(checked >= 8, "only {checked} ellipses hold mass");
 }
+
+/// A list refilled into a used buffer (`footprint_ndf_into`, as the renderer's pool does) answers
+/// every query bit for bit as a freshly built one, its remembered light ellipses included: the
+/// buffer was asked about the same ellipses for another footprint before, with more ellipses
+/// than a list remembers.
+#[test]
+fn a_refilled_list_answers_bit_for_bit_as_a_fresh_one_whatever_the_buffer_held_before() {
+    use pnd_query::ellipse::Ellipse;
+    let lat = Lattice::new(W, 0.5, 0.02);
+    let v = view(&lat, WrapMode::Repeat);
+    let fp = Footprint::isotropic_texels(Vec2::new(0.3, 0.6), 2.0, W, W);
+    let other = Footprint::isotropic_texels(Vec2::new(0.7, 0.2), 3.0, W, W);
+    let q = v.query(&fp, &QueryOptions::default()).expect("query");
+    let fresh = q.footprint_ndf();
+    let c = Vec2::new(fresh.mean_normal().x, fresh.mean_normal().y);
+    let h = [0.2, -0.05, 0.1, 0.15];
+    let ellipse = |j: usize| Ellipse {
+        c: c + Vec2::new(0.013 * j as f32 - 0.03, 0.009 * (j % 3) as f32),
+        m: [0.03 + 0.004 * j as f32, 0.004, -0.003, 0.035],
+    };
+    let run = |buf: &FootprintNdf, order: &[usize]| -> Vec<u32> {
+        let mut out = Vec::new();
+        let mut rng = Uniforms::new(5);
+        for &j in order {
+            let e = ellipse(j);
+            out.push(buf.mass_in(h, &e).to_bits());
+            let [a, b] = buf.weighted_mass_in(h, &e, [j as u32; 6], &mut |p| [1.0 + p.x, 1.0 - 0.5 * p.y]);
+            out.extend([a.to_bits(), b.to_bits()]);
+            for _ in 0..3 {
+                let p = buf.sample_in(h, &e, [rng.next(), rng.next(), rng.next()]).unwrap_or(Vec2::NAN);
+                out.extend([p.x.to_bits(), p.y.to_bits()]);
+            }
+        }
+        out
+    };
+    // The ellipses the buffer was asked about first, seven in all (more than a list remembers),
+    // then some of them again.
+    let order = [4usize, 5, 6, 0, 1, 2, 3, 4, 6, 0, 1];
+    let want = run(&fresh, &order);
+    assert!(want.iter().step_by(9).any(|&m| f32::from_bits(m) > 0.0), "no ellipse holds mass");
+    let mut used = v.query(&other, &QueryOptions::default()).expect("query").footprint_ndf();
+    run(&used, &[4, 5, 6]);
+    q.footprint_ndf_into(&mut used, &mut QueryStats::default());
+    assert_eq!(run(&used, &order), want);
+}
