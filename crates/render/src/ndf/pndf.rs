@@ -94,7 +94,8 @@ pub const ELLIPSE_FIT: f32 = 0.05;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pndf {
     /// The footprint's P-NDF as its list of candidate elements, with `Z = ∫ D_P ds` and the mean
-    /// normal; shared by the camera samples of one pixel ([`crate::microstructure::PixelNdfCache`]).
+    /// normal; shared by the camera samples of one pixel (the microstructure module's
+    /// `PixelNdfCache`, which also hands a list it lets go back through [`recycle`]).
     pub ndf: Rc<FootprintNdf>,
     /// True when the local y axis points along the texture's −v (mirrored UV mapping).
     pub flip_y: bool,
