@@ -31,6 +31,14 @@ pub enum LevelSelection {
 /// 1.0, kept when the baker became this library so that bakes stay byte-identical).
 pub const BUILDER_NAME: &str = "pnd-build";
 
+/// The revision of the bake rule, recorded as the `bake_revision` builder parameter of every
+/// bake. It is raised whenever a change to the baker changes what it writes for the same map and
+/// parameters (the lobes a coarse cell keeps, the errors a level stores, the levels it makes), so
+/// that the renderer's cache (`cache::resolve`) re-bakes a file of an older rule instead of
+/// serving it: a cache file's name and the parameters it records do not show the rule. Files
+/// baked before the parameter existed record none and count as older.
+pub const BAKE_REVISION: u32 = 1;
+
 /// `--levels auto` stops where one more level would have fewer elements than this.
 pub const AUTO_MIN_ELEMENTS: usize = 64;
 
@@ -622,6 +630,7 @@ fn builder_params(p: &BakeParams, first: u32, last: u32) -> Vec<(String, String)
         ("repair".into(), p.repair.to_string()),
         ("max_lobes".into(), p.max_lobes.to_string()),
         ("lobe_tolerance".into(), p.lobe_tolerance.to_string()),
+        ("bake_revision".into(), BAKE_REVISION.to_string()),
     ]
 }
 

@@ -6,7 +6,8 @@
 //!    there is used at whatever step and σr it was baked);
 //! 2. else a file of the cache directory named [`cache_name`] whose finest level is fine enough
 //!    and whose metadata matches the request: the hash, σr, step, wrap mode and green axis of the
-//!    name and options, and exactly the levels from its finest to the coarsest the map allows
+//!    name and options, the bake rule's revision ([`BAKE_REVISION`]), and exactly the levels from
+//!    its finest to the coarsest the map allows
 //!    (a file renamed into the cache, or baked with other parameters, is not used: issue 13, W4);
 //! 3. else a new bake of those levels, written atomically into the cache directory.
 //!
@@ -27,7 +28,7 @@ use std::time::Instant;
 
 use pnd_format::{FormatError, GreenAxis, Metadata, Mixture, WrapMode, WriteOptions};
 
-use crate::bake::{BakeParams, LevelSelection, NoProgress, bake, level_grids};
+use crate::bake::{BAKE_REVISION, BakeParams, LevelSelection, NoProgress, bake, level_grids};
 use crate::error::BakeError;
 use crate::normal_map::NormalMap;
 
@@ -93,8 +94,10 @@ pub enum Mismatch {
     Unreadable(#[from] FormatError),
     #[error("source hash {stored:016x} does not match the texture's {wanted:016x} (the texture changed since the bake)")]
     Hash { stored: u64, wanted: u64 },
-    /// A bake parameter in its metadata is not the one its name and the cache stand for.
-    #[error("baked with {name} {stored}, not the {wanted} of its name")]
+    /// A bake parameter in its metadata is not the one its name and the cache stand for (for
+    /// `bake_revision`, this baker's: the file is of an older bake rule; `stored` is empty when
+    /// the file records none).
+    #[error("baked with {name} {}, not the {wanted} {}", if stored.is_empty() { "(none recorded)" } else { stored }, if *name == "bake_revision" { "of this version of pnd (an older bake rule)" } else { "of its name" })]
     Param { name: &'static str, stored: String, wanted: String },
     /// Its levels are not the contiguous run from its finest to the coarsest the map allows.
     #[error("holds levels {stored:?}, not levels {first} to {coarsest} with their grids")]
@@ -166,6 +169,7 @@ fn check_cache_file(meta: &Metadata, map: &NormalMap, opts: &CacheOptions, first
     let builder = |name: &str| meta.builder.params.iter().find(|(n, _)| n == name).map(|(_, v)| v.clone()).unwrap_or_default();
     param("max_lobes", builder("max_lobes"), wanted.max_lobes.to_string())?;
     param("lobe_tolerance", builder("lobe_tolerance"), wanted.lobe_tolerance.to_string())?;
+    param("bake_revision", builder("bake_revision"), BAKE_REVISION.to_string())?;
     param("size", format!("{}x{}", meta.source.width, meta.source.height), format!("{}x{}", map.width, map.height))?;
     let grids = level_grids(map.width, map.height, opts.step);
     let coarsest = grids.len() as u32 - 1;

@@ -39,9 +39,9 @@ pub mod normal_map;
 pub mod png;
 
 pub use bake::{
-    AUTO_MIN_ELEMENTS, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, DEFAULT_LOBE_TOLERANCE, DEFAULT_MAX_LOBES,
-    LevelSelection, MAX_ELEMENTS, MAX_THREADS, MIN_SIGMA_R, NoProgress, Progress, bake, bake_file, bake_memory, level_grids,
-    thread_limit,
+    AUTO_MIN_ELEMENTS, BAKE_REVISION, BUILDER_NAME, BakeParams, BakeStats, BakeSummary, Baked, DEFAULT_LOBE_TOLERANCE,
+    DEFAULT_MAX_LOBES, LevelSelection, MAX_ELEMENTS, MAX_THREADS, MIN_SIGMA_R, NoProgress, Progress, bake, bake_file,
+    bake_memory, level_grids, thread_limit,
 };
 pub use error::BakeError;
 pub use normal_map::{LoadOptions, LoadReport, MAX_SIDE, MIN_SIDE, NormalMap};

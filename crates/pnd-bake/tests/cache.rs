@@ -81,6 +81,46 @@ fn w4_cache_files_whose_bake_parameters_differ_from_their_name_are_not_used() {
     }
 }
 
+/// A cache file of an older bake rule (its `bake_revision` older than this baker's, or absent as
+/// in files baked before the revision was recorded) is reported and re-baked, not served: its
+/// name and parameters alone match.
+#[test]
+fn cache_files_of_an_older_bake_rule_are_rebaked() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tex, map, hash) = texture(dir.path());
+    let opts = options(dir.path());
+    let fresh = resolve(&tex, &map, hash, 0, &opts).expect("bake");
+    assert!(fresh.source.baked && fresh.skipped.is_empty());
+    let path = fresh.source.path.clone();
+    let current = pnd_bake::BAKE_REVISION.to_string();
+    let older = (pnd_bake::BAKE_REVISION - 1).to_string();
+    for stored in [Some(older.as_str()), None] {
+        let m = pnd_format::Mixture::open(&path).expect("open");
+        let mut meta = m.metadata().clone();
+        let (elements, nodes) = (m.elements().to_vec(), m.nodes().to_vec());
+        drop(m);
+        let p = &mut meta.builder.params;
+        let i = p.iter().position(|(n, _)| n == "bake_revision").expect("the bake records its revision");
+        assert_eq!(p[i].1, current);
+        match stored {
+            Some(v) => p[i].1 = v.to_string(),
+            None => {
+                p.remove(i);
+            }
+        }
+        write_mixture(&path, &meta, &elements, &nodes, &WriteOptions::default()).expect("plant");
+        let r = resolve(&tex, &map, hash, 0, &opts).expect("resolve");
+        assert!(r.source.baked, "{stored:?}: the older file was served");
+        assert!(
+            matches!(&r.skipped[..], [s] if matches!(&s.why, Mismatch::Param { name: "bake_revision", .. })),
+            "{stored:?}: {:?}",
+            r.skipped
+        );
+        let again = resolve(&tex, &map, hash, 0, &opts).expect("reuse");
+        assert!(!again.source.baked && again.skipped.is_empty(), "{stored:?}: the re-bake is served");
+    }
+}
+
 #[test]
 fn a_changed_texture_does_not_match_the_cached_hash() {
     let dir = tempfile::tempdir().expect("tempdir");
