@@ -94,11 +94,13 @@ pub enum Mismatch {
     Unreadable(#[from] FormatError),
     #[error("source hash {stored:016x} does not match the texture's {wanted:016x} (the texture changed since the bake)")]
     Hash { stored: u64, wanted: u64 },
-    /// A bake parameter in its metadata is not the one its name and the cache stand for (for
-    /// `bake_revision`, this baker's: the file is of an older bake rule; `stored` is empty when
-    /// the file records none).
-    #[error("baked with {name} {}, not the {wanted} {}", if stored.is_empty() { "(none recorded)" } else { stored }, if *name == "bake_revision" { "of this version of pnd (an older bake rule)" } else { "of its name" })]
+    /// A bake parameter in its metadata is not the one its name and the cache stand for.
+    #[error("baked with {name} {stored}, not the {wanted} of its name")]
     Param { name: &'static str, stored: String, wanted: String },
+    /// It was baked by another bake rule than this baker's ([`BAKE_REVISION`]); `stored` is
+    /// empty when the file records none (files baked before the revision was recorded).
+    #[error("baked with bake_revision {}, not the {BAKE_REVISION} of this version of pnd (an older bake rule)", if stored.is_empty() { "(none recorded)" } else { stored })]
+    Revision { stored: String },
     /// Its levels are not the contiguous run from its finest to the coarsest the map allows.
     #[error("holds levels {stored:?}, not levels {first} to {coarsest} with their grids")]
     Levels { stored: Vec<u32>, first: u32, coarsest: u32 },
@@ -169,7 +171,10 @@ fn check_cache_file(meta: &Metadata, map: &NormalMap, opts: &CacheOptions, first
     let builder = |name: &str| meta.builder.params.iter().find(|(n, _)| n == name).map(|(_, v)| v.clone()).unwrap_or_default();
     param("max_lobes", builder("max_lobes"), wanted.max_lobes.to_string())?;
     param("lobe_tolerance", builder("lobe_tolerance"), wanted.lobe_tolerance.to_string())?;
-    param("bake_revision", builder("bake_revision"), BAKE_REVISION.to_string())?;
+    let revision = builder("bake_revision");
+    if revision != BAKE_REVISION.to_string() {
+        return Err(Mismatch::Revision { stored: revision });
+    }
     param("size", format!("{}x{}", meta.source.width, meta.source.height), format!("{}x{}", map.width, map.height))?;
     let grids = level_grids(map.width, map.height, opts.step);
     let coarsest = grids.len() as u32 - 1;

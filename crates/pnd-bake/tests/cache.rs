@@ -112,7 +112,7 @@ fn cache_files_of_an_older_bake_rule_are_rebaked() {
         let r = resolve(&tex, &map, hash, 0, &opts).expect("resolve");
         assert!(r.source.baked, "{stored:?}: the older file was served");
         assert!(
-            matches!(&r.skipped[..], [s] if matches!(&s.why, Mismatch::Param { name: "bake_revision", .. })),
+            matches!(&r.skipped[..], [s] if matches!(&s.why, Mismatch::Revision { stored: got } if got.as_str() == stored.unwrap_or(""))),
             "{stored:?}: {:?}",
             r.skipped
         );

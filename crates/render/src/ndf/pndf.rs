@@ -176,6 +176,19 @@ impl Pndf {
         Vec2::new(h.x, if self.flip_y { -h.y } else { h.y })
     }
 
+    /// The normal `h = (s, √(1 − |s|²))` of the projected normal `s` (inverse of `s_of`).
+    fn h_of(&self, s: Vec2) -> Vec3 {
+        Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, (1.0 - s.length_squared()).max(0.0).sqrt())
+    }
+
+    /// A drawn `s` of density `pdf_s` as the normal `h` with its solid-angle density
+    /// `pdf_s · cos θh`, or `None` when that is not a positive finite density.
+    fn lift(&self, s: Vec2, pdf_s: f32) -> Option<(Vec3, f32)> {
+        let h = self.h_of(s);
+        let pdf = pdf_s * h.z;
+        (pdf > 0.0 && pdf.is_finite() && h.is_finite()).then_some((h, pdf))
+    }
+
     /// D(h) = D_P(s(h)) for `h` in the upper hemisphere.
     pub fn d(&self, h: Vec3) -> f32 {
         if h.z.is_nan() || h.z <= 0.0 {
@@ -211,19 +224,15 @@ impl Pndf {
     /// `pdf_s · cos θh`.
     pub fn sample(&self, _wo: Vec3, u: [f32; 3]) -> Option<(Vec3, f32)> {
         let (s, pdf_s) = self.ndf.sample(u[2], u[0], u[1])?;
-        let z = (1.0 - s.length_squared()).max(0.0).sqrt();
-        let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
-        let pdf = pdf_s * z;
-        (pdf > 0.0 && pdf.is_finite() && h.is_finite()).then_some((h, pdf))
+        self.lift(s, pdf_s)
     }
 
     /// The normal of [`Pndf::sample`] without its density: for a BSDF, which evaluates `D` and
     /// the density at the direction it reflects to anyway (one read of the list instead of two).
     pub fn sample_normal(&self, u: [f32; 3]) -> Option<Vec3> {
         let s = self.ndf.sample_s(u[2], u[0], u[1])?;
-        let z = (1.0 - s.length_squared()).max(0.0).sqrt();
-        let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
-        (z > 0.0 && h.is_finite()).then_some(h)
+        let h = self.h_of(s);
+        (h.z > 0.0 && h.is_finite()).then_some(h)
     }
 
     /// The square of projected normals `c ± r` that holds the half vectors of every direction
@@ -313,10 +322,7 @@ impl Pndf {
     /// its solid-angle density `pdf_s · cos θh`.
     pub fn sample_near(&self, region: &LightRegion, u: [f32; 3]) -> Option<(Vec3, f32)> {
         let (s, pdf_s) = self.ndf.sample_among(&self.near.borrow(), region.gradient, region.z, [u[2], u[0], u[1]])?;
-        let z = (1.0 - s.length_squared()).max(0.0).sqrt();
-        let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
-        let pdf = pdf_s * z;
-        (pdf > 0.0 && pdf.is_finite() && h.is_finite()).then_some((h, pdf))
+        self.lift(s, pdf_s)
     }
 
     /// The density of [`Pndf::sample_near`] drawing `h`.
