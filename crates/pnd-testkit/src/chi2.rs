@@ -211,6 +211,20 @@ pub fn sphere_p_value<R: RngCore>(
     rng: &mut Uniforms<R>,
     samples: usize,
     theta_max: f64,
+    sample: impl FnMut(&mut Uniforms<R>) -> Option<Vec3>,
+    pdf: impl Fn(Vec3) -> f64,
+) -> f64 {
+    sphere_p_value_with(rng, samples, theta_max, [12, 6], sample, pdf)
+}
+
+/// [`sphere_p_value`] with a `quadrature[0] × quadrature[1]` midpoint rule per cell in (θ, φ):
+/// a finer rule for densities whose lobes are narrower than a cell (sharp lobes seen at grazing
+/// angles), where 12 × 6 points misjudge the expected counts.
+pub fn sphere_p_value_with<R: RngCore>(
+    rng: &mut Uniforms<R>,
+    samples: usize,
+    theta_max: f64,
+    quadrature: [usize; 2],
     mut sample: impl FnMut(&mut Uniforms<R>) -> Option<Vec3>,
     pdf: impl Fn(Vec3) -> f64,
 ) -> f64 {
@@ -230,7 +244,7 @@ pub fn sphere_p_value<R: RngCore>(
         }
     }
     let (dt, dp) = (theta_max / nt as f64, 2.0 * PI / np as f64);
-    let (st, sp) = (12usize, 6usize);
+    let [st, sp] = quadrature;
     let mut exp = vec![0.0f64; nt * np + 1];
     let mut total = 0.0;
     for i in 0..nt {

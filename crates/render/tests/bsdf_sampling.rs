@@ -89,6 +89,56 @@ fn full_bsdf_sampling_passes_chi_square() {
     }
 }
 
+/// The complete BSDF of a microstructure material (coupled diffuse plus the specular lobe with
+/// its footprint P-NDF from a candidate list, as the renderer builds it) samples directions with
+/// the density `pdf` reports, in (θ, φ) over the whole sphere: at normal, oblique and grazing
+/// incidence, with the texture's v axis as is and mirrored. The lobe draws its normal without the
+/// density (`Ndf::sample_normal`) and the density is taken where the BSDF evaluates it, so this
+/// is what checks that the two agree. The lobes (σr 0.03) are narrower than a cell of the test's
+/// grid at grazing incidence, so the expected counts take a 48 × 24 rule per cell.
+#[test]
+fn pndf_bsdf_sampling_from_a_candidate_list_passes_chi_square_at_normal_and_grazing_incidence() {
+    use glam::Vec2;
+    use pnd_bake::{BakeParams, NoProgress, NormalMap, bake};
+    use pnd_query::{Footprint, MixtureView, QueryOptions};
+    use render::ndf::Pndf;
+    // Grooves every 7 texels and a smooth tilt: lobes apart in s, a list of a few hundred terms.
+    let map = NormalMap::from_fn(64, 64, |c, r| {
+        let groove = if c % 7 == 0 { 0.35 } else { 0.0 };
+        [groove + 0.1 * (r as f32 * 0.3).sin(), 0.15 * (c as f32 * 0.2).cos(), 1.0]
+    });
+    let baked = bake(&map, "grooves", 0, &BakeParams { sigma_r: 0.03, ..BakeParams::default() }, &NoProgress).expect("bake");
+    let view = MixtureView::from_parts(&baked.metadata, &baked.elements, &baked.nodes).expect("view");
+    let fp = Footprint::isotropic_texels(Vec2::new(0.41, 0.57), 3.0, 64, 64);
+    let q = view.query(&fp, &QueryOptions::default()).expect("query");
+    let ctx = ShadingContext { ior: 1.5 };
+    let metal = Material {
+        diffuse: Vec3::splat(0.05),
+        specular: Vec3::splat(0.9),
+        shine: 0.9,
+        shine_strength: 1.0,
+        ..Material::default()
+    };
+    let cases = [(0.0f32, false), (0.7, false), (1.2, true), (1.4, false)];
+    let level = chi2::sidak(0.01, cases.len());
+    for (t, flip_y) in cases {
+        let mut bsdf = Bsdf::from_parameters(&metal, Frame::from_normal(Vec3::Z), &ctx);
+        let spec = bsdf.specular.as_mut().expect("a specular lobe");
+        spec.ndf = Ndf::Pndf(Pndf::new(&q, flip_y, Beckmann::new(0.2)));
+        let wo = Vec3::new(t.sin(), 0.0, t.cos());
+        let p = chi2::sphere_p_value_with(
+            &mut Uniforms::pcg32(0x5eed),
+            200_000,
+            PI,
+            [48, 24],
+            |rng| bsdf.sample_f(wo, rng.next(), rng.next3()).map(|s| s.wi),
+            |wi| bsdf.pdf(wo, wi) as f64,
+        );
+        eprintln!("P-NDF BSDF, θo {t}, flip_y {flip_y}: p = {p:.4}");
+        assert!(p > level, "theta_o {t}, flip_y {flip_y}: p = {p:e} below {level:e}");
+    }
+}
+
 /// Albedo ∫ f |cos θi| dωi estimated twice: by importance sampling with `sample_f` and by
 /// uniform sphere sampling. Both must agree within 5 standard errors (so `pdf` matches the
 /// samples and `f`), and neither may significantly exceed 1 (energy conservation).
