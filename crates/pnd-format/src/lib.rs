@@ -27,6 +27,7 @@
 
 pub mod atomic;
 mod compression;
+pub mod cpu;
 mod element;
 mod error;
 mod exp;

@@ -49,22 +49,83 @@ impl Term {
     /// [`FootprintNdf::eval_with_gradient`] reads it).
     #[inline(always)]
     fn moved_mean(&self, h: [f32; 4]) -> Vec2 {
-        Vec2::new(
-            self.mean[0] + h[0] * self.shift[0] + h[1] * self.shift[1],
-            self.mean[1] + h[2] * self.shift[0] + h[3] * self.shift[1],
-        )
+        moved(self.mean, self.shift, h)
     }
 
     /// Whether `s` lies inside the truncation radius of this term centred at `m`
     /// (`q = (s − m)ᵀ Σ_s⁻¹ (s − m) ≤ S_TEST`, and the term not zero), and its value there,
-    /// `c exp(−½ q)` (0 outside).
+    /// `c exp(−½ q)` (0 outside; `exp` only inside).
     #[inline(always)]
     fn at(&self, s: Vec2, m: Vec2) -> (bool, f32) {
-        let dx = s.x - m.x;
-        let dy = s.y - m.y;
-        let q = self.inv[0] * dx * dx + 2.0 * self.inv[1] * dx * dy + self.inv[2] * dy * dy;
+        let q = quad(s, m, self.inv);
         let inside = q <= S_TEST && self.norm > 0.0;
         (inside, if inside { self.norm * exp_neg_half(q) } else { 0.0 })
+    }
+}
+
+/// A term's mean `μ` moved by `H · shift` (`H` row-major).
+#[inline(always)]
+fn moved(mean: [f32; 2], shift: [f32; 2], h: [f32; 4]) -> Vec2 {
+    Vec2::new(mean[0] + h[0] * shift[0] + h[1] * shift[1], mean[1] + h[2] * shift[0] + h[3] * shift[1])
+}
+
+/// `q = (s − m)ᵀ Σ⁻¹ (s − m)` with `Σ⁻¹ = inv` as (xx, xy, yy).
+#[inline(always)]
+fn quad(s: Vec2, m: Vec2, inv: [f32; 3]) -> f32 {
+    let dx = s.x - m.x;
+    let dy = s.y - m.y;
+    inv[0] * dx * dx + 2.0 * inv[1] * dx * dy + inv[2] * dy * dy
+}
+
+/// Terms per [`TermBlock`].
+const LANES: usize = 8;
+
+/// [`LANES`] consecutive terms, field by field, so that a scan of the list evaluates them side
+/// by side in vector registers. A list's last block is padded with zero terms (`norm` 0, never
+/// inside), which the scan does not report.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+struct TermBlock {
+    mean_x: [f32; LANES],
+    mean_y: [f32; LANES],
+    shift_x: [f32; LANES],
+    shift_y: [f32; LANES],
+    inv_xx: [f32; LANES],
+    inv_xy: [f32; LANES],
+    inv_yy: [f32; LANES],
+    norm: [f32; LANES],
+}
+
+impl TermBlock {
+    fn set(&mut self, l: usize, t: &Term) {
+        self.mean_x[l] = t.mean[0];
+        self.mean_y[l] = t.mean[1];
+        self.shift_x[l] = t.shift[0];
+        self.shift_y[l] = t.shift[1];
+        self.inv_xx[l] = t.inv[0];
+        self.inv_xy[l] = t.inv[1];
+        self.inv_yy[l] = t.inv[2];
+        self.norm[l] = t.norm;
+    }
+
+    /// [`Term::at`] of every lane at `s`, means moved by `H · shift` ([`Term::moved_mean`]),
+    /// with the same functions, so each lane's value is the scalar one bit for bit; `exp` is
+    /// taken in every lane and the value selected, so the lanes run side by side.
+    #[inline(always)]
+    fn at(&self, s: Vec2, h: [f32; 4]) -> ([bool; LANES], [f32; LANES]) {
+        let mut inside = [false; LANES];
+        let mut v = [0.0f32; LANES];
+        for l in 0..LANES {
+            let m = moved([self.mean_x[l], self.mean_y[l]], [self.shift_x[l], self.shift_y[l]], h);
+            let q = quad(s, m, [self.inv_xx[l], self.inv_xy[l], self.inv_yy[l]]);
+            // The flag stays in a local: reading it back from `inside` stopped LLVM from
+            // vectorising the loop (the glint scene's scans then took 3× as long).
+            let ins = q <= S_TEST && self.norm[l] > 0.0;
+            let e = self.norm[l] * exp_neg_half(q);
+            inside[l] = ins;
+            v[l] = if ins { e } else { 0.0 };
+        }
+        (inside, v)
     }
 }
 
@@ -278,6 +339,8 @@ impl SIndex {
 #[derive(Clone, Default)]
 pub struct FootprintNdf {
     terms: Vec<Term>,
+    /// The same terms in blocks of [`LANES`], for the scans of the whole list.
+    blocks: Vec<TermBlock>,
     picks: Vec<Pick>,
     z: f32,
     mean_normal: Vec2,
@@ -331,6 +394,7 @@ impl FootprintNdf {
     pub fn new() -> Self {
         FootprintNdf {
             terms: Vec::new(),
+            blocks: Vec::new(),
             picks: Vec::new(),
             z: 0.0,
             mean_normal: Vec2::ZERO,
@@ -339,6 +403,19 @@ impl FootprintNdf {
             ellipses: RefCell::new(Default::default()),
             next_memo: Cell::new(0),
         }
+    }
+
+    /// Appends a term to the list and to its blocks.
+    #[inline(always)]
+    fn push_term(&mut self, t: Term) {
+        let l = self.terms.len() % LANES;
+        if l == 0 {
+            self.blocks.push(TermBlock::default());
+        }
+        if let Some(b) = self.blocks.last_mut() {
+            b.set(l, &t);
+        }
+        self.terms.push(t);
     }
 
     /// Number of candidate elements (with positive weight).
@@ -455,11 +532,37 @@ impl FootprintNdf {
 
     /// Every term, in list order (when the reach of `s` is not finite).
     fn sum_all<F: FnMut(bool)>(&self, s: Vec2, h: [f32; 4], seen: &mut F) -> f32 {
+        #[cfg(target_arch = "x86_64")]
+        if pnd_format::cpu::has_x86_64_v3() {
+            // SAFETY: the CPU has every feature `sum_all_v3` is compiled for (checked above).
+            return unsafe { self.sum_all_v3(s, h, seen) };
+        }
+        self.sum_all_body(s, h, seen)
+    }
+
+    /// [`FootprintNdf::sum_all`] compiled for x86-64-v3 (eight lanes per instruction).
+    ///
+    /// # Safety
+    /// The CPU must have those features ([`pnd_format::cpu::has_x86_64_v3`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn sum_all_v3<F: FnMut(bool)>(&self, s: Vec2, h: [f32; 4], seen: &mut F) -> f32 {
+        self.sum_all_body(s, h, seen)
+    }
+
+    /// The scan: a block's terms evaluated side by side, then summed in list order (the order,
+    /// and so the rounding, of a term-by-term loop).
+    #[inline(always)]
+    fn sum_all_body<F: FnMut(bool)>(&self, s: Vec2, h: [f32; 4], seen: &mut F) -> f32 {
         let mut sum = 0.0f32;
-        for t in &self.terms {
-            let (inside, v) = t.at(s, t.moved_mean(h));
-            seen(inside);
-            sum += v;
+        let n = self.terms.len();
+        for (b, block) in self.blocks.iter().enumerate() {
+            let (inside, v) = block.at(s, h);
+            let lanes = (n - b * LANES).min(LANES);
+            for l in 0..lanes {
+                seen(inside[l]);
+                sum += v[l];
+            }
         }
         sum
     }
@@ -697,6 +800,7 @@ impl<'v, 'a> Query<'v, 'a> {
     /// Clears `out` and refills it with this footprint's candidate list, reusing its buffers.
     pub fn footprint_ndf_into(&self, out: &mut FootprintNdf, stats: &mut QueryStats) {
         out.terms.clear();
+        out.blocks.clear();
         out.picks.clear();
         let mut z = 0.0f32;
         let mut m = [0.0f32; 2];
@@ -709,7 +813,7 @@ impl<'v, 'a> Query<'v, 'a> {
             let det = c.det();
             let (inv, norm) =
                 if det > 0.0 { (c.inverse().to_array(), post.weight / (TWO_PI * KAPPA * det.sqrt())) } else { ([0.0; 3], 0.0) };
-            out.terms.push(Term { mean: post.mean, shift: post.shift, inv, norm });
+            out.push_term(Term { mean: post.mean, shift: post.shift, inv, norm });
             let half = [(S_TEST * post.cov[0]).max(0.0).sqrt(), (S_TEST * post.cov[2]).max(0.0).sqrt()];
             out.picks.push(Pick { prefix: z, cov: post.cov, weight: post.weight, half });
         });
@@ -763,7 +867,7 @@ mod tests {
             let mean = [0.8 * u() - 0.4, 0.5 * u() - 0.25];
             let shift = [0.2 * u() - 0.1, 0.2 * u() - 0.1];
             z += w;
-            out.terms.push(Term { mean, shift, inv, norm });
+            out.push_term(Term { mean, shift, inv, norm });
             let half = [(S_TEST * cov[0]).max(0.0).sqrt(), (S_TEST * cov[2]).max(0.0).sqrt()];
             out.picks.push(Pick { prefix: z, cov, weight: w, half });
         }
@@ -771,6 +875,36 @@ mod tests {
         out.evals.set(0);
         out.index = OnceCell::new();
         out
+    }
+
+    #[test]
+    fn the_block_scan_sums_the_terms_one_by_one_bit_for_bit_on_the_baseline_and_the_dispatched_path() {
+        for (n, seed) in (0..=17).map(|n| (n, 40 + n as u64)).chain([(300, 5), (3000, 6)]) {
+            let l = list(n, seed);
+            assert_eq!(l.blocks.len(), n.div_ceil(LANES));
+            let mut u = uniforms(seed + 200);
+            for k in 0..200 {
+                let s = Vec2::new(0.9 * u() - 0.45, 0.6 * u() - 0.3);
+                let h = if k % 2 == 0 { [0.0; 4] } else { [u() - 0.5, u() - 0.5, u() - 0.5, u() - 0.5] };
+                let (mut sum, mut inside) = (0.0f32, 0u32);
+                for t in &l.terms {
+                    let (i, v) = t.at(s, t.moved_mean(h));
+                    sum += v;
+                    inside += i as u32;
+                }
+                for baseline in [false, true] {
+                    let (mut seen, mut seen_inside) = (0usize, 0u32);
+                    let mut report = |i: bool| {
+                        seen += 1;
+                        seen_inside += i as u32;
+                    };
+                    // The dispatched scan (x86-64-v3 where the CPU has it) and the baseline one.
+                    let got = if baseline { l.sum_all_body(s, h, &mut report) } else { l.sum_all(s, h, &mut report) };
+                    assert_eq!(got.to_bits(), sum.to_bits(), "n {n}, s {s}, h {h:?}: {got} against {sum}");
+                    assert_eq!((seen, seen_inside), (n, inside), "n {n}, s {s}: terms reported");
+                }
+            }
+        }
     }
 
     #[test]

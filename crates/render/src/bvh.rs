@@ -438,7 +438,7 @@ impl Accel {
         let bvh = self.bvh.as_ref()?;
         let wt = WatertightRay::new(ray.origin, ray.direction);
         #[cfg(target_arch = "x86_64")]
-        if crate::cpu::has_x86_64_v3() {
+        if pnd_format::cpu::has_x86_64_v3() {
             // SAFETY: the CPU has every feature `intersect_v3` is compiled for (checked above).
             return unsafe { self.intersect_v3(bvh, &wt, ray, tmax) };
         }
@@ -455,7 +455,7 @@ impl Accel {
     /// [`Accel::intersect`]'s traversal compiled for x86-64-v3 (AVX2, FMA, BMI, POPCNT, LZCNT).
     ///
     /// # Safety
-    /// The CPU must have those features ([`crate::cpu::has_x86_64_v3`]).
+    /// The CPU must have those features ([`pnd_format::cpu::has_x86_64_v3`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
     unsafe fn intersect_v3(&self, bvh: &CwBvh, wt: &WatertightRay, ray: &Ray, tmax: f32) -> Option<Hit> {
@@ -501,7 +501,7 @@ impl Accel {
         let Some(bvh) = self.bvh.as_ref() else { return false };
         let wt = WatertightRay::new(ray.origin, ray.direction);
         #[cfg(target_arch = "x86_64")]
-        if crate::cpu::has_x86_64_v3() {
+        if pnd_format::cpu::has_x86_64_v3() {
             // SAFETY: the CPU has every feature `occluded_v3` is compiled for (checked above).
             return unsafe { self.occluded_v3(bvh, &wt, ray, tmax) };
         }
@@ -518,7 +518,7 @@ impl Accel {
     /// [`Accel::occluded`]'s traversal compiled for x86-64-v3.
     ///
     /// # Safety
-    /// The CPU must have those features ([`crate::cpu::has_x86_64_v3`]).
+    /// The CPU must have those features ([`pnd_format::cpu::has_x86_64_v3`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
     unsafe fn occluded_v3(&self, bvh: &CwBvh, wt: &WatertightRay, ray: &Ray, tmax: f32) -> bool {

@@ -410,7 +410,7 @@ impl<'a> Integrator<'a> {
     /// the samples before it, so that its samples see the state they see in a whole render.
     fn render_pixel(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {
         #[cfg(target_arch = "x86_64")]
-        if crate::cpu::has_x86_64_v3() {
+        if pnd_format::cpu::has_x86_64_v3() {
             // SAFETY: the CPU has every feature `render_pixel_v3` is compiled for (checked above).
             return unsafe { self.render_pixel_v3(x, y, samples, c) };
         }
@@ -420,7 +420,7 @@ impl<'a> Integrator<'a> {
     /// [`Integrator::render_pixel`] compiled for x86-64-v3, the path loop inlined into it.
     ///
     /// # Safety
-    /// The CPU must have those features ([`crate::cpu::has_x86_64_v3`]).
+    /// The CPU must have those features ([`pnd_format::cpu::has_x86_64_v3`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
     unsafe fn render_pixel_v3(&self, x: u32, y: u32, samples: SampleRange, c: &mut Counters) -> RgbSum {

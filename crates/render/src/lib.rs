@@ -27,7 +27,6 @@ pub mod bsdf;
 pub mod bvh;
 pub mod camera;
 pub mod cli;
-pub mod cpu;
 pub mod farm;
 pub mod film;
 pub mod filter;

@@ -1,7 +1,8 @@
-//! Run-time CPU feature detection for the per-ray hot path: the binary is built for the x86-64
-//! baseline (it runs on any x86-64), and the functions that carry the path loop and the
-//! traversal (`Integrator::render_pixel`, `Accel::intersect`, `Accel::occluded`) switch to
-//! copies compiled for x86-64-v3 when the CPU has its features. Both copies do the same arithmetic
+//! Run-time CPU feature detection for the hot loops: the binaries are built for the x86-64
+//! baseline (they run on any x86-64), and the functions that carry the renderer's path loop and
+//! traversal (`Integrator::render_pixel`, `Accel::intersect`, `Accel::occluded`) and the scan of
+//! a P-NDF candidate list (`FootprintNdf::eval` in pnd-query) switch to copies compiled for
+//! x86-64-v3 when the CPU has its features. Both copies do the same arithmetic
 //! (Rust never contracts `a * b + c` into an FMA), so images do not depend on the CPU.
 
 #[cfg(target_arch = "x86_64")]
