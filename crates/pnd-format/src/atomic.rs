@@ -487,7 +487,19 @@ mod tests {
         assert!(rustix::fs::flock(&other, rustix::fs::FlockOperation::NonBlockingLockExclusive).is_err());
         assert!(remove_stale_temporaries(dir.path()).is_empty() && locked.exists());
         drop(holder);
-        assert_eq!(remove_stale_temporaries(dir.path()), vec![locked]);
+        // Another test thread may be spawning a process at this moment: between its fork and its
+        // exec the child holds a copy of every descriptor, `holder`'s among them, and with it the
+        // lock (a cold CI run once saw the file kept here). The copy closes at the exec
+        // (close-on-exec), so the file must be removed within a few retries.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        let removed = loop {
+            let removed = remove_stale_temporaries(dir.path());
+            if !removed.is_empty() || std::time::Instant::now() > deadline {
+                break removed;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        };
+        assert_eq!(removed, vec![locked]);
     }
 
     #[test]
