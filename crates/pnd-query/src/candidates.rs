@@ -621,13 +621,7 @@ impl FootprintNdf {
                 break;
             }
         }
-        let m = self.moved_mean(pick, h);
-        let post = Posterior { weight: 0.0, mean: [m.x, m.y], shift: [0.0; 2], cov: self.picks[pick].cov };
-        let s = post.sample(u[1], u[2]);
-        let s = Vec2::new(s[0], s[1]);
-        if s.is_nan() || s.length_squared() >= 1.0 {
-            return None;
-        }
+        let s = self.draw(pick, self.moved_mean(pick, h), u[1], u[2])?;
         Some((s, self.pdf_among(near, s, h, z_near)))
     }
 
@@ -742,8 +736,7 @@ impl FootprintNdf {
             }
         }
         let i = memo.near[pick] as usize;
-        let m = self.moved_mean(i, h);
-        let post = Posterior { weight: 0.0, mean: [m.x, m.y], shift: [0.0; 2], cov: self.picks[i].cov };
+        let post = self.conditional(i, self.moved_mean(i, h));
         let mut v = Vec2::ZERO;
         let (mut u1, mut u2) = (u[1], u[2]);
         for _ in 0..8 {
@@ -781,9 +774,19 @@ impl FootprintNdf {
         let target = u1.clamp(0.0, 1.0) * self.z;
         // The first term whose running sum exceeds the target, or the last one (rounding).
         let i = self.picks.partition_point(|p| p.prefix <= target).min(self.picks.len().checked_sub(1)?);
-        let t = &self.terms[i];
-        let post = Posterior { weight: 0.0, mean: t.mean, shift: [0.0; 2], cov: self.picks[i].cov };
-        let s = post.sample(u2, u3);
+        self.draw(i, Vec2::from(self.terms[i].mean), u2, u3)
+    }
+
+    /// Term `i`'s truncated conditional `N(m, Σ_s,i)` centred at `m` (its mean, or its mean
+    /// moved by `H · shift`), to draw from.
+    fn conditional(&self, i: usize, m: Vec2) -> Posterior {
+        Posterior { weight: 0.0, mean: [m.x, m.y], shift: [0.0; 2], cov: self.picks[i].cov }
+    }
+
+    /// An `s` drawn with two uniforms from term `i`'s conditional centred at `m`, or `None` off
+    /// the unit disk (no such normal).
+    fn draw(&self, i: usize, m: Vec2, u1: f32, u2: f32) -> Option<Vec2> {
+        let s = self.conditional(i, m).sample(u1, u2);
         let s = Vec2::new(s[0], s[1]);
         (!s.is_nan() && s.length_squared() < 1.0).then_some(s)
     }

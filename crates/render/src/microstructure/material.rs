@@ -12,7 +12,7 @@ use pnd_query::{Footprint, MixtureView, QueryOptions};
 use super::pixel_cache::{IndirectKey, NdfCaches};
 use crate::bsdf::{Bsdf, ShadingContext};
 use crate::geometry::{Frame, SurfaceInteraction};
-use crate::ndf::{Beckmann, FootprintGeometry, Ndf, NormalMapped, Pndf};
+use crate::ndf::{Beckmann, FootprintGeometry, Ndf, NormalMapped, Pndf, normal_of_s};
 
 /// Levels coarser than its footprint's size calls for that an indirect vertex reads (16 times
 /// fewer cells, so a list of about a sixteenth of the elements): the lobe that sent the path
@@ -152,7 +152,7 @@ impl Microstructure {
         let mut bsdf = material.bsdf_in(tf.frame, si.uv, ctx);
         let masking = Beckmann::new(self.alpha);
         let mut cos_normal = None;
-        let flip = |s: Vec2| Vec3::new(s.x, if tf.flip_y { -s.y } else { s.y }, (1.0 - s.length_squared()).max(0.0).sqrt());
+        let flip = |s: Vec2| normal_of_s(s, tf.flip_y);
         let ndf = match method {
             NdfMethod::Smooth => Ndf::Beckmann(masking),
             NdfMethod::Classic => {

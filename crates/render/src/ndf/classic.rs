@@ -13,6 +13,7 @@ use std::f32::consts::TAU;
 use glam::{Vec2, Vec3};
 
 use super::Beckmann;
+use super::projected::{normal_of_s, s_of_normal};
 
 /// A Gaussian lobe in `s` around the normal-map normal `s0`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -34,17 +35,13 @@ impl NormalMapped {
         NormalMapped { s0, sigma_r, flip_y, masking }
     }
 
-    fn s_of(&self, h: Vec3) -> Vec2 {
-        Vec2::new(h.x, if self.flip_y { -h.y } else { h.y })
-    }
-
     /// D(h) = exp(−|s − s₀|²/(2σr²)) / (2π σr²).
     pub fn d(&self, h: Vec3) -> f32 {
         if h.z.is_nan() || h.z <= 0.0 {
             return 0.0;
         }
         let v = self.sigma_r * self.sigma_r;
-        let d2 = (self.s_of(h) - self.s0).length_squared();
+        let d2 = (s_of_normal(h, self.flip_y) - self.s0).length_squared();
         let d = (-0.5 * d2 / v).exp() / (TAU * v);
         if d.is_finite() { d } else { 0.0 }
     }
@@ -57,8 +54,7 @@ impl NormalMapped {
         if s.length_squared().is_nan() || s.length_squared() >= 1.0 {
             return None;
         }
-        let z = (1.0 - s.length_squared()).sqrt();
-        let h = Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, z);
+        let h = normal_of_s(s, self.flip_y);
         let pdf = self.pdf(wo, h);
         (pdf > 0.0 && pdf.is_finite()).then_some((h, pdf))
     }

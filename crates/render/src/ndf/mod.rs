@@ -15,10 +15,12 @@
 mod beckmann;
 mod classic;
 mod pndf;
+mod projected;
 
 pub use beckmann::{Beckmann, erf};
 pub use classic::NormalMapped;
 pub use pndf::{FootprintGeometry, LightEllipse, LightRegion, MAX_CLOSED_FORM_SIN, Pndf, recycle};
+pub use projected::{normal_of_s, s_of_normal};
 
 use glam::Vec3;
 

@@ -19,6 +19,7 @@ use pnd_query::ellipse::Ellipse;
 use pnd_query::{FootprintNdf, Query, QueryStats};
 
 use super::Beckmann;
+use super::projected::{normal_of_s, s_of_normal};
 use crate::geometry::Frame;
 
 /// Candidate buffers of dropped [`Pndf`]s kept per thread, refilled by the next shading points.
@@ -173,12 +174,11 @@ impl Pndf {
     }
 
     fn s_of(&self, h: Vec3) -> Vec2 {
-        Vec2::new(h.x, if self.flip_y { -h.y } else { h.y })
+        s_of_normal(h, self.flip_y)
     }
 
-    /// The normal `h = (s, √(1 − |s|²))` of the projected normal `s` (inverse of `s_of`).
     fn h_of(&self, s: Vec2) -> Vec3 {
-        Vec3::new(s.x, if self.flip_y { -s.y } else { s.y }, (1.0 - s.length_squared()).max(0.0).sqrt())
+        normal_of_s(s, self.flip_y)
     }
 
     /// A drawn `s` of density `pdf_s` as the normal `h` with its solid-angle density
