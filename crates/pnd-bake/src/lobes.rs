@@ -309,6 +309,28 @@ struct Scratch {
     logdet: Vec<f64>,
     alive: Vec<bool>,
     cost: Vec<f64>,
+    forced: Vec<Forced>,
+}
+
+/// A merge made while a cell held more than `kmax` lobes: the error it adds to the cell's
+/// budget, or the pair whose error is estimated only when a later decision needs the budget.
+#[derive(Clone, Copy, Debug)]
+enum Forced {
+    Known(f64),
+    Pending(Moments, Moments),
+}
+
+/// The L1 error the forced merges spent, summed in merge order (the order, and so the
+/// rounding, of adding each as it was made).
+fn forced_spent(forced: &[Forced]) -> f64 {
+    let mut spent = 0.0;
+    for f in forced {
+        spent += match f {
+            Forced::Known(e) => *e,
+            Forced::Pending(a, b) => merge_l1(a, b),
+        };
+    }
+    spent
 }
 
 /// Reduces one cell's lobes `ms` (module docs; `ms` is left in an unspecified state) and
@@ -316,7 +338,8 @@ struct Scratch {
 fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut Vec<Element>, scratch: &mut Scratch) {
     let wcell: f64 = ms.iter().map(|m| m.w).sum();
     let n = ms.len();
-    let Scratch { logdet, alive, cost } = scratch;
+    let Scratch { logdet, alive, cost, forced } = scratch;
+    forced.clear();
     logdet.clear();
     logdet.extend(ms.iter().map(|m| det2(s_marginal(m)).max(1e-300).ln()));
     alive.clear();
@@ -332,7 +355,10 @@ fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut 
             cost[i * n + j] = pair(ms, logdet, i, j);
         }
     }
-    let (mut count, mut spent) = (n, 0.0);
+    // `spent` is the error of the merges made so far once `resolved`; until a decision needs it,
+    // the forced merges' errors wait in `forced` (most cells of grooved and flaked maps stop at
+    // their first decision, whose own error exceeds the budget whatever was spent before).
+    let (mut count, mut spent, mut resolved) = (n, 0.0, true);
     while count > 1 {
         let (mut bi, mut bj, mut bc) = (0, 0, f64::INFINITY);
         for i in 0..n {
@@ -349,23 +375,40 @@ fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut 
             break;
         }
         let pw = ms[bi].w + ms[bj].w;
-        // Runnalls' cost per unit weight below 1e-4 (components within about 0.03σ of each
-        // other): the merge's L1 error is negligible; above 2 (components far apart): the merge
-        // costs nearly their whole weight.
-        let e = if bc < 1e-4 * pw {
-            0.0
-        } else if bc > 2.0 * pw && count <= rule.kmax {
-            2.0 * ms[bi].w.min(ms[bj].w)
-        } else if count <= rule.kmax && spent > rule.eps * wcell {
-            // The budget is spent already: no error (≥ 0) lets this merge through.
-            break;
+        let budget = rule.eps * wcell;
+        if count > rule.kmax {
+            // A forced merge: its error counts against the budget of the decisions after it.
+            // Runnalls' cost per unit weight below 1e-4 (components within about 0.03σ of each
+            // other): the merge's L1 error is negligible.
+            forced.push(if bc < 1e-4 * pw { Forced::Known(0.0) } else { Forced::Pending(ms[bi], ms[bj]) });
+            resolved = false;
         } else {
-            merge_l1(&ms[bi], &ms[bj])
-        };
-        if count <= rule.kmax && spent + e > rule.eps * wcell {
-            break;
+            // A decision. Runnalls' cost per unit weight below 1e-4: negligible error; above 2
+            // (components far apart): the merge costs nearly their whole weight.
+            let e = if bc < 1e-4 * pw {
+                0.0
+            } else if bc > 2.0 * pw {
+                2.0 * ms[bi].w.min(ms[bj].w)
+            } else if resolved && spent > budget {
+                // The budget is spent already: no error (≥ 0) lets this merge through.
+                break;
+            } else {
+                merge_l1(&ms[bi], &ms[bj])
+            };
+            // Every error is ≥ 0, so `spent + e ≥ e` (in floating point too): an error beyond
+            // the budget on its own stops the cell without the forced merges' errors.
+            if e > budget {
+                break;
+            }
+            if !resolved {
+                spent = forced_spent(forced);
+                resolved = true;
+            }
+            if spent > budget || spent + e > budget {
+                break;
+            }
+            spent += e;
         }
-        spent += e;
         ms[bi] = combine(&ms[bi], &ms[bj]);
         logdet[bi] = det2(s_marginal(&ms[bi])).max(1e-300).ln();
         alive[bj] = false;

@@ -22,14 +22,17 @@ use super::Beckmann;
 use super::projected::{normal_of_s, s_of_normal};
 use crate::geometry::Frame;
 
-/// Candidate buffers of dropped [`Pndf`]s kept per thread, refilled by the next shading points.
-/// A fresh, growing Vec per shading point spent ≈ 2.5% of a P-NDF render in malloc, realloc,
-/// memmove and free (perf, demo 160×120 8 spp); with the pool they no longer appear. A path
-/// holds one BSDF at a time, so a few buffers suffice.
+/// Candidate lists of dropped [`Pndf`]s kept per thread, refilled by the next gathers, and
+/// likewise the buffers of [`Pndf::light_region`]'s terms. A fresh, growing Vec per shading
+/// point spent ≈ 2.5% of a P-NDF render in malloc, realloc, memmove and free (perf, demo
+/// 160×120 8 spp). The lists are pooled with their `Rc` (an unshared `Rc` is reused as is), so a
+/// gather allocates nothing once the pool is warm, and neither does a light sample. A path holds
+/// one BSDF at a time, so a few of each suffice.
 const POOL_SIZE: usize = 4;
 
 thread_local! {
-    static POOL: RefCell<Vec<FootprintNdf>> = const { RefCell::new(Vec::new()) };
+    static POOL: RefCell<Vec<Rc<FootprintNdf>>> = const { RefCell::new(Vec::new()) };
+    static NEAR_POOL: RefCell<Vec<Vec<u32>>> = const { RefCell::new(Vec::new()) };
     /// An empty list a dropped [`Pndf`] swaps in for its own (no allocation).
     static EMPTY: Rc<FootprintNdf> = Rc::new(FootprintNdf::default());
 }
@@ -152,13 +155,20 @@ impl Pndf {
     /// pool.
     pub fn new(query: &Query<'_, '_>, flip_y: bool, masking: Beckmann) -> Self {
         let mut ndf = POOL.try_with(|p| p.borrow_mut().pop()).ok().flatten().unwrap_or_default();
-        query.footprint_ndf_into(&mut ndf, &mut QueryStats::default());
-        Self::shared(Rc::new(ndf), flip_y, masking)
+        // Only unshared lists enter the pool ([`recycle`]), so `get_mut` finds this one unshared.
+        if Rc::get_mut(&mut ndf).is_none() {
+            ndf = Rc::default();
+        }
+        if let Some(fresh) = Rc::get_mut(&mut ndf) {
+            query.footprint_ndf_into(fresh, &mut QueryStats::default());
+        }
+        Self::shared(ndf, flip_y, masking)
     }
 
     /// A P-NDF reading a candidate list gathered earlier (the same footprint).
     pub fn shared(ndf: Rc<FootprintNdf>, flip_y: bool, masking: Beckmann) -> Self {
-        Pndf { ndf, flip_y, masking, geometry: None, last: Cell::new((Vec2::NAN, 0.0)), near: RefCell::new(Vec::new()) }
+        let near = NEAR_POOL.try_with(|p| p.borrow_mut().pop()).ok().flatten().unwrap_or_default();
+        Pndf { ndf, flip_y, masking, geometry: None, last: Cell::new((Vec2::NAN, 0.0)), near: RefCell::new(near) }
     }
 
     /// This P-NDF with the footprint's geometry, so that [`Pndf::d_from_point`] follows the half
@@ -361,6 +371,16 @@ impl Pndf {
 impl Drop for Pndf {
     /// Returns the candidate buffer to this thread's pool when no other P-NDF shares it.
     fn drop(&mut self) {
+        let mut near = std::mem::take(self.near.get_mut());
+        if near.capacity() > 0 {
+            near.clear();
+            let _ = NEAR_POOL.try_with(|p| {
+                let mut p = p.borrow_mut();
+                if p.len() < POOL_SIZE {
+                    p.push(near);
+                }
+            });
+        }
         let Ok(empty) = EMPTY.try_with(Rc::clone) else { return };
         recycle(std::mem::replace(&mut self.ndf, empty));
     }
@@ -370,7 +390,10 @@ impl Drop for Pndf {
 /// [`Pndf::new`]) when this was its last holder: the caches that keep a pixel's or an indirect
 /// footprint's list call it when they let one go.
 pub fn recycle(ndf: Rc<FootprintNdf>) {
-    let Ok(ndf) = Rc::try_unwrap(ndf) else { return };
+    // Shared (another holder keeps it) or the weak-free shared empty list: not ours to reuse.
+    if Rc::strong_count(&ndf) != 1 || Rc::weak_count(&ndf) != 0 {
+        return;
+    }
     let _ = POOL.try_with(|p| {
         let mut p = p.borrow_mut();
         if p.len() < POOL_SIZE {
