@@ -68,9 +68,10 @@ pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
     // Σh = Pu⁻¹ by the adjugate, and 1/det Pu = det Σh.
     let (h, inv) = e.sigma_h_and_inv_det();
     let (hxx, hxy, hyy) = (h.xx, h.xy, h.yy);
-    let w = FOUR_PI2 * e.c * inv.sqrt() / e.s_prec;
+    // The element's total weight, taken only once it is known to be in reach.
+    let w = || FOUR_PI2 * e.c * inv.sqrt() / e.s_prec;
     let (weight, kex, key, uxx, uxy, uyy, shift) = if f.whole_period {
-        (w, 0.0, 0.0, hxx, hxy, hyy, [0.0; 2])
+        (w(), 0.0, 0.0, hxx, hxy, hyy, [0.0; 2])
     } else {
         let m = Sym2::from_array(f.cov).add(&h);
         let (mxx, mxy, myy) = (m.xx, m.xy, m.yy);
@@ -84,7 +85,7 @@ pub fn posterior(e: &Element, f: &FootprintParams) -> Option<Posterior> {
         if q.is_nan() || q > R_U * R_U {
             return None;
         }
-        let weight = w * exp_neg_half(q) * im.sqrt() / (TWO_PI * KAPPA_U);
+        let weight = w() * exp_neg_half(q) * im.sqrt() / (TWO_PI * KAPPA_U);
         // K = Σh M⁻¹; mean shift K e = Σh g; Σ_u = Σh − K Σh.
         let n = m.inverse();
         let (nxx, nxy, nyy) = (n.xx, n.xy, n.yy);
