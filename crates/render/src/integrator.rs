@@ -380,12 +380,16 @@ impl<'a> Integrator<'a> {
             let Some(bs) = bsdf.sample_f(wo, uc, u) else { break };
             beta *= bs.f * (cosine_weight(bsdf.frame.n, cos_normal, wo, bs.wi) / bs.pdf);
             prev_pdf = bs.pdf;
-            let spread = match bs.lobe {
-                LobeKind::Diffuse => 1.0,
-                LobeKind::Glossy | LobeKind::Transmission => (2.0 * bs.roughness).min(1.0),
-            };
+            // A diffuse bounce ends the ray differentials (docs/rendering.md, "Footprints"): its
+            // spread would widen the footprint to about the distance to the next hit per pixel
+            // axis, which the coarsest levels serve, and the next vertices read the whole map.
             let mut next = si.spawn(bs.wi);
-            next.differentials = si.bounce_differentials(&ray, bs.wi, bs.eta, spread);
+            next.differentials = match bs.lobe {
+                LobeKind::Diffuse => None,
+                LobeKind::Glossy | LobeKind::Transmission => {
+                    si.bounce_differentials(&ray, bs.wi, bs.eta, (2.0 * bs.roughness).min(1.0))
+                }
+            };
             ray = next;
 
             // Russian roulette after three bounces (pbrt-v4): survive with max(β) capped at 1.

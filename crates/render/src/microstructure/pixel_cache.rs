@@ -79,8 +79,8 @@ const INDIRECT_SLOTS: usize = 1024;
 
 /// Candidate lists of indirect vertices (after a bounce), shared by every vertex whose footprint
 /// snaps to the same key. An indirect vertex's footprint is made isotropic at its major axis
-/// (the path's previous lobe blurs it at least that much), its standard deviation rounded to a
-/// half octave and its centre to half of that on the texture: [`IndirectKey::snap`]. A
+/// (the path's previous lobe blurs it at least that much), its standard deviation rounded to an
+/// octave and its centre to that standard deviation on the texture: [`IndirectKey::snap`]. A
 /// list is a pure function of its key, so whether a lookup finds it or gathers it again does
 /// not change the image, whatever the order in which threads take pixels. The cache persists
 /// across the pixels a worker renders.
@@ -98,8 +98,8 @@ impl Default for IndirectNdfCache {
     }
 }
 
-/// A snapped indirect footprint: material, size class (half octaves of σ in texels) and centre
-/// cell (halves of the snapped σ).
+/// A snapped indirect footprint: material, size class (octaves of σ in texels) and centre cell
+/// (the snapped σ).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct IndirectKey {
     material: u32,
@@ -111,13 +111,19 @@ impl IndirectKey {
     /// The key of an isotropic footprint of standard deviation `sigma` texels centred at `center`
     /// (UV, already reduced to one period when the map repeats) on a `width × height` map, and
     /// the footprint it stands for.
+    ///
+    /// The vertex reads a level `INDIRECT_LEVEL_BIAS` = 2 octaves coarser than its footprint calls for, whose cells are twice the snapped σ wide: its
+    /// P-NDF resolves positions no finer than that, so σ is rounded to an octave (one size class
+    /// per level) and the centre to σ, half a cell. (Half octaves and half of σ gathered 2.3 times
+    /// as many lists on the close-up demo for the same error against a classic reference,
+    /// docs/glints.md.)
     pub fn snap(material: u32, center: Vec2, sigma: f32, width: u32, height: u32) -> Option<(IndirectKey, Footprint)> {
         if !(sigma.is_finite() && sigma > 0.0 && center.is_finite()) {
             return None;
         }
-        let size = (2.0 * sigma.log2()).round().clamp(-64.0, 64.0) as i32;
-        let s = (size as f32 * 0.5).exp2();
-        let step = 0.5 * s;
+        let size = sigma.log2().round().clamp(-64.0, 64.0) as i32;
+        let s = (size as f32).exp2();
+        let step = s;
         let (w, h) = (width as f32, height as f32);
         let cell = [((center.x * w) / step).round() as i64, ((center.y * h) / step).round() as i64];
         let c = Vec2::new(cell[0] as f32 * step / w, cell[1] as f32 * step / h);
@@ -151,5 +157,39 @@ impl IndirectNdfCache {
         if let Some((_, old)) = self.slots[slot].replace((key, ndf)) {
             recycle(old);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The snapped footprint stands within an octave and half a snapped σ of the footprint it
+    /// replaces, and every footprint of one key snaps to the same list.
+    #[test]
+    fn a_snapped_footprint_is_within_an_octave_and_half_its_sigma_of_the_footprint() {
+        let (w, h) = (512u32, 256u32);
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut u = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for _ in 0..10_000 {
+            let sigma = (12.0 * u() - 4.0).exp2();
+            let center = Vec2::new(u(), u());
+            let (key, fp) = IndirectKey::snap(3, center, sigma, w, h).expect("a finite footprint snaps");
+            let s = fp.cov[0].sqrt() * w as f32;
+            assert!((fp.cov[2].sqrt() * h as f32 - s).abs() <= 1e-4 * s, "isotropic in texels");
+            assert!(s >= sigma / 2f32.sqrt() * (1.0 - 1e-5) && s <= sigma * 2f32.sqrt() * (1.0 + 1e-5), "σ {sigma} → {s}");
+            let off = (fp.center - center) * Vec2::new(w as f32, h as f32);
+            assert!(off.abs().max_element() <= 0.5 * s * (1.0 + 1e-4) + 1e-4, "centre moved {off} texels at σ {s}");
+            // A point of the same cell and size class has the same key and footprint.
+            let again = fp.center + (center - fp.center) * 0.5;
+            assert_eq!(IndirectKey::snap(3, again, s, w, h), Some((key, fp)));
+        }
+        assert_eq!(IndirectKey::snap(3, Vec2::ZERO, f32::NAN, w, h), None);
+        assert_eq!(IndirectKey::snap(3, Vec2::NAN, 1.0, w, h), None);
     }
 }
