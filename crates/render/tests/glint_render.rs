@@ -214,6 +214,48 @@ fn pndf_and_classic_converge_to_the_same_image() {
     assert!(rmse <= allowed, "per-pixel differences exceed the noise and model bias: RMSE {rmse} > {allowed}");
 }
 
+/// A diffuse bounce ends the ray differentials, so a path that reaches the microstructure after
+/// one reads the whole map's P-NDF (docs/rendering.md, "Footprints"). Here a matte wall is lit by
+/// a small light and by a bumpy plate's reflection of it, which reaches the camera only through
+/// such paths (camera, wall, plate, light). The methods differ only in that reflected light: its
+/// mean must agree with the classic method's within 5% (plus 4 standard errors), and the image
+/// per pixel within the noise and the model bias of `pndf_and_classic_converge_to_the_same_image`.
+#[test]
+fn a_wall_lit_by_a_plates_reflection_converges_to_classic_after_the_diffuse_bounce() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), "bumps_micro.png", Kind::Bumps, 128, 5);
+    // The light above the plate's far half: its mirror image through the plate's band y ∈ [1.5, 2]
+    // lights the wall (y = 3) from z = 1 to 3, where the camera looks; neither the light nor the
+    // plate is in view.
+    let scene = plate_scene(&map, 8.0, Vec3::new(2.5, 1.0, 0.5), Vec3::new(0.0, 3.0, 2.0), 0.8, Vec3::new(0.0, 1.0, 1.0));
+    let runs = |ndf: NdfMethod, spp: u32, max_depth: u32| {
+        let films: Vec<Film> = (0..8)
+            .map(|seed| {
+                let s = RenderSettings { max_depth, ..settings(ndf, spp, 2000 + seed) };
+                render_frame(&scene, 0, &s, &cache(dir.path())).expect("render").0
+            })
+            .collect();
+        pixel_mean_and_variance(&films)
+    };
+    let classic = runs(NdfMethod::Classic, 1024, 2);
+    let pndf = runs(NdfMethod::Pndf, 256, 2);
+    // The wall's own direct light, the same for both methods (the camera sees only the wall).
+    let direct = image_mean(&runs(NdfMethod::Pndf, 16, 1)).0;
+    let ((mc, vc), (mp, vp)) = (image_mean(&classic), image_mean(&pndf));
+    let reflected = mc - direct;
+    assert!(reflected > 0.15 * mc, "the plate's reflection must light the wall: {reflected} of {mc}");
+    let (rmse, bound, _) = compare(&pndf, &classic);
+    let allowed = (bound * bound + (0.02 * mc).powi(2)).sqrt();
+    let mean_allowed = 0.05 * reflected + 4.0 * (vc + vp).sqrt();
+    eprintln!(
+        "wall: reflected light {:.5} (classic) and {:.5} (pndf), allowed difference {mean_allowed:.5}; per-pixel RMSE {rmse:.5} (allowed {allowed:.5})",
+        reflected,
+        mp - direct
+    );
+    assert!((mp - mc).abs() <= mean_allowed, "reflected light {} against {reflected}", mp - direct);
+    assert!(rmse <= allowed, "per-pixel differences exceed the noise and model bias: RMSE {rmse} > {allowed}");
+}
+
 /// The image mean of `est` and the variance of that mean (independent pixels).
 fn image_mean(est: &(Vec<Vec3>, Vec<f32>)) -> (f64, f64) {
     let n = est.0.len() as f64;
