@@ -314,6 +314,8 @@ struct Scratch {
 
 /// A merge made while a cell held more than `kmax` lobes: the error it adds to the cell's
 /// budget, or the pair whose error is estimated only when a later decision needs the budget.
+// The list is reused from cell to cell, so the pairs stay inline: a box would allocate per merge.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 enum Forced {
     Known(f64),
