@@ -112,11 +112,11 @@ impl IndirectKey {
     /// (UV, already reduced to one period when the map repeats) on a `width × height` map, and
     /// the footprint it stands for.
     ///
-    /// The vertex reads a level `INDIRECT_LEVEL_BIAS` = 2 octaves coarser than its footprint calls for, whose cells are twice the snapped σ wide: its
-    /// P-NDF resolves positions no finer than that, so σ is rounded to an octave (one size class
-    /// per level) and the centre to σ, half a cell. (Half octaves and half of σ gathered 2.3 times
-    /// as many lists on the close-up demo for the same error against a classic reference,
-    /// docs/glints.md.)
+    /// The vertex reads a level `INDIRECT_LEVEL_BIAS` = 2 octaves coarser than its footprint
+    /// calls for, whose cells are twice the snapped σ wide: its P-NDF resolves positions no finer
+    /// than that, so σ is rounded to an octave (one size class per level) and the centre to σ,
+    /// half a cell. (Half octaves and half of σ gathered 2.3 times as many lists on the close-up
+    /// demo for the same error against a classic reference, docs/glints.md.)
     pub fn snap(material: u32, center: Vec2, sigma: f32, width: u32, height: u32) -> Option<(IndirectKey, Footprint)> {
         if !(sigma.is_finite() && sigma > 0.0 && center.is_finite()) {
             return None;
