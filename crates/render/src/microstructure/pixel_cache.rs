@@ -169,13 +169,8 @@ mod tests {
     #[test]
     fn a_snapped_footprint_is_within_an_octave_and_half_its_sigma_of_the_footprint() {
         let (w, h) = (512u32, 256u32);
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut u = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut stream = pnd_testkit::Uniforms::new(17);
+        let mut u = || stream.next();
         for _ in 0..10_000 {
             let sigma = (12.0 * u() - 4.0).exp2();
             let center = Vec2::new(u(), u());
