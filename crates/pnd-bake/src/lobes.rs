@@ -357,10 +357,11 @@ fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut 
             cost[i * n + j] = pair(ms, logdet, i, j);
         }
     }
-    // `spent` is the error of the merges made so far once `resolved`; until a decision needs it,
-    // the forced merges' errors wait in `forced` (most cells of grooved and flaked maps stop at
-    // their first decision, whose own error exceeds the budget whatever was spent before).
-    let (mut count, mut spent, mut resolved) = (n, 0.0, true);
+    // `spent` is the error of the merges made so far, once `forced` is empty: until a decision
+    // needs it, the forced merges' errors wait there (most cells of grooved and flaked maps stop
+    // at their first decision, whose own error exceeds the budget whatever was spent before).
+    // Every forced merge comes before every decision (`count` only falls).
+    let (mut count, mut spent) = (n, 0.0);
     while count > 1 {
         let (mut bi, mut bj, mut bc) = (0, 0, f64::INFINITY);
         for i in 0..n {
@@ -383,7 +384,6 @@ fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut 
             // Runnalls' cost per unit weight below 1e-4 (components within about 0.03σ of each
             // other): the merge's L1 error is negligible.
             forced.push(if bc < 1e-4 * pw { Forced::Known(0.0) } else { Forced::Pending(ms[bi], ms[bj]) });
-            resolved = false;
         } else {
             // A decision. Runnalls' cost per unit weight below 1e-4: negligible error; above 2
             // (components far apart): the merge costs nearly their whole weight.
@@ -391,7 +391,7 @@ fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut 
                 0.0
             } else if bc > 2.0 * pw {
                 2.0 * ms[bi].w.min(ms[bj].w)
-            } else if resolved && spent > budget {
+            } else if forced.is_empty() && spent > budget {
                 // The budget is spent already: no error (≥ 0) lets this merge through.
                 break;
             } else {
@@ -402,9 +402,9 @@ fn reduce_cell(ms: &mut [Moments], rule: &LobeRule, origin: [f64; 2], out: &mut 
             if e > budget {
                 break;
             }
-            if !resolved {
+            if !forced.is_empty() {
                 spent = forced_spent(forced);
-                resolved = true;
+                forced.clear();
             }
             if spent > budget || spent + e > budget {
                 break;

@@ -13,6 +13,7 @@
 
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
+use std::thread::LocalKey;
 
 use glam::{Mat2, Vec2, Vec3};
 use pnd_query::ellipse::Ellipse;
@@ -35,6 +36,22 @@ thread_local! {
     static NEAR_POOL: RefCell<Vec<Vec<u32>>> = const { RefCell::new(Vec::new()) };
     /// An empty list a dropped [`Pndf`] swaps in for its own (no allocation).
     static EMPTY: Rc<FootprintNdf> = Rc::new(FootprintNdf::default());
+}
+
+/// An item of this thread's `pool`, if it holds one.
+fn take<T: 'static>(pool: &'static LocalKey<RefCell<Vec<T>>>) -> Option<T> {
+    pool.try_with(|p| p.borrow_mut().pop()).ok().flatten()
+}
+
+/// Keeps `item` in this thread's `pool` for a later [`take`] (dropped when the pool is full or
+/// the thread is ending).
+fn give_back<T: 'static>(pool: &'static LocalKey<RefCell<Vec<T>>>, item: T) {
+    let _ = pool.try_with(|p| {
+        let mut p = p.borrow_mut();
+        if p.len() < POOL_SIZE {
+            p.push(item);
+        }
+    });
 }
 
 /// The projected normals that can reflect a light towards the eye: the square `c ± r` in `s`,
@@ -154,11 +171,8 @@ impl Pndf {
     /// Gathers the candidate elements of `query` (one traversal) into a buffer of this thread's
     /// pool.
     pub fn new(query: &Query<'_, '_>, flip_y: bool, masking: Beckmann) -> Self {
-        let mut ndf = POOL.try_with(|p| p.borrow_mut().pop()).ok().flatten().unwrap_or_default();
-        // Only unshared lists enter the pool ([`recycle`]), so `get_mut` finds this one unshared.
-        if Rc::get_mut(&mut ndf).is_none() {
-            ndf = Rc::default();
-        }
+        // Only unshared lists enter the pool ([`recycle`]), so `get_mut` reaches a pooled one.
+        let mut ndf = take(&POOL).unwrap_or_default();
         if let Some(fresh) = Rc::get_mut(&mut ndf) {
             query.footprint_ndf_into(fresh, &mut QueryStats::default());
         }
@@ -167,7 +181,7 @@ impl Pndf {
 
     /// A P-NDF reading a candidate list gathered earlier (the same footprint).
     pub fn shared(ndf: Rc<FootprintNdf>, flip_y: bool, masking: Beckmann) -> Self {
-        let near = NEAR_POOL.try_with(|p| p.borrow_mut().pop()).ok().flatten().unwrap_or_default();
+        let near = take(&NEAR_POOL).unwrap_or_default();
         Pndf { ndf, flip_y, masking, geometry: None, last: Cell::new((Vec2::NAN, 0.0)), near: RefCell::new(near) }
     }
 
@@ -369,17 +383,13 @@ impl Pndf {
 }
 
 impl Drop for Pndf {
-    /// Returns the candidate buffer to this thread's pool when no other P-NDF shares it.
+    /// Returns the light-region buffer to this thread's pool, and the candidate list too when no
+    /// other P-NDF shares it.
     fn drop(&mut self) {
         let mut near = std::mem::take(self.near.get_mut());
         if near.capacity() > 0 {
             near.clear();
-            let _ = NEAR_POOL.try_with(|p| {
-                let mut p = p.borrow_mut();
-                if p.len() < POOL_SIZE {
-                    p.push(near);
-                }
-            });
+            give_back(&NEAR_POOL, near);
         }
         let Ok(empty) = EMPTY.try_with(Rc::clone) else { return };
         recycle(std::mem::replace(&mut self.ndf, empty));
@@ -389,17 +399,11 @@ impl Drop for Pndf {
 /// Drops a candidate list, returning its buffers to this thread's pool (for the next
 /// [`Pndf::new`]) when this was its last holder: the caches that keep a pixel's or an indirect
 /// footprint's list call it when they let one go.
-pub fn recycle(ndf: Rc<FootprintNdf>) {
-    // Shared (another holder keeps it) or the weak-free shared empty list: not ours to reuse.
-    if Rc::strong_count(&ndf) != 1 || Rc::weak_count(&ndf) != 0 {
-        return;
+pub fn recycle(mut ndf: Rc<FootprintNdf>) {
+    // A list another holder keeps (the thread's shared empty list among them) is not ours.
+    if Rc::get_mut(&mut ndf).is_some() {
+        give_back(&POOL, ndf);
     }
-    let _ = POOL.try_with(|p| {
-        let mut p = p.borrow_mut();
-        if p.len() < POOL_SIZE {
-            p.push(ndf);
-        }
-    });
 }
 
 #[cfg(test)]
